@@ -1,0 +1,6 @@
+//! Plain data of each feature: components, resources and the scene format.
+
+pub mod drone;
+pub mod episode;
+pub mod policy;
+pub mod scene;

@@ -1,0 +1,602 @@
+//! The scene (map) format: hand-editable RON files in `scenes/`, read with serde.
+//!
+//! World frame throughout: x runs along the map (start line x = 0, goal line x = `length`),
+//! y is up, z is lateral (+z is on the drone's right when it faces +x). Lengths are metres;
+//! angles are degrees in the file (field names end in `_deg`) and radians in code.
+
+use std::path::{Path, PathBuf};
+
+use bevy::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// A map, as read from a scene file, with its generated obstacles already filled in.
+#[derive(Resource, Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name used in reports.
+    pub name: String,
+    /// Distance from the start line to the goal line along +x, metres.
+    #[serde(default = "default_length", deserialize_with = "positive")]
+    pub length: f32,
+    /// Distance between the inner faces of the two side walls, metres; the walls sit at
+    /// z = ±width/2.
+    #[serde(default = "default_width", deserialize_with = "positive")]
+    pub width: f32,
+    /// Flight altitude of the drone's centre above the floor, metres.
+    #[serde(default = "default_altitude", deserialize_with = "positive")]
+    pub altitude: f32,
+    /// Where and how the drone starts.
+    #[serde(default)]
+    pub start: Start,
+    /// Flight dynamics of the drone.
+    #[serde(default)]
+    pub drone: DroneParams,
+    /// An episode that has reached neither the goal nor an obstacle after this long ends as a
+    /// timeout, simulated seconds.
+    #[serde(default = "default_timeout", deserialize_with = "positive")]
+    pub timeout_s: f32,
+    /// The light a camera sees the scene in.
+    #[serde(default)]
+    pub lighting: Lighting,
+    /// Shading of the floor, the walls and the sky.
+    #[serde(default)]
+    pub surfaces: Surfaces,
+    /// Obstacles placed by hand.
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    /// Obstacles placed procedurally, added after the hand-placed ones.
+    #[serde(default)]
+    pub generator: Option<Generator>,
+    /// The full layout: `obstacles` followed by what `generator` made. Filled in on load.
+    #[serde(skip)]
+    pub layout: Vec<Obstacle>,
+}
+
+/// Marks a spawned obstacle entity; the index is its place in [`Scene::layout`].
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ObstacleIndex(pub usize);
+
+/// Marks a spawned side-wall entity.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Wall;
+
+/// The drone's start pose and its per-trial random jitter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Start {
+    /// Start position along the map, metres.
+    pub x: f32,
+    /// Start position across the map, metres.
+    pub z: f32,
+    /// Start heading, degrees; 0 faces +x (the goal), positive turns left (towards −z).
+    pub yaw_deg: f32,
+    /// Half-width of the uniform jitter added to `z` each trial, metres.
+    #[serde(deserialize_with = "non_negative")]
+    pub jitter_z: f32,
+    /// Half-width of the uniform jitter added to `yaw_deg` each trial, degrees.
+    #[serde(deserialize_with = "non_negative")]
+    pub jitter_yaw_deg: f32,
+}
+
+impl Default for Start {
+    fn default() -> Self {
+        Self {
+            x: 0.0,
+            z: 0.0,
+            yaw_deg: 0.0,
+            jitter_z: 0.3,
+            jitter_yaw_deg: 5.0,
+        }
+    }
+}
+
+/// Flight dynamics: constant forward speed and altitude, incremental heading changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DroneParams {
+    /// Forward speed along the heading, metres per second.
+    #[serde(deserialize_with = "non_negative")]
+    pub speed: f32,
+    /// Yaw rate while Left or Right is held, degrees per second.
+    #[serde(deserialize_with = "positive")]
+    pub yaw_rate_deg: f32,
+    /// Time constant of the first-order lag from commanded to actual yaw rate, seconds
+    /// (0 = instant).
+    #[serde(deserialize_with = "non_negative")]
+    pub response_s: f32,
+    /// Radius of the sphere that stands for the drone's body, metres. Clearance is measured
+    /// from this sphere's surface.
+    #[serde(deserialize_with = "positive")]
+    pub radius: f32,
+}
+
+impl Default for DroneParams {
+    fn default() -> Self {
+        Self {
+            speed: 1.5,
+            yaw_rate_deg: 60.0,
+            response_s: 0.15,
+            radius: 0.2,
+        }
+    }
+}
+
+/// Directional light plus ambient light, as a camera will see them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Lighting {
+    /// Compass direction the sunlight comes from, degrees from +x towards −z.
+    pub sun_azimuth_deg: f32,
+    /// Height of the sun above the horizon, degrees.
+    pub sun_elevation_deg: f32,
+    /// Strength of the directional light, 0–1.
+    #[serde(deserialize_with = "unit_interval")]
+    pub sun_intensity: f32,
+    /// Strength of the light that reaches every surface, 0–1.
+    #[serde(deserialize_with = "unit_interval")]
+    pub ambient: f32,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Self {
+            sun_azimuth_deg: 30.0,
+            sun_elevation_deg: 50.0,
+            sun_intensity: 0.6,
+            ambient: 0.4,
+        }
+    }
+}
+
+/// Shading of the parts of the world that are not obstacles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Surfaces {
+    /// The ground plane.
+    pub floor: Surface,
+    /// Both side walls.
+    pub walls: Surface,
+    /// Gray level of the sky, 0 (black) – 1 (white).
+    #[serde(deserialize_with = "unit_interval")]
+    pub sky: f32,
+}
+
+impl Default for Surfaces {
+    fn default() -> Self {
+        Self {
+            floor: Surface {
+                shade: 0.45,
+                texture: Texture::Checker {
+                    size: 1.0,
+                    contrast: 0.25,
+                },
+            },
+            walls: Surface {
+                shade: 0.7,
+                texture: Texture::Checker {
+                    size: 0.5,
+                    contrast: 0.15,
+                },
+            },
+            sky: 0.9,
+        }
+    }
+}
+
+/// Albedo and texture of one surface.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Surface {
+    /// Base gray level, 0 (black) – 1 (white).
+    #[serde(deserialize_with = "unit_interval")]
+    pub shade: f32,
+    /// Pattern modulating the base shade.
+    #[serde(default)]
+    pub texture: Texture,
+}
+
+/// A procedural pattern on a surface, in the surface's own metres.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Texture {
+    /// No pattern.
+    #[default]
+    Flat,
+    /// Squares of side `size` metres, alternately lighter and darker by `contrast` (0–1).
+    Checker {
+        /// Side of one square, metres.
+        #[serde(deserialize_with = "positive")]
+        size: f32,
+        /// Relative brightness difference between squares, 0–1.
+        #[serde(deserialize_with = "unit_interval")]
+        contrast: f32,
+    },
+    /// Value noise with features about `scale` metres across.
+    Noise {
+        /// Feature size, metres.
+        #[serde(deserialize_with = "positive")]
+        scale: f32,
+        /// Relative brightness variation, 0–1.
+        #[serde(deserialize_with = "unit_interval")]
+        contrast: f32,
+    },
+}
+
+/// One obstacle: a vertical cylinder or a box standing on the floor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Obstacle {
+    /// A vertical cylinder (a pole or tree trunk).
+    Cylinder {
+        /// Centre along the map, metres.
+        x: f32,
+        /// Centre across the map, metres.
+        z: f32,
+        /// Radius, metres.
+        #[serde(deserialize_with = "positive")]
+        radius: f32,
+        /// Height above the floor, metres.
+        #[serde(default = "default_obstacle_height", deserialize_with = "positive")]
+        height: f32,
+        /// Gray level, 0–1.
+        #[serde(default = "default_obstacle_shade", deserialize_with = "unit_interval")]
+        shade: f32,
+    },
+    /// A box standing on the floor, turned about the vertical axis.
+    Box {
+        /// Centre along the map, metres.
+        x: f32,
+        /// Centre across the map, metres.
+        z: f32,
+        /// Extent along its own x axis, metres.
+        #[serde(deserialize_with = "positive")]
+        size_x: f32,
+        /// Extent along its own z axis, metres.
+        #[serde(deserialize_with = "positive")]
+        size_z: f32,
+        /// Rotation about the vertical axis, degrees (positive turns +x towards −z).
+        #[serde(default)]
+        yaw_deg: f32,
+        /// Height above the floor, metres.
+        #[serde(default = "default_obstacle_height", deserialize_with = "positive")]
+        height: f32,
+        /// Gray level, 0–1.
+        #[serde(default = "default_obstacle_shade", deserialize_with = "unit_interval")]
+        shade: f32,
+    },
+}
+
+impl Obstacle {
+    /// Centre in the floor plane, metres (x, z).
+    pub fn centre(&self) -> Vec2 {
+        match *self {
+            Obstacle::Cylinder { x, z, .. } | Obstacle::Box { x, z, .. } => Vec2::new(x, z),
+        }
+    }
+
+    /// Radius of the smallest vertical cylinder around the centre that holds the obstacle,
+    /// metres.
+    pub fn bounding_radius(&self) -> f32 {
+        match *self {
+            Obstacle::Cylinder { radius, .. } => radius,
+            Obstacle::Box { size_x, size_z, .. } => 0.5 * size_x.hypot(size_z),
+        }
+    }
+}
+
+/// Fills a map with random obstacles, reproducibly from `seed`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Generator {
+    /// Seed of the layout; one seed gives one layout.
+    pub seed: u64,
+    /// Number of obstacles to place.
+    pub count: usize,
+    /// Obstacle centres lie in this range along the map, metres.
+    #[serde(default = "default_x_range")]
+    pub x_range: (f32, f32),
+    /// Smallest free gap between any two obstacles, and between an obstacle and a wall,
+    /// metres.
+    #[serde(default = "default_min_gap", deserialize_with = "non_negative")]
+    pub min_gap: f32,
+    /// Cylinder radii are drawn uniformly from this range, metres.
+    #[serde(default = "default_radius_range")]
+    pub radius_range: (f32, f32),
+    /// Fraction of obstacles that are boxes rather than cylinders, 0–1.
+    #[serde(default, deserialize_with = "unit_interval")]
+    pub box_fraction: f32,
+    /// Box side lengths are drawn uniformly from this range, metres.
+    #[serde(default = "default_box_size_range")]
+    pub box_size_range: (f32, f32),
+    /// Obstacle gray levels are drawn uniformly from this range, 0–1.
+    #[serde(default = "default_shade_range")]
+    pub shade_range: (f32, f32),
+}
+
+/// Why a scene file could not be used. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{path}: cannot read scene file: {source}")]
+    Io {
+        /// The scene file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// The file is not valid RON or does not match the scene format.
+    #[error("{path}:{line}:{column}: {message}")]
+    Syntax {
+        /// The scene file.
+        path: PathBuf,
+        /// 1-based line of the error.
+        line: usize,
+        /// 1-based column of the error.
+        column: usize,
+        /// What was wrong and what was expected.
+        message: String,
+    },
+    /// The file parses but describes an impossible map.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The scene file.
+        path: PathBuf,
+        /// What is impossible, naming the field or obstacle.
+        message: String,
+    },
+}
+
+impl Scene {
+    /// Reads, validates and expands a scene file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, SceneError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses scene text; `path` is only used to name the source in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
+        let scene: Scene = ron::from_str(text).map_err(|e| SceneError::Syntax {
+            path: path.to_owned(),
+            line: e.span.start.line,
+            column: e.span.start.col,
+            message: e.code.to_string(),
+        })?;
+        scene.validate().map_err(|message| SceneError::Invalid {
+            path: path.to_owned(),
+            message,
+        })?;
+        let seed = scene.generator.as_ref().map_or(0, |g| g.seed);
+        Ok(scene.with_generator_seed(seed))
+    }
+
+    /// The same map with its generator re-seeded: a fresh random layout.
+    pub fn with_generator_seed(&self, seed: u64) -> Self {
+        let mut scene = self.clone();
+        scene.layout = scene.obstacles.clone();
+        if let Some(mut generator) = scene.generator.take() {
+            generator.seed = seed;
+            scene.layout.extend(generator.generate(&scene));
+            scene.generator = Some(generator);
+        }
+        scene
+    }
+
+    /// Checks what serde cannot: relations between fields.
+    fn validate(&self) -> Result<(), String> {
+        let half = 0.5 * self.width;
+        let r = self.drone.radius;
+        if self.start.z.abs() + self.start.jitter_z + r >= half {
+            return Err(format!(
+                "start: z = {} ± {} puts the drone (radius {r} m) into a side wall at z = ±{half}",
+                self.start.z, self.start.jitter_z
+            ));
+        }
+        if self.start.x >= self.length {
+            return Err(format!(
+                "start: x = {} is not before the goal line at x = {}",
+                self.start.x, self.length
+            ));
+        }
+        for (i, obstacle) in self.obstacles.iter().enumerate() {
+            let c = obstacle.centre();
+            if c.y.abs() - obstacle.bounding_radius() >= half {
+                return Err(format!(
+                    "obstacles[{i}]: centre z = {} lies outside the side walls at z = ±{half}",
+                    c.y
+                ));
+            }
+            let start = Vec2::new(self.start.x, self.start.z);
+            if c.distance(start) < obstacle.bounding_radius() + r + self.start.jitter_z {
+                return Err(format!(
+                    "obstacles[{i}]: overlaps the drone's start area around (x {}, z {})",
+                    self.start.x, self.start.z
+                ));
+            }
+        }
+        if let Some(g) = &self.generator {
+            for (field, (lo, hi)) in [
+                ("x_range", g.x_range),
+                ("radius_range", g.radius_range),
+                ("box_size_range", g.box_size_range),
+                ("shade_range", g.shade_range),
+            ] {
+                if lo > hi {
+                    return Err(format!(
+                        "generator.{field}: ({lo}, {hi}) is not (low, high)"
+                    ));
+                }
+            }
+            if g.radius_range.0 <= 0.0 || g.box_size_range.0 <= 0.0 {
+                return Err("generator: obstacle sizes must be positive".into());
+            }
+            if g.shade_range.0 < 0.0 || g.shade_range.1 > 1.0 {
+                return Err("generator.shade_range: shades lie in 0–1".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Generator {
+    /// Places up to `count` obstacles by seeded rejection sampling. A candidate is kept when
+    /// it leaves `min_gap` to every wall, every obstacle so far and the start area. Dense
+    /// settings may give fewer than `count`; the same seed always gives the same layout.
+    pub fn generate(&self, scene: &Scene) -> Vec<Obstacle> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let mut placed: Vec<Obstacle> = scene.obstacles.clone();
+        let half = 0.5 * scene.width;
+        let start = Vec2::new(scene.start.x, scene.start.z);
+        let start_keepout = scene.drone.radius + scene.start.jitter_z + 1.0;
+        let mut out = Vec::with_capacity(self.count);
+        for _attempt in 0..self.count.saturating_mul(200) {
+            if out.len() == self.count {
+                break;
+            }
+            let x = sample(&mut rng, self.x_range);
+            let z = rng.random_range(-half..half);
+            let shade = sample(&mut rng, self.shade_range);
+            let candidate = if rng.random::<f32>() < self.box_fraction {
+                Obstacle::Box {
+                    x,
+                    z,
+                    size_x: sample(&mut rng, self.box_size_range),
+                    size_z: sample(&mut rng, self.box_size_range),
+                    yaw_deg: rng.random_range(0.0..180.0),
+                    height: default_obstacle_height(),
+                    shade,
+                }
+            } else {
+                Obstacle::Cylinder {
+                    x,
+                    z,
+                    radius: sample(&mut rng, self.radius_range),
+                    height: default_obstacle_height(),
+                    shade,
+                }
+            };
+            let c = candidate.centre();
+            let br = candidate.bounding_radius();
+            let clear_of_walls = c.y.abs() + br + self.min_gap <= half;
+            let clear_of_start = c.distance(start) >= br + start_keepout;
+            let clear_of_others = placed
+                .iter()
+                .all(|o| c.distance(o.centre()) >= br + o.bounding_radius() + self.min_gap);
+            if clear_of_walls && clear_of_start && clear_of_others {
+                placed.push(candidate.clone());
+                out.push(candidate);
+            }
+        }
+        out
+    }
+}
+
+fn sample(rng: &mut ChaCha8Rng, (lo, hi): (f32, f32)) -> f32 {
+    if hi > lo {
+        rng.random_range(lo..hi)
+    } else {
+        lo
+    }
+}
+
+fn positive<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    let v = f32::deserialize(d)?;
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "expected a positive number, found {v}"
+        )))
+    }
+}
+
+fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    let v = f32::deserialize(d)?;
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "expected a number ≥ 0, found {v}"
+        )))
+    }
+}
+
+fn unit_interval<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    let v = f32::deserialize(d)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "expected a number in 0–1, found {v}"
+        )))
+    }
+}
+
+fn default_length() -> f32 {
+    24.0
+}
+fn default_width() -> f32 {
+    8.0
+}
+fn default_altitude() -> f32 {
+    1.0
+}
+fn default_timeout() -> f32 {
+    60.0
+}
+fn default_obstacle_height() -> f32 {
+    3.0
+}
+fn default_obstacle_shade() -> f32 {
+    0.3
+}
+fn default_x_range() -> (f32, f32) {
+    (3.0, 22.0)
+}
+fn default_min_gap() -> f32 {
+    1.0
+}
+fn default_radius_range() -> (f32, f32) {
+    (0.15, 0.4)
+}
+fn default_box_size_range() -> (f32, f32) {
+    (0.3, 1.0)
+}
+fn default_shade_range() -> (f32, f32) {
+    (0.15, 0.6)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Scene, SceneError> {
+        Scene::parse(text, Path::new("mem.ron"))
+    }
+
+    #[test]
+    fn generator_is_reproducible_and_keeps_gaps() {
+        let text = r#"(name: "g", generator: Some((seed: 3, count: 25, min_gap: 0.8)))"#;
+        let a = parse(text).unwrap();
+        let b = parse(text).unwrap();
+        assert_eq!(a.layout, b.layout, "one seed must give one layout");
+        assert!(a.layout.len() >= 20, "placed only {}", a.layout.len());
+        for (i, p) in a.layout.iter().enumerate() {
+            for q in &a.layout[i + 1..] {
+                let gap =
+                    p.centre().distance(q.centre()) - p.bounding_radius() - q.bounding_radius();
+                assert!(gap >= 0.8 - 1e-4, "gap {gap} below min_gap");
+            }
+        }
+        assert_ne!(
+            a.with_generator_seed(4).layout,
+            a.layout,
+            "new seed, new layout"
+        );
+    }
+}

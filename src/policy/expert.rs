@@ -1,0 +1,322 @@
+//! The privileged scripted expert. It sees the true geometry and plans in two layers:
+//! - once per episode, a cost-to-go field over a grid of the map (Dijkstra from the goal
+//!   line, paths kept away from obstacles), so it never steers into a dead end;
+//! - at every tick, one rollout per target heading of the manoeuvre "turn at full rate
+//!   towards θ, then hold θ", which respects the drone's turn rate; it steers towards the
+//!   target whose rollout stays clear and ends where the cost-to-go is lowest.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::{Command, Observation, Policy};
+use crate::components::drone::forward;
+
+/// Tuning of the [`Expert`]. Defaults reach the goal on every shipped test map.
+#[derive(Debug, Clone)]
+pub struct ExpertConfig {
+    /// Side of a cost-to-go grid cell, metres.
+    pub cell: f32,
+    /// Cells whose body clearance (centre clearance minus drone radius) is below this are
+    /// impassable for the global plan, metres.
+    pub plan_clearance: f32,
+    /// Cost-to-go grows by `clearance_cost / body clearance` per metre, so the plan prefers
+    /// wide gaps (metres × metres).
+    pub clearance_cost: f32,
+    /// Length of each rollout, metres.
+    pub horizon: f32,
+    /// Spacing of clearance samples along a rollout, metres.
+    pub spacing: f32,
+    /// A rollout is blocked where its body clearance first drops below this (or below the
+    /// current clearance less 0.02 m when the drone is already closer), metres. With
+    /// `spacing` it keeps the clearance between samples above `hard_clearance - spacing / 2`,
+    /// which must stay above the 0.05 m failure rule.
+    pub hard_clearance: f32,
+    /// Target headings span ±this around the goal direction, radians.
+    pub fan: f32,
+    /// Number of target headings across the fan.
+    pub candidates: usize,
+    /// Cost per radian of changing the target since the last tick (against dithering),
+    /// in metres of cost-to-go.
+    pub inertia_weight: f32,
+    /// Heading errors below this are flown straight, radians.
+    pub deadband: f32,
+}
+
+impl Default for ExpertConfig {
+    fn default() -> Self {
+        Self {
+            cell: 0.1,
+            plan_clearance: 0.2,
+            clearance_cost: 0.15,
+            horizon: 1.5,
+            spacing: 0.15,
+            hard_clearance: 0.13,
+            fan: 85f32.to_radians(),
+            candidates: 35,
+            inertia_weight: 0.2,
+            deadband: 2f32.to_radians(),
+        }
+    }
+}
+
+/// Cost to reach the goal line from each cell of a grid over the map, metres-equivalent.
+#[derive(Debug, Clone)]
+struct CostToGo {
+    x0: f32,
+    z0: f32,
+    cell: f32,
+    nx: usize,
+    nz: usize,
+    cost: Vec<f32>,
+}
+
+impl CostToGo {
+    /// Dijkstra over 8-connected cells, seeded with cost 0 on the goal line.
+    fn plan(obs: &Observation, config: &ExpertConfig) -> Self {
+        let cell = config.cell;
+        let x0 = obs.pose.x.min(0.0) - 1.0;
+        let z0 = -obs.half_width;
+        let nx = ((obs.goal_x - x0) / cell).ceil() as usize + 1;
+        let nz = (2.0 * obs.half_width / cell).ceil() as usize + 1;
+        let body_clearance: Vec<f32> = (0..nx * nz)
+            .map(|i| {
+                let (ix, iz) = (i % nx, i / nx);
+                let at = [x0 + ix as f32 * cell, z0 + iz as f32 * cell];
+                obs.free_space.clearance(at) - obs.radius
+            })
+            .collect();
+        let mut cost = vec![f32::INFINITY; nx * nz];
+        let mut heap = BinaryHeap::new();
+        for iz in 0..nz {
+            let i = iz * nx + nx - 1;
+            if body_clearance[i] >= config.plan_clearance {
+                cost[i] = 0.0;
+                heap.push(Reverse((0u32, i)));
+            }
+        }
+        while let Some(Reverse((bits, i))) = heap.pop() {
+            let here = f32::from_bits(bits);
+            if here > cost[i] {
+                continue;
+            }
+            let (ix, iz) = ((i % nx) as isize, (i / nx) as isize);
+            for (dx, dz) in [
+                (-1, 0),
+                (1, 0),
+                (0, -1),
+                (0, 1),
+                (-1, -1),
+                (-1, 1),
+                (1, -1),
+                (1, 1),
+            ] {
+                let (jx, jz) = (ix + dx, iz + dz);
+                if jx < 0 || jz < 0 || jx >= nx as isize || jz >= nz as isize {
+                    continue;
+                }
+                let j = jz as usize * nx + jx as usize;
+                let clear = body_clearance[j];
+                if clear < config.plan_clearance {
+                    continue;
+                }
+                let step = cell * ((dx * dx + dz * dz) as f32).sqrt();
+                let next = here + step * (1.0 + config.clearance_cost / clear);
+                if next < cost[j] {
+                    cost[j] = next;
+                    // Non-negative floats order like their bit patterns.
+                    heap.push(Reverse((next.to_bits(), j)));
+                }
+            }
+        }
+        Self {
+            x0,
+            z0,
+            cell,
+            nx,
+            nz,
+            cost,
+        }
+    }
+
+    /// Cost-to-go at a point, bilinear between finite neighbours; infinite off the map or
+    /// where every neighbour is impassable.
+    fn at(&self, x: f32, z: f32) -> f32 {
+        let fx = (x - self.x0) / self.cell;
+        let fz = (z - self.z0) / self.cell;
+        if fx < 0.0 || fz < 0.0 {
+            return f32::INFINITY;
+        }
+        let (ix, iz) = (fx.floor() as usize, fz.floor() as usize);
+        let (tx, tz) = (fx - ix as f32, fz - iz as f32);
+        let (mut sum, mut weight) = (0.0, 0.0);
+        for (cx, cz, w) in [
+            (ix, iz, (1.0 - tx) * (1.0 - tz)),
+            (ix + 1, iz, tx * (1.0 - tz)),
+            (ix, iz + 1, (1.0 - tx) * tz),
+            (ix + 1, iz + 1, tx * tz),
+        ] {
+            if cx < self.nx && cz < self.nz {
+                let c = self.cost[cz * self.nx + cx];
+                if c.is_finite() {
+                    sum += w * c;
+                    weight += w;
+                }
+            }
+        }
+        if weight > 1e-6 {
+            sum / weight
+        } else {
+            f32::INFINITY
+        }
+    }
+}
+
+/// The privileged expert; see the module docs and [`ExpertConfig`].
+#[derive(Debug, Clone, Default)]
+pub struct Expert {
+    /// Its tuning.
+    pub config: ExpertConfig,
+    plan: Option<CostToGo>,
+    last_target: Option<f32>,
+}
+
+/// Cost of a rollout that gets blocked, above any reachable cost-to-go on a map.
+const BLOCKED: f32 = 1.0e4;
+
+impl Expert {
+    /// Cost of turning towards `target` and holding it, from the observed state.
+    fn rollout_cost(&self, obs: &Observation, plan: &CostToGo, target: f32, limit: f32) -> f32 {
+        let c = &self.config;
+        let max_turn = obs.max_yaw_rate * c.spacing / obs.speed.max(0.1);
+        let (mut x, mut z, mut heading) = (obs.pose.x, obs.pose.z, obs.pose.heading);
+        let steps = (c.horizon / c.spacing).ceil() as usize;
+        for i in 1..=steps {
+            heading += (target - heading).clamp(-max_turn, max_turn);
+            let f = forward(heading);
+            x += f.x * c.spacing;
+            z += f.y * c.spacing;
+            if x >= obs.goal_x {
+                // Reaching the goal sooner is better.
+                return -((steps - i) as f32) * c.spacing;
+            }
+            if obs.free_space.clearance([x, z]) - obs.radius < limit {
+                return BLOCKED + (steps - i + 1) as f32 * c.spacing;
+            }
+        }
+        let inertia = self.last_target.map_or(0.0, |t| (target - t).abs());
+        plan.at(x, z).min(BLOCKED) + c.inertia_weight * inertia
+    }
+
+    /// The heading the expert steers towards, radians.
+    pub fn target_heading(&mut self, obs: &Observation) -> f32 {
+        let plan = self
+            .plan
+            .take()
+            .unwrap_or_else(|| CostToGo::plan(obs, &self.config));
+        let c = &self.config;
+        let now = obs.free_space.clearance([obs.pose.x, obs.pose.z]) - obs.radius;
+        let limit = c.hard_clearance.min(now - 0.02);
+        let mut best = (f32::INFINITY, 0.0);
+        for i in 0..c.candidates {
+            let t = i as f32 / (c.candidates - 1).max(1) as f32;
+            let target = -c.fan + 2.0 * c.fan * t;
+            let cost = self.rollout_cost(obs, &plan, target, limit);
+            if cost < best.0 {
+                best = (cost, target);
+            }
+        }
+        self.plan = Some(plan);
+        best.1
+    }
+}
+
+impl Policy for Expert {
+    fn decide(&mut self, obs: &Observation) -> Command {
+        let target = self.target_heading(obs);
+        self.last_target = Some(target);
+        // Where the heading settles if the current turn is released now (first-order lag).
+        let settle = obs.pose.heading + obs.yaw_rate * obs.response_s;
+        let error = target - settle;
+        if error > self.config.deadband {
+            Command::Left
+        } else if error < -self.config.deadband {
+            Command::Right
+        } else {
+            Command::Straight
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::{FreeSpace, Pose};
+
+    /// Side walls at z = ±4 and one pole of radius 0.3 m at (x 3, z `z`).
+    struct Pole {
+        z: f32,
+    }
+
+    impl FreeSpace for Pole {
+        fn clearance(&self, at: [f32; 2]) -> f32 {
+            let pole = (at[0] - 3.0).hypot(at[1] - self.z) - 0.3;
+            pole.min(4.0 - at[1].abs()).max(0.0)
+        }
+    }
+
+    fn observe(free_space: &dyn FreeSpace, heading: f32) -> Observation<'_> {
+        Observation {
+            time_s: 0.0,
+            pose: Pose {
+                x: 0.0,
+                z: 0.0,
+                heading,
+            },
+            yaw_rate: 0.0,
+            speed: 1.5,
+            max_yaw_rate: 1.0,
+            response_s: 0.15,
+            radius: 0.2,
+            goal_x: 24.0,
+            half_width: 4.0,
+            free_space,
+        }
+    }
+
+    #[test]
+    fn dodges_a_pole_ahead_and_holds_in_the_open() {
+        // +z is the drone's right: a pole just right of the path is passed on the left.
+        let right_of_path = Pole { z: 0.1 };
+        assert_eq!(
+            Expert::default().decide(&observe(&right_of_path, 0.0)),
+            Command::Left
+        );
+        let left_of_path = Pole { z: -0.1 };
+        assert_eq!(
+            Expert::default().decide(&observe(&left_of_path, 0.0)),
+            Command::Right
+        );
+        let far_away = Pole { z: 50.0 };
+        assert_eq!(
+            Expert::default().decide(&observe(&far_away, 0.0)),
+            Command::Straight
+        );
+        assert_eq!(
+            Expert::default().decide(&observe(&far_away, 0.5)),
+            Command::Right
+        );
+    }
+
+    #[test]
+    fn cost_to_go_falls_towards_the_goal_and_is_infinite_inside_obstacles() {
+        let free_space = Pole { z: 0.0 };
+        let obs = observe(&free_space, 0.0);
+        let plan = CostToGo::plan(&obs, &ExpertConfig::default());
+        assert!(plan.at(10.0, 0.0) < plan.at(5.0, 0.0));
+        assert!(
+            plan.at(3.0, 0.0).is_infinite(),
+            "the pole's centre is impassable"
+        );
+        assert!(plan.at(23.0, 0.0) < 1.5);
+    }
+}

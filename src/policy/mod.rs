@@ -1,0 +1,85 @@
+//! Policies, free of any engine: an [`Observation`] goes in, a [`Command`] comes out.
+//!
+//! Nothing here imports Bevy or a learning framework, so a policy can be unit-tested,
+//! trained or replayed on its own. The engine side (`systems::policy`) builds the
+//! observation at each 15 Hz decision tick and applies the command.
+
+pub mod expert;
+pub mod straight;
+
+use serde::{Deserialize, Serialize};
+
+/// One of the three incremental heading commands of the thesis. Left and Right turn the
+/// heading at the drone's yaw rate for as long as they are held; Straight holds it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Command {
+    /// Turn left (heading increases, towards −z).
+    Left,
+    /// Hold the heading.
+    #[default]
+    Straight,
+    /// Turn right (heading decreases, towards +z).
+    Right,
+}
+
+impl Command {
+    /// All commands in label order (left, straight, right), as datasets one-hot them.
+    pub const ALL: [Command; 3] = [Command::Left, Command::Straight, Command::Right];
+
+    /// +1 for Left, 0 for Straight, −1 for Right: the sign of the yaw rate it asks for.
+    pub fn yaw_sign(self) -> f32 {
+        match self {
+            Command::Left => 1.0,
+            Command::Straight => 0.0,
+            Command::Right => -1.0,
+        }
+    }
+}
+
+/// The drone's pose in the floor plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Position along the map, metres.
+    pub x: f32,
+    /// Position across the map, metres.
+    pub z: f32,
+    /// Heading, radians: 0 faces +x (the goal), positive is left of that.
+    pub heading: f32,
+}
+
+/// Privileged access to the true geometry, for scripted experts only.
+pub trait FreeSpace {
+    /// Distance from the point (x, z, metres) at flight altitude to the nearest obstacle or
+    /// wall surface, metres; 0 inside one.
+    fn clearance(&self, at: [f32; 2]) -> f32;
+}
+
+/// What a policy may look at when it decides.
+pub struct Observation<'a> {
+    /// Simulated time since the episode began, seconds.
+    pub time_s: f64,
+    /// Where the drone is.
+    pub pose: Pose,
+    /// Current yaw rate, radians per second (positive = turning left).
+    pub yaw_rate: f32,
+    /// Forward speed, metres per second.
+    pub speed: f32,
+    /// Yaw rate while Left or Right is held, radians per second.
+    pub max_yaw_rate: f32,
+    /// Time constant of the yaw-rate lag, seconds.
+    pub response_s: f32,
+    /// The drone's body radius, metres.
+    pub radius: f32,
+    /// Goal line position along x, metres.
+    pub goal_x: f32,
+    /// The side walls stand at z = ±half_width, metres.
+    pub half_width: f32,
+    /// The true geometry. Vision policies must not use it.
+    pub free_space: &'a dyn FreeSpace,
+}
+
+/// A decision rule called once per decision tick (15 Hz of simulated time).
+pub trait Policy: Send + Sync {
+    /// Chooses the command to hold until the next tick.
+    fn decide(&mut self, observation: &Observation) -> Command;
+}

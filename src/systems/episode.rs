@@ -1,0 +1,100 @@
+//! The episode rules, judged after every physics step on the true geometry: clearance below
+//! 0.05 m fails, crossing the goal line succeeds, running out of time is a timeout.
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+
+use crate::SimSystems;
+use crate::components::drone::{Drone, HeadingCommand, heading};
+use crate::components::episode::{
+    Episode, FAILURE_CLEARANCE_M, Outcome, SimClock, TrajectoryPoint,
+};
+use crate::components::scene::Scene;
+
+pub(crate) fn plugin(app: &mut App) {
+    app.init_resource::<Episode>().add_systems(
+        FixedUpdate,
+        (
+            judge_episode.in_set(SimSystems::Judge).run_if(running),
+            record_trajectory.in_set(SimSystems::Record),
+        ),
+    );
+}
+
+/// Run condition: the episode has no outcome yet.
+pub fn running(episode: Res<Episode>) -> bool {
+    episode.is_running()
+}
+
+/// Distance from a sphere of `radius` at `centre` to the nearest fixed collider, metres;
+/// negative when the centre is inside one.
+pub fn clearance(context: &RapierContext, centre: Vec3, radius: f32) -> f32 {
+    match context.project_point(centre, f32::MAX, true, QueryFilter::only_fixed()) {
+        Some((_, p)) if p.is_inside => -radius,
+        Some((_, p)) => centre.distance(p.point) - radius,
+        None => f32::INFINITY,
+    }
+}
+
+/// Advances the clock and applies the rules to the drone's new pose.
+pub fn judge_episode(
+    rapier: ReadRapierContext,
+    scene: Res<Scene>,
+    mut clock: ResMut<SimClock>,
+    mut episode: ResMut<Episode>,
+    mut drones: Query<(&Drone, &Transform, &mut Velocity)>,
+) {
+    clock.step += 1;
+    episode.time_s = clock.time_s();
+    let Ok(context) = rapier.single() else {
+        return;
+    };
+    for (drone, transform, mut velocity) in &mut drones {
+        let position = transform.translation;
+        let gap = clearance(&context, position, drone.radius);
+        episode.min_clearance = episode.min_clearance.min(gap);
+        episode.farthest_x = episode.farthest_x.max(position.x);
+        let outcome = if gap < FAILURE_CLEARANCE_M {
+            Some(Outcome::Collision)
+        } else if position.x >= scene.length {
+            Some(Outcome::Success)
+        } else if episode.time_s >= scene.timeout_s as f64 {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        };
+        if outcome.is_some() {
+            episode.outcome = outcome;
+            *velocity = Velocity::zero();
+        }
+    }
+}
+
+/// Samples the trajectory at each decision tick, and once more where the episode ended.
+pub fn record_trajectory(
+    clock: Res<SimClock>,
+    mut episode: ResMut<Episode>,
+    drones: Query<(&Transform, &HeadingCommand), With<Drone>>,
+) {
+    let wanted = if episode.is_running() {
+        clock.is_decision_tick()
+    } else {
+        episode
+            .trajectory
+            .last()
+            .is_none_or(|p| p.t < episode.time_s)
+    };
+    if !wanted {
+        return;
+    }
+    for (transform, command) in &drones {
+        let point = TrajectoryPoint {
+            t: clock.time_s(),
+            x: transform.translation.x,
+            z: transform.translation.z,
+            heading: heading(transform),
+            command: command.0,
+        };
+        episode.trajectory.push(point);
+    }
+}

@@ -1,0 +1,94 @@
+//! The policy loop: at each 15 Hz decision tick every drone's [`Pilot`] reads an
+//! [`Observation`] and its [`Command`] becomes the drone's [`HeadingCommand`].
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+
+use crate::SimSystems;
+use crate::components::drone::{Drone, HeadingCommand, heading};
+use crate::components::episode::SimClock;
+use crate::components::policy::{Pilot, PolicyRegistry};
+use crate::components::scene::Scene;
+use crate::policy::expert::Expert;
+use crate::policy::straight::Straight;
+use crate::policy::{Command, FreeSpace, Observation, Pose};
+
+pub(crate) fn plugin(app: &mut App) {
+    app.init_resource::<PolicyRegistry>()
+        .add_plugins(BuiltinPoliciesPlugin)
+        .add_systems(
+            FixedUpdate,
+            decide_heading
+                .in_set(SimSystems::Decide)
+                .run_if(crate::systems::episode::running),
+        );
+}
+
+/// Registers the policies that ship with kestrel: `expert` and `straight`.
+pub struct BuiltinPoliciesPlugin;
+
+impl Plugin for BuiltinPoliciesPlugin {
+    fn build(&self, app: &mut App) {
+        let mut registry = app.world_mut().get_resource_or_init::<PolicyRegistry>();
+        registry.register(
+            "expert",
+            "privileged scripted expert: probes the true geometry, steers to the freest heading",
+            |_| Ok(Box::new(Expert::default())),
+        );
+        registry.register("straight", "always straight: the floor to beat", |_| {
+            Ok(Box::new(Straight))
+        });
+    }
+}
+
+/// The true geometry as seen by rapier scene queries, at flight altitude.
+struct RapierFreeSpace<'a, 'w> {
+    context: &'a RapierContext<'w>,
+    altitude: f32,
+}
+
+impl FreeSpace for RapierFreeSpace<'_, '_> {
+    fn clearance(&self, at: [f32; 2]) -> f32 {
+        let point = Vec3::new(at[0], self.altitude, at[1]);
+        crate::systems::episode::clearance(self.context, point, 0.0).max(0.0)
+    }
+}
+
+/// Asks each drone's policy for a command on decision ticks.
+pub fn decide_heading(
+    clock: Res<SimClock>,
+    scene: Res<Scene>,
+    rapier: ReadRapierContext,
+    mut drones: Query<(&Drone, &Transform, &mut Pilot, &mut HeadingCommand)>,
+) {
+    if !clock.is_decision_tick() {
+        return;
+    }
+    let Ok(context) = rapier.single() else {
+        return;
+    };
+    let free_space = RapierFreeSpace {
+        context: &context,
+        altitude: scene.altitude,
+    };
+    for (drone, transform, mut pilot, mut command) in &mut drones {
+        let observation = Observation {
+            time_s: clock.time_s(),
+            pose: Pose {
+                x: transform.translation.x,
+                z: transform.translation.z,
+                heading: heading(transform),
+            },
+            yaw_rate: drone.yaw_rate,
+            speed: drone.speed,
+            max_yaw_rate: drone.max_yaw_rate,
+            response_s: drone.response_s,
+            radius: drone.radius,
+            goal_x: scene.length,
+            half_width: 0.5 * scene.width,
+            free_space: &free_space,
+        };
+        let chosen: Command = pilot.0.decide(&observation);
+        command.0 = chosen;
+    }
+}

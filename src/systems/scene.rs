@@ -1,0 +1,103 @@
+//! Spawns the loaded [`Scene`] as entities: side walls, obstacles and the drone, each with a
+//! rapier collider and a `Name`.
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::components::drone::{Drone, forward};
+use crate::components::episode::EpisodeSeed;
+use crate::components::scene::{Obstacle, ObstacleIndex, Scene, Wall};
+
+pub(crate) fn plugin(app: &mut App) {
+    app.init_resource::<EpisodeSeed>()
+        .add_systems(Startup, spawn_scene);
+}
+
+/// Wall thickness, metres; walls are solid, so only their inner faces matter.
+const WALL_THICKNESS: f32 = 0.2;
+/// Walls start this far behind the start line and end this far past the goal, metres.
+const WALL_OVERHANG: f32 = 3.0;
+
+/// The drone's start in the floor plane for one episode: the scene's start plus seeded jitter.
+/// Returns (x, z, heading) in metres and radians.
+pub fn start_pose(scene: &Scene, seed: u64) -> (f32, f32, f32) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let s = &scene.start;
+    let dz = if s.jitter_z > 0.0 {
+        rng.random_range(-s.jitter_z..=s.jitter_z)
+    } else {
+        0.0
+    };
+    let dyaw = if s.jitter_yaw_deg > 0.0 {
+        rng.random_range(-s.jitter_yaw_deg..=s.jitter_yaw_deg)
+    } else {
+        0.0
+    };
+    (s.x, s.z + dz, (s.yaw_deg + dyaw).to_radians())
+}
+
+/// Spawns walls, obstacles and the drone of the scene resource.
+pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeSeed>) {
+    let x0 = scene.start.x.min(0.0) - WALL_OVERHANG;
+    let x1 = scene.length + WALL_OVERHANG;
+    let wall_height = scene.altitude * 2.0 + 1.0;
+    for (name, side) in [("wall_left", -1.0), ("wall_right", 1.0)] {
+        let z = side * (0.5 * scene.width + 0.5 * WALL_THICKNESS);
+        commands.spawn((
+            Name::new(name),
+            Wall,
+            RigidBody::Fixed,
+            Collider::cuboid(0.5 * (x1 - x0), 0.5 * wall_height, 0.5 * WALL_THICKNESS),
+            Transform::from_xyz(0.5 * (x0 + x1), 0.5 * wall_height, z),
+        ));
+    }
+    for (i, obstacle) in scene.layout.iter().enumerate() {
+        let (kind, collider, transform) = match *obstacle {
+            Obstacle::Cylinder {
+                x,
+                z,
+                radius,
+                height,
+                ..
+            } => (
+                "cylinder",
+                Collider::cylinder(0.5 * height, radius),
+                Transform::from_xyz(x, 0.5 * height, z),
+            ),
+            Obstacle::Box {
+                x,
+                z,
+                size_x,
+                size_z,
+                yaw_deg,
+                height,
+                ..
+            } => (
+                "box",
+                Collider::cuboid(0.5 * size_x, 0.5 * height, 0.5 * size_z),
+                Transform::from_xyz(x, 0.5 * height, z)
+                    .with_rotation(Quat::from_rotation_y(yaw_deg.to_radians())),
+            ),
+        };
+        commands.spawn((
+            Name::new(format!("obstacle_{i}_{kind}")),
+            ObstacleIndex(i),
+            RigidBody::Fixed,
+            collider,
+            transform,
+        ));
+    }
+    let (x, z, yaw) = start_pose(&scene, seed.0);
+    let drone = Drone::new(&scene.drone);
+    let f = forward(yaw);
+    commands.spawn((
+        Name::new("drone"),
+        RigidBody::KinematicVelocityBased,
+        Collider::ball(drone.radius),
+        Velocity::linear(Vec3::new(f.x, 0.0, f.y) * drone.speed),
+        Transform::from_xyz(x, scene.altitude, z).with_rotation(Quat::from_rotation_y(yaw)),
+        drone,
+    ));
+}

@@ -1,0 +1,366 @@
+//! Headless trials: one episode per (policy, map, trial) on `MinimalPlugins`, time stepped
+//! by hand, optionally in parallel; results written as they finish and summarised like the
+//! thesis's Tables 7 and 8.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, mpsc};
+use std::time::Duration;
+
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use serde::{Deserialize, Serialize};
+
+use crate::SimPlugin;
+use crate::components::drone::Drone;
+use crate::components::episode::{Episode, EpisodeSeed, Outcome, TrajectoryPoint};
+use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
+use crate::components::scene::Scene;
+
+/// Physics steps run per `App::update` in headless trials: one simulated second at 60 Hz.
+/// Steps after an episode ends are no-ops, so this only trades latency for overhead.
+pub const STEPS_PER_UPDATE: u32 = 60;
+
+/// Adds plugins (user policies, say) to every trial app.
+pub type AppExtension = dyn Fn(&mut App) + Send + Sync;
+
+/// Builds the headless app of one episode: the scene spawned, the drone's start jittered by
+/// `seed`, no policy attached yet. Each `update` runs [`STEPS_PER_UPDATE`] physics steps.
+pub fn trial_app(scene: &Scene, seed: u64, extend: &AppExtension) -> App {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, SimPlugin::default()))
+        .insert_resource(scene.clone())
+        .insert_resource(EpisodeSeed(seed))
+        .insert_resource(TimeUpdateStrategy::FixedTimesteps(STEPS_PER_UPDATE));
+    extend(&mut app);
+    // One update is one simulated second; the default 250 ms cap would drop steps.
+    app.world_mut()
+        .resource_mut::<Time<Virtual>>()
+        .set_max_delta(Duration::from_secs(3600));
+    app.finish();
+    app.cleanup();
+    // Runs Startup (spawns the scene) and no fixed step yet.
+    app.update();
+    app
+}
+
+/// Puts `policy` in charge of the app's drone.
+pub fn attach_pilot(app: &mut App, policy: Box<dyn crate::policy::Policy>) {
+    let world = app.world_mut();
+    let drone = world
+        .query_filtered::<Entity, With<Drone>>()
+        .single(world)
+        .expect("a trial app spawns exactly one drone");
+    world.entity_mut(drone).insert(Pilot(policy));
+}
+
+/// Steps the app until the episode has an outcome; the scene's timeout bounds the loop.
+pub fn run_episode(app: &mut App) -> Episode {
+    while app.world().resource::<Episode>().is_running() {
+        app.update();
+    }
+    app.world().resource::<Episode>().clone()
+}
+
+/// One trial to run.
+#[derive(Debug, Clone)]
+pub struct TrialSpec {
+    /// The map.
+    pub scene: Arc<Scene>,
+    /// Trial number on this map, from 0.
+    pub trial: u32,
+    /// Seed of the start jitter.
+    pub seed: u64,
+    /// `NAME[:ARG]` as given to `--policy`.
+    pub policy: String,
+}
+
+/// What one trial produced: the thesis's per-trial measures and the 15 Hz trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialResult {
+    /// Scene name.
+    pub map: String,
+    /// Trial number on this map, from 0.
+    pub trial: u32,
+    /// Seed of the start jitter.
+    pub seed: u64,
+    /// `NAME[:ARG]` of the policy.
+    pub policy: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Farthest point reached along the map, metres (clamped to 0 – map length).
+    pub farthest_x: f32,
+    /// Simulated duration, seconds.
+    pub time_s: f64,
+    /// Smallest clearance to any obstacle or wall, metres.
+    pub min_clearance: f32,
+    /// Pose and command at every decision tick, then at the end.
+    pub trajectory: Vec<TrajectoryPoint>,
+}
+
+/// Why a trial produced no result.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The policy could not be built.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+}
+
+/// Runs one trial to its end.
+pub fn run_trial(spec: &TrialSpec, extend: &AppExtension) -> Result<TrialResult, TrialError> {
+    let mut app = trial_app(&spec.scene, spec.seed, extend);
+    let policy = app
+        .world()
+        .resource::<PolicyRegistry>()
+        .create(&spec.policy)?;
+    attach_pilot(&mut app, policy);
+    let episode = run_episode(&mut app);
+    Ok(TrialResult {
+        map: spec.scene.name.clone(),
+        trial: spec.trial,
+        seed: spec.seed,
+        policy: spec.policy.clone(),
+        outcome: episode
+            .outcome
+            .expect("run_episode returns only ended episodes"),
+        farthest_x: episode.farthest_x.clamp(0.0, spec.scene.length),
+        time_s: episode.time_s,
+        min_clearance: episode.min_clearance,
+        trajectory: episode.trajectory,
+    })
+}
+
+/// Runs every spec on `jobs` threads, each trial in its own app, and calls `on_done` on the
+/// calling thread as each finishes. Returns results in the order of `specs`; they do not
+/// depend on `jobs`.
+pub fn run_trials(
+    specs: &[TrialSpec],
+    jobs: usize,
+    extend: &AppExtension,
+    mut on_done: impl FnMut(&TrialSpec, &Result<TrialResult, TrialError>),
+) -> Vec<Result<TrialResult, TrialError>> {
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel();
+    let mut slots: Vec<Option<Result<TrialResult, TrialError>>> =
+        specs.iter().map(|_| None).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, specs.len().max(1)) {
+            let tx = tx.clone();
+            let next = &next;
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(spec) = specs.get(i) else { break };
+                    if tx.send((i, run_trial(spec, extend))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for (i, result) in rx {
+            on_done(&specs[i], &result);
+            slots[i] = Some(result);
+        }
+    });
+    slots
+        .into_iter()
+        .map(|r| r.expect("every spec is run exactly once"))
+        .collect()
+}
+
+/// The trials of one suite: every policy on every map, `trials` each, seeds `seed..`.
+/// Trial i uses seed `seed + i` on every map and for every policy, so policies are compared
+/// from the same starts.
+pub fn suite(scenes: &[Arc<Scene>], policies: &[String], trials: u32, seed: u64) -> Vec<TrialSpec> {
+    let mut specs = Vec::new();
+    for policy in policies {
+        for scene in scenes {
+            for trial in 0..trials {
+                specs.push(TrialSpec {
+                    scene: scene.clone(),
+                    trial,
+                    seed: seed.wrapping_add(trial as u64),
+                    policy: policy.clone(),
+                });
+            }
+        }
+    }
+    specs
+}
+
+/// File-system-safe form of a policy spec such as `3dcnn:runs/a`.
+fn file_stem(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Writes one trial as `DIR/trials/<policy>__<map>__<trial>.json`.
+pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<PathBuf> {
+    let folder = dir.join("trials");
+    std::fs::create_dir_all(&folder)?;
+    let path = folder.join(format!(
+        "{}__{}__{:03}.json",
+        file_stem(&result.policy),
+        file_stem(&result.map),
+        result.trial
+    ));
+    let json = serde_json::to_string(result).map_err(std::io::Error::other)?;
+    std::fs::write(&path, json)?;
+    Ok(path)
+}
+
+/// One row per trial, without the trajectory: `DIR/trials.csv`.
+pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<()> {
+    let mut csv =
+        String::from("policy,map,trial,seed,outcome,farthest_x_m,time_s,min_clearance_m\n");
+    for r in results {
+        writeln!(
+            csv,
+            "{},{},{},{},{},{:.3},{:.4},{:.4}",
+            r.policy,
+            r.map,
+            r.trial,
+            r.seed,
+            r.outcome.as_str(),
+            r.farthest_x,
+            r.time_s,
+            r.min_clearance
+        )
+        .expect("writing to a String cannot fail");
+    }
+    std::fs::write(dir.join("trials.csv"), csv)
+}
+
+/// Success counts and farthest points of one policy on one map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// Trials that reached the goal.
+    pub successes: usize,
+    /// Trials that ended in a collision.
+    pub collisions: usize,
+    /// Trials that timed out.
+    pub timeouts: usize,
+    /// Mean farthest point, metres.
+    pub mean_farthest_x: f32,
+}
+
+impl Cell {
+    /// Trials in the cell.
+    pub fn trials(&self) -> usize {
+        self.successes + self.collisions + self.timeouts
+    }
+
+    /// Successes over trials, 0–1.
+    pub fn success_rate(&self) -> f64 {
+        self.successes as f64 / self.trials().max(1) as f64
+    }
+}
+
+/// Policy × map table of a suite, in first-seen order of policies and maps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Row labels.
+    pub policies: Vec<String>,
+    /// Column labels.
+    pub maps: Vec<String>,
+    /// `cells[policy][map]`; `None` where no trial of that pair finished.
+    pub cells: Vec<Vec<Option<Cell>>>,
+}
+
+impl Summary {
+    /// Tallies finished trials.
+    pub fn new(results: &[TrialResult]) -> Self {
+        let mut policies: Vec<String> = Vec::new();
+        let mut maps: Vec<String> = Vec::new();
+        for r in results {
+            if !policies.contains(&r.policy) {
+                policies.push(r.policy.clone());
+            }
+            if !maps.contains(&r.map) {
+                maps.push(r.map.clone());
+            }
+        }
+        let cells = policies
+            .iter()
+            .map(|p| {
+                maps.iter()
+                    .map(|m| {
+                        let rs: Vec<_> = results
+                            .iter()
+                            .filter(|r| &r.policy == p && &r.map == m)
+                            .collect();
+                        let count = |o| rs.iter().filter(|r| r.outcome == o).count();
+                        (!rs.is_empty()).then(|| Cell {
+                            successes: count(Outcome::Success),
+                            collisions: count(Outcome::Collision),
+                            timeouts: count(Outcome::Timeout),
+                            mean_farthest_x: rs.iter().map(|r| r.farthest_x).sum::<f32>()
+                                / rs.len() as f32,
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            policies,
+            maps,
+            cells,
+        }
+    }
+
+    /// The two tables as Markdown: success rate (Table 7) and mean farthest point (Table 8).
+    pub fn to_markdown(&self) -> String {
+        let mut out = String::new();
+        let header = |out: &mut String, title: &str| {
+            writeln!(out, "{title}\n").ok();
+            write!(out, "| policy |").ok();
+            for m in &self.maps {
+                write!(out, " {m} |").ok();
+            }
+            write!(out, "\n|---|").ok();
+            for _ in &self.maps {
+                write!(out, "---:|").ok();
+            }
+            writeln!(out).ok();
+        };
+        let table = |out: &mut String, title: &str, cell: &dyn Fn(&Cell) -> String| {
+            header(out, title);
+            for (p, row) in self.policies.iter().zip(&self.cells) {
+                write!(out, "| {p} |").ok();
+                for c in row {
+                    let text = c.as_ref().map_or_else(|| "–".to_owned(), cell);
+                    write!(out, " {text} |").ok();
+                }
+                writeln!(out).ok();
+            }
+            writeln!(out).ok();
+        };
+        table(
+            &mut out,
+            "Success rate (thesis Table 7): successes / trials",
+            &|c| {
+                format!(
+                    "{:.0}% ({}/{})",
+                    100.0 * c.success_rate(),
+                    c.successes,
+                    c.trials()
+                )
+            },
+        );
+        table(
+            &mut out,
+            "Mean farthest point along x, m (thesis Table 8)",
+            &|c| format!("{:.2}", c.mean_farthest_x),
+        );
+        out
+    }
+}

@@ -1,0 +1,135 @@
+//! The `trials` binary as a user runs it: help, results folder, tables, and clean errors.
+
+use std::process::Command;
+
+fn trials() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_trials"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("kestrel-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn help_lists_maps_trials_seed_policy_and_output() {
+    let out = trials().arg("--help").output().expect("trials runs");
+    let help = String::from_utf8_lossy(&out.stdout);
+    for word in [
+        "--map",
+        "--trials",
+        "--seed",
+        "--policy",
+        "--out",
+        "--jobs",
+        "--headless",
+        "expert",
+        "straight",
+        "test_1.ron",
+    ] {
+        assert!(help.contains(word), "--help lacks {word}:\n{help}");
+    }
+}
+
+#[test]
+fn a_run_prints_both_tables_and_writes_per_trial_results() {
+    let dir = temp_dir("run");
+    let out = trials()
+        .args([
+            "--headless",
+            "--map",
+            "scenes/test_1.ron",
+            "--trials",
+            "2",
+            "--policy",
+            "straight",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .expect("trials runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("Table 7") && stdout.contains("Table 8"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| expert | 100% (2/2) |"),
+        "expert row beside the others: {stdout}"
+    );
+    assert!(stdout.contains("| straight | 0% (0/2) |"), "{stdout}");
+    let csv = std::fs::read_to_string(dir.join("trials.csv")).expect("trials.csv");
+    assert_eq!(
+        csv.lines().count(),
+        1 + 4,
+        "header + 2 policies × 2 trials:\n{csv}"
+    );
+    let json =
+        std::fs::read_to_string(dir.join("trials/straight__test_1__001.json")).expect("json");
+    for key in [
+        "\"map\"",
+        "\"seed\"",
+        "\"policy\"",
+        "\"outcome\"",
+        "\"farthest_x\"",
+        "\"time_s\"",
+        "\"min_clearance\"",
+        "\"trajectory\"",
+    ] {
+        assert!(json.contains(key), "{key} missing");
+    }
+    // The folder now holds results: a second run must not overwrite them.
+    let again = trials()
+        .args(["--map", "scenes/test_1.ron", "--trials", "1", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("not empty"));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("trials.csv")).expect("kept"),
+        csv
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_malformed_scene_is_one_clear_error() {
+    let dir = temp_dir("bad");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("bad.ron");
+    std::fs::write(
+        &bad,
+        "(\n  name: \"bad\",\n  obstacles: [Cylinder(x: 1.0 z: 2.0, radius: 0.3)],\n)",
+    )
+    .expect("write");
+    let out = trials()
+        .arg("--map")
+        .arg(&bad)
+        .args(["--out"])
+        .arg(dir.join("out"))
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains(&format!("{}:3:", bad.display())),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        !dir.join("out").exists(),
+        "nothing is written for a bad scene"
+    );
+    let out = trials().args(["--policy", "nope"]).output().expect("runs");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown policy `nope`"));
+    std::fs::remove_dir_all(&dir).ok();
+}

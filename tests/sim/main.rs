@@ -1,0 +1,9 @@
+//! Integration tests of the headless simulator, in one binary (each test binary links Bevy).
+
+mod common;
+
+mod cli;
+mod episode;
+mod heading;
+mod policies;
+mod scene;
