@@ -6,6 +6,7 @@
 
 pub mod components;
 pub mod policy;
+pub mod render;
 pub mod systems;
 pub mod trials;
 

@@ -13,10 +13,13 @@ use bevy::time::TimeUpdateStrategy;
 use serde::{Deserialize, Serialize};
 
 use crate::SimPlugin;
+use crate::components::camera::CameraConfig;
 use crate::components::drone::Drone;
 use crate::components::episode::{Episode, EpisodeSeed, Outcome, TrajectoryPoint};
 use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
 use crate::components::scene::Scene;
+use crate::render::RendererKind;
+use crate::systems::camera::CameraPlugin;
 
 /// Physics steps run per `App::update` in headless trials: one simulated second at 60 Hz.
 /// Steps after an episode ends are no-ops, so this only trades latency for overhead.
@@ -25,14 +28,33 @@ pub const STEPS_PER_UPDATE: u32 = 60;
 /// Adds plugins (user policies, say) to every trial app.
 pub type AppExtension = dyn Fn(&mut App) + Send + Sync;
 
+/// How trials see: the drone camera's renderer, and whether frames are dumped.
+#[derive(Debug, Clone, Default)]
+pub struct TrialOptions {
+    /// Renderer of the drone camera; `None` flies without a camera (faster, for policies
+    /// that do not look).
+    pub renderer: Option<RendererKind>,
+    /// When set, each trial writes its frames and a contact sheet to
+    /// `DIR/<policy>__<map>__<trial>/`.
+    pub dump_frames: Option<PathBuf>,
+}
+
 /// Builds the headless app of one episode: the scene spawned, the drone's start jittered by
 /// `seed`, no policy attached yet. Each `update` runs [`STEPS_PER_UPDATE`] physics steps.
-pub fn trial_app(scene: &Scene, seed: u64, extend: &AppExtension) -> App {
+pub fn trial_app(
+    scene: &Scene,
+    seed: u64,
+    camera: Option<CameraConfig>,
+    extend: &AppExtension,
+) -> App {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, SimPlugin::default()))
         .insert_resource(scene.clone())
         .insert_resource(EpisodeSeed(seed))
         .insert_resource(TimeUpdateStrategy::FixedTimesteps(STEPS_PER_UPDATE));
+    if let Some(config) = camera {
+        app.insert_resource(config).add_plugins(CameraPlugin);
+    }
     extend(&mut app);
     // One update is one simulated second; the default 250 ms cap would drop steps.
     app.world_mut()
@@ -76,6 +98,17 @@ pub struct TrialSpec {
     pub policy: String,
 }
 
+impl TrialSpec {
+    /// File-system-safe `<policy>__<map>__<trial>`, naming the trial's files.
+    pub fn stem(&self) -> String {
+        trial_stem(&self.policy, &self.scene.name, self.trial)
+    }
+}
+
+fn trial_stem(policy: &str, map: &str, trial: u32) -> String {
+    format!("{}__{}__{trial:03}", file_stem(policy), file_stem(map))
+}
+
 /// What one trial produced: the thesis's per-trial measures and the 15 Hz trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialResult {
@@ -87,6 +120,8 @@ pub struct TrialResult {
     pub seed: u64,
     /// `NAME[:ARG]` of the policy.
     pub policy: String,
+    /// Renderer of the drone camera, if it had one.
+    pub renderer: Option<RendererKind>,
     /// How it ended.
     pub outcome: Outcome,
     /// Farthest point reached along the map, metres (clamped to 0 – map length).
@@ -108,8 +143,19 @@ pub enum TrialError {
 }
 
 /// Runs one trial to its end.
-pub fn run_trial(spec: &TrialSpec, extend: &AppExtension) -> Result<TrialResult, TrialError> {
-    let mut app = trial_app(&spec.scene, spec.seed, extend);
+pub fn run_trial(
+    spec: &TrialSpec,
+    options: &TrialOptions,
+    extend: &AppExtension,
+) -> Result<TrialResult, TrialError> {
+    let camera = options.renderer.map(|renderer| CameraConfig {
+        renderer,
+        dump_dir: options
+            .dump_frames
+            .as_ref()
+            .map(|root| root.join(spec.stem())),
+    });
+    let mut app = trial_app(&spec.scene, spec.seed, camera, extend);
     let policy = app
         .world()
         .resource::<PolicyRegistry>()
@@ -121,6 +167,7 @@ pub fn run_trial(spec: &TrialSpec, extend: &AppExtension) -> Result<TrialResult,
         trial: spec.trial,
         seed: spec.seed,
         policy: spec.policy.clone(),
+        renderer: options.renderer,
         outcome: episode
             .outcome
             .expect("run_episode returns only ended episodes"),
@@ -137,6 +184,7 @@ pub fn run_trial(spec: &TrialSpec, extend: &AppExtension) -> Result<TrialResult,
 pub fn run_trials(
     specs: &[TrialSpec],
     jobs: usize,
+    options: &TrialOptions,
     extend: &AppExtension,
     mut on_done: impl FnMut(&TrialSpec, &Result<TrialResult, TrialError>),
 ) -> Vec<Result<TrialResult, TrialError>> {
@@ -152,7 +200,7 @@ pub fn run_trials(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = specs.get(i) else { break };
-                    if tx.send((i, run_trial(spec, extend))).is_err() {
+                    if tx.send((i, run_trial(spec, options, extend))).is_err() {
                         break;
                     }
                 }
@@ -208,10 +256,8 @@ pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<Pat
     let folder = dir.join("trials");
     std::fs::create_dir_all(&folder)?;
     let path = folder.join(format!(
-        "{}__{}__{:03}.json",
-        file_stem(&result.policy),
-        file_stem(&result.map),
-        result.trial
+        "{}.json",
+        trial_stem(&result.policy, &result.map, result.trial)
     ));
     let json = serde_json::to_string(result).map_err(std::io::Error::other)?;
     std::fs::write(&path, json)?;
@@ -220,16 +266,18 @@ pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<Pat
 
 /// One row per trial, without the trajectory: `DIR/trials.csv`.
 pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<()> {
-    let mut csv =
-        String::from("policy,map,trial,seed,outcome,farthest_x_m,time_s,min_clearance_m\n");
+    let mut csv = String::from(
+        "policy,map,trial,seed,renderer,outcome,farthest_x_m,time_s,min_clearance_m\n",
+    );
     for r in results {
         writeln!(
             csv,
-            "{},{},{},{},{},{:.3},{:.4},{:.4}",
+            "{},{},{},{},{},{},{:.3},{:.4},{:.4}",
             r.policy,
             r.map,
             r.trial,
             r.seed,
+            r.renderer.map_or("none", RendererKind::as_str),
             r.outcome.as_str(),
             r.farthest_x,
             r.time_s,

@@ -1,17 +1,21 @@
 //! `bench`: headless simulation speed, in simulated seconds per wall-clock second on one
-//! core (one trial at a time, single-threaded schedule). Results go in BENCHMARKS.md.
+//! core (one trial at a time, single-threaded schedule), with and without the camera, and
+//! the CPU renderer's frame rate. Results go in BENCHMARKS.md.
 
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
+use bevy::math::Vec3;
 use kestrel::components::scene::Scene;
-use kestrel::trials::{self, TrialResult};
+use kestrel::render::cpu::CpuRenderer;
+use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
+use kestrel::trials::{self, TrialOptions, TrialResult};
 
 /// Runs `specs` one after another; returns (simulated s, wall s).
-fn time_trials(specs: &[trials::TrialSpec]) -> (f64, f64) {
+fn time_trials(specs: &[trials::TrialSpec], options: &TrialOptions) -> (f64, f64) {
     let start = Instant::now();
-    let results: Vec<TrialResult> = trials::run_trials(specs, 1, &|_| {}, |_, _| {})
+    let results: Vec<TrialResult> = trials::run_trials(specs, 1, options, &|_| {}, |_, _| {})
         .into_iter()
         .map(|r| r.expect("built-in policies build"))
         .collect();
@@ -21,32 +25,68 @@ fn time_trials(specs: &[trials::TrialSpec]) -> (f64, f64) {
 
 fn report(label: &str, (sim, wall): (f64, f64)) {
     println!(
-        "{label:<44} {sim:>9.1} sim s {wall:>8.3} wall s {:>9.0}× real time",
+        "{label:<48} {sim:>8.1} sim s {wall:>7.3} wall s {:>7.0}× real time",
         sim / wall
     );
 }
 
 fn main() -> anyhow::Result<()> {
-    println!("kestrel bench: one core, no camera, physics 60 Hz, decisions 15 Hz");
+    println!("kestrel bench: one core, physics 60 Hz, decisions and frames 15 Hz");
+    let blind = TrialOptions::default();
+    let seeing = TrialOptions {
+        renderer: Some(RendererKind::Cpu),
+        dump_frames: None,
+    };
     // The core loop alone: a 1 km empty corridor flown straight (≈ 667 s simulated).
-    let corridor = Scene::parse(
-        "(name: \"corridor\", length: 1000.0, timeout_s: 1000.0, start: (jitter_z: 0.0, jitter_yaw_deg: 0.0))",
+    let corridor = Arc::new(Scene::parse(
+        "(name: \"corridor\", length: 1000.0, timeout_s: 1000.0, \
+         start: (jitter_z: 0.0, jitter_yaw_deg: 0.0))",
         Path::new("bench:corridor"),
-    )?;
-    let straight = trials::suite(&[Arc::new(corridor)], &["straight".to_owned()], 3, 0);
+    )?);
+    let straight = trials::suite(&[corridor], &["straight".to_owned()], 3, 0);
     report(
-        "straight, empty 1 km corridor, 3 trials",
-        time_trials(&straight),
+        "straight, no camera, 1 km corridor, 3 trials",
+        time_trials(&straight, &blind),
+    );
+    report(
+        "straight, CPU camera, 1 km corridor, 3 trials",
+        time_trials(&straight, &seeing),
     );
 
-    let mut all = (0.0, 0.0);
-    for i in 1..=4 {
-        let scene = Arc::new(Scene::load(format!("scenes/test_{i}.ron"))?);
-        let specs = trials::suite(&[scene], &["expert".to_owned()], 10, 0);
-        let t = time_trials(&specs);
-        all = (all.0 + t.0, all.1 + t.1);
-        report(&format!("expert, test_{i}, 10 trials"), t);
+    let maps = (1..=4)
+        .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
+        .collect::<Result<Vec<_>, _>>()?;
+    for (label, options) in [("no camera", &blind), ("CPU camera", &seeing)] {
+        let mut all = (0.0, 0.0);
+        for scene in &maps {
+            let specs = trials::suite(std::slice::from_ref(scene), &["expert".to_owned()], 10, 0);
+            let t = time_trials(&specs, options);
+            all = (all.0 + t.0, all.1 + t.1);
+            report(&format!("expert, {label}, {}, 10 trials", scene.name), t);
+        }
+        report(&format!("expert, {label}, all 4 maps, 40 trials"), all);
     }
-    report("expert, all 4 test maps, 40 trials", all);
+
+    println!("\nCPU renderer, 160×120, one core, 97 poses along each map × 20 rounds");
+    let mut renderer = CpuRenderer::default();
+    let mut pixels = vec![0; WIDTH * HEIGHT];
+    for scene in &maps {
+        let world = RenderWorld::new(scene, 0);
+        let poses: Vec<CameraPose> = (0..97)
+            .map(|i| CameraPose {
+                position: Vec3::new(i as f32 * 0.25, scene.altitude, 0.0),
+                heading: (i as f32 * 0.7).sin() * 0.6,
+            })
+            .collect();
+        let rounds = 20;
+        let start = Instant::now();
+        for _ in 0..rounds {
+            for pose in &poses {
+                renderer.render(&world, *pose, &mut pixels);
+            }
+        }
+        let fps = (rounds * poses.len()) as f64 / start.elapsed().as_secs_f64();
+        println!("{:<48} {fps:>8.0} frames/s", scene.name);
+    }
     Ok(())
 }

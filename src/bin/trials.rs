@@ -10,8 +10,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use kestrel::components::policy::PolicyRegistry;
 use kestrel::components::scene::Scene;
+use kestrel::render::RendererKind;
 use kestrel::systems::policy::BuiltinPoliciesPlugin;
-use kestrel::trials::{self, Summary, TrialResult};
+use kestrel::trials::{self, Summary, TrialOptions, TrialResult};
 
 /// Fly policies over maps, headless, and report success rates and farthest points.
 #[derive(Parser, Debug)]
@@ -42,6 +43,22 @@ struct Args {
     /// Trials run in parallel, one per thread; results do not depend on it.
     #[arg(long, default_value_t = default_jobs())]
     jobs: usize,
+    /// Renderer of the drone camera: `cpu` (ray caster of the scene's primitives, the
+    /// headless default), `gpu` (Bevy render-to-texture; needs a build with
+    /// `--features render`) or `none` (no camera, for policies that do not look).
+    #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
+    renderer: RendererArg,
+    /// Write every camera frame as PNG, plus a contact sheet per trial, under
+    /// DIR/<policy>__<map>__<trial>/.
+    #[arg(long, value_name = "DIR")]
+    dump_frames: Option<PathBuf>,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum RendererArg {
+    Cpu,
+    Gpu,
+    None,
 }
 
 fn default_jobs() -> usize {
@@ -89,13 +106,28 @@ fn main() -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
 
+    let renderer = match args.renderer {
+        RendererArg::Cpu => Some(RendererKind::Cpu),
+        RendererArg::None => None,
+        RendererArg::Gpu => bail!(
+            "--renderer gpu: this build has no GPU renderer; trials run headless with \
+             --renderer cpu (the same shading model) or --renderer none"
+        ),
+    };
+    if renderer.is_none() && args.dump_frames.is_some() {
+        bail!("--dump-frames needs a camera: use --renderer cpu");
+    }
+    let options = TrialOptions {
+        renderer,
+        dump_frames: args.dump_frames.clone(),
+    };
     let specs = trials::suite(&scenes, &args.policies, args.trials, args.seed);
     let bar = ProgressBar::new(specs.len() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials  {elapsed} {msg}")
             .expect("the template is valid"),
     );
     let mut write_error = None;
-    let results = trials::run_trials(&specs, args.jobs, &|_| {}, |spec, result| {
+    let results = trials::run_trials(&specs, args.jobs, &options, &|_| {}, |spec, result| {
         bar.inc(1);
         match result {
             Ok(r) => {

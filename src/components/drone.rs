@@ -47,5 +47,5 @@ pub fn heading(transform: &Transform) -> f32 {
 
 /// Unit forward vector of a heading in the floor plane (world x, z).
 pub fn forward(heading: f32) -> Vec2 {
-    Vec2::new(heading.cos(), -heading.sin())
+    Vec2::from(crate::policy::forward(heading))
 }

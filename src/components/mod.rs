@@ -1,5 +1,6 @@
 //! Plain data of each feature: components, resources and the scene format.
 
+pub mod camera;
 pub mod drone;
 pub mod episode;
 pub mod policy;

@@ -43,6 +43,13 @@ pub struct Scene {
     /// Shading of the floor, the walls and the sky.
     #[serde(default)]
     pub surfaces: Surfaces,
+    /// The drone's camera.
+    #[serde(default)]
+    pub camera: CameraParams,
+    /// Seeded per-episode and per-frame variation of what the camera sees. All zero (off)
+    /// by default.
+    #[serde(default)]
+    pub randomization: Randomization,
     /// Obstacles placed by hand.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
@@ -158,6 +165,8 @@ pub struct Surfaces {
     pub floor: Surface,
     /// Both side walls.
     pub walls: Surface,
+    /// Pattern on every obstacle; each obstacle's own `shade` is its base gray level.
+    pub obstacles: Texture,
     /// Gray level of the sky, 0 (black) – 1 (white).
     #[serde(deserialize_with = "unit_interval")]
     pub sky: f32,
@@ -180,9 +189,60 @@ impl Default for Surfaces {
                     contrast: 0.15,
                 },
             },
+            obstacles: Texture::Noise {
+                scale: 0.15,
+                contrast: 0.4,
+            },
             sky: 0.9,
         }
     }
+}
+
+/// The drone's forward-looking camera: level, on the nose, pinhole projection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraParams {
+    /// Horizontal field of view, degrees; the vertical one follows from 160×120.
+    #[serde(deserialize_with = "positive")]
+    pub hfov_deg: f32,
+}
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        Self { hfov_deg: 90.0 }
+    }
+}
+
+/// Randomization half-widths: each value is drawn uniformly in ±half-width around the
+/// scene's own, from the episode seed (lighting, shades, textures) or from the episode seed
+/// and frame index (sensor effects). Zero turns a knob off.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Randomization {
+    /// Sun azimuth, degrees.
+    #[serde(deserialize_with = "non_negative")]
+    pub sun_azimuth_deg: f32,
+    /// Sun elevation, degrees.
+    #[serde(deserialize_with = "non_negative")]
+    pub sun_elevation_deg: f32,
+    /// Sun intensity, 0–1 units.
+    #[serde(deserialize_with = "non_negative")]
+    pub sun_intensity: f32,
+    /// Ambient light, 0–1 units.
+    #[serde(deserialize_with = "non_negative")]
+    pub ambient: f32,
+    /// Gray level of every surface and obstacle, each drawn on its own, 0–1 units.
+    #[serde(deserialize_with = "non_negative")]
+    pub shade: f32,
+    /// Relative change of every texture's size and contrast (0.2 = ±20 %).
+    #[serde(deserialize_with = "non_negative")]
+    pub texture: f32,
+    /// Per-frame brightness gain around 1 (0.1 = ×0.9 – ×1.1).
+    #[serde(deserialize_with = "non_negative")]
+    pub brightness: f32,
+    /// Standard deviation of per-pixel sensor noise, gray levels of 255.
+    #[serde(deserialize_with = "non_negative")]
+    pub noise: f32,
 }
 
 /// Albedo and texture of one surface.

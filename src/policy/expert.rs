@@ -8,8 +8,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::{Command, Observation, Policy};
-use crate::components::drone::forward;
+use super::{Command, Observation, Policy, forward};
 
 /// Tuning of the [`Expert`]. Defaults reach the goal on every shipped test map.
 #[derive(Debug, Clone)]
@@ -192,9 +191,9 @@ impl Expert {
         let steps = (c.horizon / c.spacing).ceil() as usize;
         for i in 1..=steps {
             heading += (target - heading).clamp(-max_turn, max_turn);
-            let f = forward(heading);
-            x += f.x * c.spacing;
-            z += f.y * c.spacing;
+            let [fx, fz] = forward(heading);
+            x += fx * c.spacing;
+            z += fz * c.spacing;
             if x >= obs.goal_x {
                 // Reaching the goal sooner is better.
                 return -((steps - i) as f32) * c.spacing;
@@ -250,7 +249,7 @@ impl Policy for Expert {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{FreeSpace, Pose};
+    use crate::policy::{FrameHistory, FreeSpace, Pose};
 
     /// Side walls at z = ±4 and one pole of radius 0.3 m at (x 3, z `z`).
     struct Pole {
@@ -263,6 +262,8 @@ mod tests {
             pole.min(4.0 - at[1].abs()).max(0.0)
         }
     }
+
+    const NO_FRAMES: &FrameHistory = &FrameHistory::new();
 
     fn observe(free_space: &dyn FreeSpace, heading: f32) -> Observation<'_> {
         Observation {
@@ -280,6 +281,7 @@ mod tests {
             goal_x: 24.0,
             half_width: 4.0,
             free_space,
+            frames: NO_FRAMES,
         }
     }
 

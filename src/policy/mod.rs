@@ -9,6 +9,8 @@ pub mod straight;
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::render::{Frame, FrameHistory};
+
 /// One of the three incremental heading commands of the thesis. Left and Right turn the
 /// heading at the drone's yaw rate for as long as they are held; Straight holds it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -34,6 +36,11 @@ impl Command {
             Command::Right => -1.0,
         }
     }
+}
+
+/// Unit forward vector (x, z) of a heading in the floor plane.
+pub fn forward(heading: f32) -> [f32; 2] {
+    [heading.cos(), -heading.sin()]
 }
 
 /// The drone's pose in the floor plane.
@@ -76,6 +83,8 @@ pub struct Observation<'a> {
     pub half_width: f32,
     /// The true geometry. Vision policies must not use it.
     pub free_space: &'a dyn FreeSpace,
+    /// The camera's most recent frames, oldest first; empty when the drone has no camera.
+    pub frames: &'a FrameHistory,
 }
 
 /// A decision rule called once per decision tick (15 Hz of simulated time).

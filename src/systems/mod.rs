@@ -1,5 +1,6 @@
 //! Systems of each feature, each file with the `plugin` that registers them.
 
+pub mod camera;
 pub mod drone;
 pub mod episode;
 pub mod policy;

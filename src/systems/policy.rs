@@ -5,13 +5,14 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
 use crate::SimSystems;
+use crate::components::camera::{DroneCamera, Frames};
 use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::SimClock;
 use crate::components::policy::{Pilot, PolicyRegistry};
 use crate::components::scene::Scene;
 use crate::policy::expert::Expert;
 use crate::policy::straight::Straight;
-use crate::policy::{Command, FreeSpace, Observation, Pose};
+use crate::policy::{Command, FrameHistory, FreeSpace, Observation, Pose};
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<PolicyRegistry>()
@@ -59,7 +60,8 @@ pub fn decide_heading(
     clock: Res<SimClock>,
     scene: Res<Scene>,
     rapier: ReadRapierContext,
-    mut drones: Query<(&Drone, &Transform, &mut Pilot, &mut HeadingCommand)>,
+    mut drones: Query<(Entity, &Drone, &Transform, &mut Pilot, &mut HeadingCommand)>,
+    cameras: Query<(&ChildOf, &Frames), With<DroneCamera>>,
 ) {
     if !clock.is_decision_tick() {
         return;
@@ -71,7 +73,12 @@ pub fn decide_heading(
         context: &context,
         altitude: scene.altitude,
     };
-    for (drone, transform, mut pilot, mut command) in &mut drones {
+    const NO_FRAMES: &FrameHistory = &FrameHistory::new();
+    for (entity, drone, transform, mut pilot, mut command) in &mut drones {
+        let frames = cameras
+            .iter()
+            .find(|(parent, _)| parent.parent() == entity)
+            .map_or(NO_FRAMES, |(_, frames)| &frames.0);
         let observation = Observation {
             time_s: clock.time_s(),
             pose: Pose {
@@ -87,6 +94,7 @@ pub fn decide_heading(
             goal_x: scene.length,
             half_width: 0.5 * scene.width,
             free_space: &free_space,
+            frames,
         };
         let chosen: Command = pilot.0.decide(&observation);
         command.0 = chosen;

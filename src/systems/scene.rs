@@ -9,16 +9,12 @@ use rand_chacha::ChaCha8Rng;
 use crate::components::drone::{Drone, forward};
 use crate::components::episode::EpisodeSeed;
 use crate::components::scene::{Obstacle, ObstacleIndex, Scene, Wall};
+use crate::render;
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<EpisodeSeed>()
         .add_systems(Startup, spawn_scene);
 }
-
-/// Wall thickness, metres; walls are solid, so only their inner faces matter.
-const WALL_THICKNESS: f32 = 0.2;
-/// Walls start this far behind the start line and end this far past the goal, metres.
-const WALL_OVERHANG: f32 = 3.0;
 
 /// The drone's start in the floor plane for one episode: the scene's start plus seeded jitter.
 /// Returns (x, z, heading) in metres and radians.
@@ -40,17 +36,17 @@ pub fn start_pose(scene: &Scene, seed: u64) -> (f32, f32, f32) {
 
 /// Spawns walls, obstacles and the drone of the scene resource.
 pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeSeed>) {
-    let x0 = scene.start.x.min(0.0) - WALL_OVERHANG;
-    let x1 = scene.length + WALL_OVERHANG;
-    let wall_height = scene.altitude * 2.0 + 1.0;
-    for (name, side) in [("wall_left", -1.0), ("wall_right", 1.0)] {
-        let z = side * (0.5 * scene.width + 0.5 * WALL_THICKNESS);
+    let wall_height = render::wall_height(scene.altitude);
+    for (name, (x, z, hx, hz)) in ["wall_left", "wall_right"]
+        .into_iter()
+        .zip(render::walls(&scene))
+    {
         commands.spawn((
             Name::new(name),
             Wall,
             RigidBody::Fixed,
-            Collider::cuboid(0.5 * (x1 - x0), 0.5 * wall_height, 0.5 * WALL_THICKNESS),
-            Transform::from_xyz(0.5 * (x0 + x1), 0.5 * wall_height, z),
+            Collider::cuboid(hx, 0.5 * wall_height, hz),
+            Transform::from_xyz(x, 0.5 * wall_height, z),
         ));
     }
     for (i, obstacle) in scene.layout.iter().enumerate() {

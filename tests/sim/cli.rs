@@ -133,3 +133,41 @@ fn a_malformed_scene_is_one_clear_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown policy `nope`"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn dump_frames_writes_every_frame_and_a_contact_sheet() {
+    let dir = temp_dir("dump");
+    let out = trials()
+        .args([
+            "--map",
+            "scenes/test_1.ron",
+            "--trials",
+            "1",
+            "--policy",
+            "expert",
+            "--dump-frames",
+        ])
+        .arg(dir.join("frames"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .expect("trials runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trial = dir.join("frames/expert__test_1__000");
+    let frames = std::fs::read_dir(&trial).expect("frames folder").count() - 1;
+    let json =
+        std::fs::read_to_string(dir.join("out/trials/expert__test_1__000.json")).expect("json");
+    let samples = json.matches("\"command\"").count();
+    // One frame per decision tick; the trajectory has those plus the final sample.
+    assert_eq!(frames + 1, samples, "{frames} frames for {samples} samples");
+    assert!(json.contains("\"renderer\":\"cpu\""));
+    let sheet = std::fs::read(trial.join("contact_sheet.png")).expect("contact sheet");
+    assert_eq!(&sheet[1..4], b"PNG");
+    let frame = std::fs::read(trial.join("frame_000000.png")).expect("first frame");
+    assert_eq!(&frame[1..4], b"PNG");
+    std::fs::remove_dir_all(&dir).ok();
+}

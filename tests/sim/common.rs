@@ -23,7 +23,7 @@ pub fn shipped(name: &str) -> Scene {
 
 /// The headless trial app with `policy` flying the drone.
 pub fn test_app(scene: &Scene, seed: u64, policy: Box<dyn Policy>) -> App {
-    let mut app = trial_app(scene, seed, &|_| {});
+    let mut app = trial_app(scene, seed, None, &|_| {});
     attach_pilot(&mut app, policy);
     app
 }

@@ -4,7 +4,7 @@
 use kestrel::components::episode::Outcome;
 use kestrel::policy::Command;
 use kestrel::policy::expert::Expert;
-use kestrel::trials::{self, TrialSpec};
+use kestrel::trials::{self, TrialOptions, TrialSpec};
 use std::sync::Arc;
 
 use crate::common::{Hold, corridor, fly, shipped};
@@ -139,7 +139,7 @@ fn results_do_not_depend_on_the_number_of_jobs() {
     let policies = vec!["expert".to_owned(), "straight".to_owned()];
     let specs: Vec<TrialSpec> = trials::suite(&scenes, &policies, 3, 40);
     let run = |jobs| {
-        trials::run_trials(&specs, jobs, &|_| {}, |_, _| {})
+        trials::run_trials(&specs, jobs, &TrialOptions::default(), &|_| {}, |_, _| {})
             .into_iter()
             .map(|r| r.expect("built-in policies build"))
             .collect::<Vec<_>>()

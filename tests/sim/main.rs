@@ -2,6 +2,7 @@
 
 mod common;
 
+mod camera;
 mod cli;
 mod episode;
 mod heading;

@@ -7,7 +7,7 @@ use bevy::prelude::*;
 use kestrel::components::episode::Outcome;
 use kestrel::components::policy::PolicyRegistry;
 use kestrel::policy::{Command, Observation, Policy};
-use kestrel::trials::{self, TrialSpec};
+use kestrel::trials::{self, TrialOptions, TrialSpec};
 
 use crate::common::{corridor, fly, shipped};
 
@@ -58,7 +58,7 @@ fn a_plugin_policy_is_flown_by_name_and_unknown_names_are_listed() {
         seed: 0,
         policy: "left".to_owned(),
     };
-    let result = trials::run_trial(&spec, &|app| {
+    let result = trials::run_trial(&spec, &TrialOptions::default(), &|app| {
         app.add_plugins(AlwaysLeftPlugin);
     })
     .expect("the plugin registered `left`");
@@ -71,7 +71,7 @@ fn a_plugin_policy_is_flown_by_name_and_unknown_names_are_listed() {
         policy: "nope".to_owned(),
         ..spec
     };
-    let err = trials::run_trial(&unknown, &|_| {})
+    let err = trials::run_trial(&unknown, &TrialOptions::default(), &|_| {})
         .unwrap_err()
         .to_string();
     assert!(
@@ -86,7 +86,7 @@ fn the_expert_reaches_the_goal_on_every_shipped_test_map() {
         .map(|i| Arc::new(shipped(&format!("test_{i}.ron"))))
         .collect();
     let specs = trials::suite(&scenes, &["expert".to_owned()], 10, 0);
-    let results = trials::run_trials(&specs, 2, &|_| {}, |_, _| {});
+    let results = trials::run_trials(&specs, 2, &TrialOptions::default(), &|_| {}, |_, _| {});
     for scene in &scenes {
         let mine: Vec<_> = results
             .iter()
