@@ -87,6 +87,20 @@ fn main() -> anyhow::Result<()> {
         }
         let fps = (rounds * poses.len()) as f64 / start.elapsed().as_secs_f64();
         println!("{:<48} {fps:>8.0} frames/s", scene.name);
+        #[cfg(feature = "render")]
+        {
+            let mut gpu = kestrel::render::gpu::GpuRenderer::new(&world)?;
+            gpu.render(poses[0], &mut pixels)?;
+            let start = Instant::now();
+            for pose in &poses {
+                gpu.render(*pose, &mut pixels)?;
+            }
+            let fps = poses.len() as f64 / start.elapsed().as_secs_f64();
+            println!(
+                "{:<48} {fps:>8.1} frames/s",
+                format!("{} (GPU renderer, synchronous)", scene.name)
+            );
+        }
     }
     Ok(())
 }

@@ -109,9 +109,18 @@ fn main() -> anyhow::Result<()> {
     let renderer = match args.renderer {
         RendererArg::Cpu => Some(RendererKind::Cpu),
         RendererArg::None => None,
+        #[cfg(feature = "render")]
+        RendererArg::Gpu => {
+            // Fail here, once and clearly, rather than in every trial.
+            kestrel::render::gpu::GpuRenderer::new(&kestrel::render::RenderWorld::new(
+                &scenes[0], 0,
+            ))?;
+            Some(RendererKind::Gpu)
+        }
+        #[cfg(not(feature = "render"))]
         RendererArg::Gpu => bail!(
-            "--renderer gpu: this build has no GPU renderer; trials run headless with \
-             --renderer cpu (the same shading model) or --renderer none"
+            "--renderer gpu: this build has no GPU renderer; rebuild with `--features render` \
+             or use --renderer cpu (the same shading model)"
         ),
     };
     if renderer.is_none() && args.dump_frames.is_some() {

@@ -3,6 +3,10 @@
 //! one shading model (Lambert sun + ambient, procedural textures) every renderer implements.
 
 pub mod cpu;
+#[cfg(feature = "render")]
+pub mod gpu;
+#[cfg(feature = "render")]
+pub mod parity;
 
 use bevy::math::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -61,6 +65,8 @@ pub enum Footprint {
 /// A vertical prism standing on the floor: an obstacle or a wall.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prism {
+    /// True for obstacles, false for the side walls.
+    pub obstacle: bool,
     /// Its footprint.
     pub footprint: Footprint,
     /// Height of its top above the floor, metres.
@@ -168,6 +174,7 @@ impl RenderWorld {
                     height,
                     ..
                 } => Prism {
+                    obstacle: true,
                     footprint: Footprint::Circle {
                         centre: Vec2::new(x, z),
                         radius,
@@ -187,6 +194,7 @@ impl RenderWorld {
                 } => {
                     let yaw = yaw_deg.to_radians();
                     Prism {
+                        obstacle: true,
                         footprint: Footprint::Rect {
                             centre: Vec2::new(x, z),
                             half: Vec2::new(0.5 * size_x, 0.5 * size_z),
@@ -201,6 +209,7 @@ impl RenderWorld {
             .collect();
         for (cx, cz, hx, hz) in walls(scene) {
             prisms.push(Prism {
+                obstacle: false,
                 footprint: Footprint::Rect {
                     centre: Vec2::new(cx, cz),
                     half: Vec2::new(hx, hz),
@@ -222,6 +231,26 @@ impl RenderWorld {
             brightness: r.brightness,
             noise: r.noise,
         }
+    }
+
+    /// The same geometry drawn as silhouettes: obstacles black, everything else white, no
+    /// texture, no sun. Renderers agree on silhouettes when they agree on these images.
+    pub fn silhouette(&self) -> Self {
+        let mut world = self.clone();
+        for prism in &mut world.prisms {
+            prism.shade = if prism.obstacle { 0.0 } else { 1.0 };
+            prism.texture = Texture::Flat;
+        }
+        world.floor = Surface {
+            shade: 1.0,
+            texture: Texture::Flat,
+        };
+        world.sky = 1.0;
+        world.sun_intensity = 0.0;
+        world.ambient = 1.0;
+        world.brightness = 0.0;
+        world.noise = 0.0;
+        world
     }
 
     /// Gray level 0–1 of a lit surface point with albedo `albedo` and unit normal `normal`.

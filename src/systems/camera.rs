@@ -16,6 +16,8 @@ pub struct CameraPlugin;
 
 impl Plugin for CameraPlugin {
     fn build(&self, app: &mut App) {
+        #[cfg(feature = "render")]
+        app.insert_non_send(GpuFrames::default());
         app.init_resource::<CameraConfig>()
             .init_resource::<ContactSheet>()
             .add_systems(
@@ -25,7 +27,7 @@ impl Plugin for CameraPlugin {
             .add_systems(
                 FixedUpdate,
                 (
-                    (capture_frames, dump_frames)
+                    (capture_frames, capture_gpu_frames, dump_frames)
                         .chain()
                         .in_set(SimSystems::Sense)
                         .run_if(crate::systems::episode::running),
@@ -58,6 +60,55 @@ pub fn mount_cameras(
         ));
     }
 }
+
+/// The GPU renderer of this app's cameras, started on first use. It holds a Bevy app of
+/// its own, which cannot leave its thread.
+#[cfg(feature = "render")]
+#[derive(Default)]
+pub struct GpuFrames(Option<crate::render::gpu::GpuRenderer>);
+
+/// Renders GPU cameras on decision ticks, synchronously: each frame shows this tick's pose.
+#[cfg(feature = "render")]
+pub fn capture_gpu_frames(
+    clock: Res<SimClock>,
+    view: Res<View>,
+    seed: Res<EpisodeSeed>,
+    mut gpu: NonSendMut<GpuFrames>,
+    drones: Query<&Transform, With<Drone>>,
+    mut cameras: Query<(&DroneCamera, &ChildOf, &mut Frames)>,
+) {
+    if !clock.is_decision_tick() {
+        return;
+    }
+    for (camera, parent, mut frames) in &mut cameras {
+        let Ok(drone) = drones.get(parent.parent()) else {
+            continue;
+        };
+        if camera.renderer != RendererKind::Gpu {
+            continue;
+        }
+        let renderer = gpu.0.get_or_insert_with(|| {
+            crate::render::gpu::GpuRenderer::new(&view)
+                .expect("trials check that the GPU renderer starts before running")
+        });
+        let index = clock.step / clock.steps_per_decision as u64 - 1;
+        let mut pixels = vec![0; WIDTH * HEIGHT];
+        renderer
+            .render(camera_pose(drone, camera.offset), &mut pixels)
+            .expect("a started GPU renderer keeps returning frames");
+        apply_sensor(&view, seed.0, index, &mut pixels);
+        frames.push(Frame {
+            index,
+            time_s: clock.time_s(),
+            pixels,
+            renderer: RendererKind::Gpu,
+        });
+    }
+}
+
+/// Without the `render` feature no camera can be a GPU camera.
+#[cfg(not(feature = "render"))]
+pub fn capture_gpu_frames() {}
 
 /// Where a camera on a drone with this transform looks from.
 pub fn camera_pose(drone: &Transform, offset: f32) -> CameraPose {

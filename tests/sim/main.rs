@@ -6,5 +6,7 @@ mod camera;
 mod cli;
 mod episode;
 mod heading;
+#[cfg(feature = "render")]
+mod parity;
 mod policies;
 mod scene;
