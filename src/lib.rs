@@ -5,6 +5,7 @@
 //! `MinimalPlugins` and never links a renderer. [`trials`] runs whole episodes headless.
 
 pub mod components;
+pub mod dataset;
 pub mod policy;
 pub mod render;
 pub mod systems;

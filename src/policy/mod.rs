@@ -5,6 +5,7 @@
 //! observation at each 15 Hz decision tick and applies the command.
 
 pub mod expert;
+pub mod recorder;
 pub mod straight;
 
 use serde::{Deserialize, Serialize};

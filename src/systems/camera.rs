@@ -27,7 +27,7 @@ impl Plugin for CameraPlugin {
             .add_systems(
                 FixedUpdate,
                 (
-                    (capture_frames, capture_gpu_frames, dump_frames)
+                    (capture_frames, dump_frames)
                         .chain()
                         .in_set(SimSystems::Sense)
                         .run_if(crate::systems::episode::running),
@@ -67,48 +67,18 @@ pub fn mount_cameras(
 #[derive(Default)]
 pub struct GpuFrames(Option<crate::render::gpu::GpuRenderer>);
 
-/// Renders GPU cameras on decision ticks, synchronously: each frame shows this tick's pose.
 #[cfg(feature = "render")]
-pub fn capture_gpu_frames(
-    clock: Res<SimClock>,
-    view: Res<View>,
-    seed: Res<EpisodeSeed>,
-    mut gpu: NonSendMut<GpuFrames>,
-    drones: Query<&Transform, With<Drone>>,
-    mut cameras: Query<(&DroneCamera, &ChildOf, &mut Frames)>,
-) {
-    if !clock.is_decision_tick() {
-        return;
-    }
-    for (camera, parent, mut frames) in &mut cameras {
-        let Ok(drone) = drones.get(parent.parent()) else {
-            continue;
-        };
-        if camera.renderer != RendererKind::Gpu {
-            continue;
-        }
-        let renderer = gpu.0.get_or_insert_with(|| {
-            crate::render::gpu::GpuRenderer::new(&view)
-                .expect("trials check that the GPU renderer starts before running")
-        });
-        let index = clock.step / clock.steps_per_decision as u64 - 1;
-        let mut pixels = vec![0; WIDTH * HEIGHT];
-        renderer
-            .render(camera_pose(drone, camera.offset), &mut pixels)
+impl GpuFrames {
+    fn render(&mut self, view: &RenderWorld, pose: CameraPose, out: &mut [u8]) {
+        self.0
+            .get_or_insert_with(|| {
+                crate::render::gpu::GpuRenderer::new(view)
+                    .expect("trials check that the GPU renderer starts before running")
+            })
+            .render(pose, out)
             .expect("a started GPU renderer keeps returning frames");
-        apply_sensor(&view, seed.0, index, &mut pixels);
-        frames.push(Frame {
-            index,
-            time_s: clock.time_s(),
-            pixels,
-            renderer: RendererKind::Gpu,
-        });
     }
 }
-
-/// Without the `render` feature no camera can be a GPU camera.
-#[cfg(not(feature = "render"))]
-pub fn capture_gpu_frames() {}
 
 /// Where a camera on a drone with this transform looks from.
 pub fn camera_pose(drone: &Transform, offset: f32) -> CameraPose {
@@ -120,12 +90,14 @@ pub fn camera_pose(drone: &Transform, offset: f32) -> CameraPose {
     }
 }
 
-/// Renders every camera on decision ticks.
+/// Renders every camera on decision ticks. GPU cameras render synchronously too, so every
+/// frame shows this tick's pose.
 pub fn capture_frames(
     clock: Res<SimClock>,
     view: Res<View>,
     seed: Res<EpisodeSeed>,
-    mut renderer: Local<CpuRenderer>,
+    mut cpu: Local<CpuRenderer>,
+    #[cfg(feature = "render")] mut gpu: NonSendMut<GpuFrames>,
     drones: Query<&Transform, With<Drone>>,
     mut cameras: Query<(&DroneCamera, &ChildOf, &mut Frames)>,
 ) {
@@ -136,12 +108,16 @@ pub fn capture_frames(
         let Ok(drone) = drones.get(parent.parent()) else {
             continue;
         };
-        if camera.renderer != RendererKind::Cpu {
-            continue;
-        }
         let index = clock.step / clock.steps_per_decision as u64 - 1;
+        let pose = camera_pose(drone, camera.offset);
         let mut pixels = vec![0; WIDTH * HEIGHT];
-        renderer.render(&view, camera_pose(drone, camera.offset), &mut pixels);
+        match camera.renderer {
+            RendererKind::Cpu => cpu.render(&view, pose, &mut pixels),
+            #[cfg(feature = "render")]
+            RendererKind::Gpu => gpu.render(&view, pose, &mut pixels),
+            #[cfg(not(feature = "render"))]
+            RendererKind::Gpu => panic!("a GPU drone camera needs kestrel's `render` feature"),
+        }
         apply_sensor(&view, seed.0, index, &mut pixels);
         frames.push(Frame {
             index,

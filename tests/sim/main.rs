@@ -4,6 +4,7 @@ mod common;
 
 mod camera;
 mod cli;
+mod dataset;
 mod episode;
 mod heading;
 #[cfg(feature = "render")]

@@ -1,0 +1,502 @@
+//! Demonstration datasets: recorded 15 Hz frames with the command active at each, one folder
+//! per session and one sub-folder per episode. The format is documented in DATASET.md, so
+//! that numpy and Pillow alone can read it; this module writes and reads it.
+//!
+//! Writing is crash-safe: frames and labels are appended and flushed once per simulated
+//! second, an episode is marked complete only when it ended cleanly, and the manifest is
+//! replaced atomically. Reading keeps going past a bad episode and says which file and
+//! record was wrong.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::components::episode::Outcome;
+use crate::policy::Command;
+use crate::render::{HEIGHT, RendererKind, WIDTH};
+
+/// Bytes of one frame in `frames.u8`.
+pub const FRAME_BYTES: usize = WIDTH * HEIGHT;
+/// Frames between two flushes: one simulated second at 15 Hz.
+const FLUSH_EVERY: u64 = 15;
+/// Version of the on-disk format, in the manifest.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The header of `labels.csv`.
+pub const LABELS_HEADER: &str = "index,t,label,executed,x,z,heading";
+
+/// One row of `labels.csv`: what was recorded with one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Label {
+    /// Frame index within the episode, from 0.
+    pub index: u64,
+    /// Simulated time the frame shows, seconds.
+    pub t: f64,
+    /// The command the pilot (human or expert) chose for this frame: the training label.
+    pub label: Command,
+    /// The command actually flown (differs from `label` during a recovery perturbation).
+    pub executed: Command,
+    /// Drone position along the map, metres.
+    pub x: f32,
+    /// Drone position across the map, metres.
+    pub z: f32,
+    /// Drone heading, radians.
+    pub heading: f32,
+}
+
+/// The command's name in files.
+pub fn command_name(command: Command) -> &'static str {
+    match command {
+        Command::Left => "left",
+        Command::Straight => "straight",
+        Command::Right => "right",
+    }
+}
+
+fn parse_command(text: &str) -> Option<Command> {
+    Command::ALL.into_iter().find(|c| command_name(*c) == text)
+}
+
+/// Written beside an episode's data once it ended cleanly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    /// How the flight ended.
+    pub outcome: Outcome,
+    /// Frames written.
+    pub frames: u64,
+    /// Frames the camera captured while recording; equal to `frames` unless some were lost.
+    pub expected_frames: u64,
+    /// Seed of the start jitter.
+    pub seed: u64,
+    /// Seed of the generated layout, if the scene has a generator.
+    pub layout_seed: Option<u64>,
+    /// Simulated duration, seconds.
+    pub time_s: f64,
+}
+
+/// `manifest.json`: what the session recorded and how.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// Frame width, pixels.
+    pub width: usize,
+    /// Frame height, pixels.
+    pub height: usize,
+    /// Frames per simulated second.
+    pub fps: u32,
+    /// Renderer that made every frame.
+    pub renderer: RendererKind,
+    /// The scene file flown.
+    pub scene_file: PathBuf,
+    /// Its name.
+    pub scene_name: String,
+    /// Who flew: `human`, or the policy spec (e.g. `expert`).
+    pub pilot: String,
+    /// Input bindings in use, for human sessions.
+    pub bindings: Option<String>,
+    /// Label order used for one-hot vectors.
+    pub classes: Vec<String>,
+    /// Episode folder names, in recording order.
+    pub episodes: Vec<String>,
+    /// Frames written over all episodes.
+    pub frames_written: u64,
+    /// Frames captured over all episodes; `frames_written` short of it is a dropped frame.
+    pub frames_expected: u64,
+}
+
+impl Manifest {
+    /// A manifest for a new session.
+    pub fn new(renderer: RendererKind, scene_file: &Path, scene_name: &str, pilot: &str) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            width: WIDTH,
+            height: HEIGHT,
+            fps: crate::DECISION_HZ,
+            renderer,
+            scene_file: scene_file.to_owned(),
+            scene_name: scene_name.to_owned(),
+            pilot: pilot.to_owned(),
+            bindings: None,
+            classes: Command::ALL
+                .iter()
+                .map(|c| command_name(*c).to_owned())
+                .collect(),
+            episodes: Vec::new(),
+            frames_written: 0,
+            frames_expected: 0,
+        }
+    }
+}
+
+/// Why a dataset, or part of it, could not be used. Each variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A JSON file does not hold what it should.
+    #[error("{path}: {message}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, with line and column.
+        message: String,
+    },
+    /// A row of `labels.csv` is malformed.
+    #[error("{path}:{line}: {message}")]
+    Record {
+        /// The labels file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What was wrong.
+        message: String,
+    },
+    /// `frames.u8` does not hold one whole frame per label row.
+    #[error("{path}: {message}")]
+    Frames {
+        /// The frames file.
+        path: PathBuf,
+        /// What does not add up.
+        message: String,
+    },
+    /// The output folder already holds something.
+    #[error("{0}: dataset folder is not empty; choose another")]
+    NotEmpty(PathBuf),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// Writes one recording session.
+#[derive(Debug)]
+pub struct SessionWriter {
+    dir: PathBuf,
+    manifest: Manifest,
+}
+
+impl SessionWriter {
+    /// Creates the session folder (which must not exist or be empty) and its manifest.
+    pub fn create(dir: &Path, manifest: Manifest) -> Result<Self, DatasetError> {
+        if dir.exists() && fs::read_dir(dir).map_err(io(dir))?.next().is_some() {
+            return Err(DatasetError::NotEmpty(dir.to_owned()));
+        }
+        fs::create_dir_all(dir.join("episodes")).map_err(io(dir))?;
+        let writer = Self {
+            dir: dir.to_owned(),
+            manifest,
+        };
+        writer.save_manifest()?;
+        Ok(writer)
+    }
+
+    /// The manifest as written so far.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// Starts the next episode's folder.
+    pub fn begin_episode(&mut self) -> Result<EpisodeWriter, DatasetError> {
+        let name = format!("{:06}", self.manifest.episodes.len());
+        let dir = self.dir.join("episodes").join(&name);
+        fs::create_dir_all(&dir).map_err(io(&dir))?;
+        self.manifest.episodes.push(name);
+        self.save_manifest()?;
+        let open = |file: &str| {
+            let path = dir.join(file);
+            OpenOptions::new()
+                .create_new(true)
+                .append(true)
+                .open(&path)
+                .map(BufWriter::new)
+                .map_err(io(&path))
+        };
+        let mut labels = open("labels.csv")?;
+        writeln!(labels, "{LABELS_HEADER}").map_err(io(&dir))?;
+        Ok(EpisodeWriter {
+            frames: open("frames.u8")?,
+            labels,
+            dir,
+            written: 0,
+            expected: 0,
+        })
+    }
+
+    /// Closes an episode that ended cleanly: flushes it, marks it complete and updates the
+    /// manifest's counts.
+    pub fn end_episode(
+        &mut self,
+        mut episode: EpisodeWriter,
+        summary: impl FnOnce(u64, u64) -> EpisodeSummary,
+    ) -> Result<EpisodeSummary, DatasetError> {
+        episode.flush()?;
+        let summary = summary(episode.written, episode.expected);
+        let path = episode.dir.join("episode.json");
+        write_json_atomically(&path, &summary)?;
+        self.manifest.frames_written += episode.written;
+        self.manifest.frames_expected += episode.expected;
+        self.save_manifest()?;
+        Ok(summary)
+    }
+
+    fn save_manifest(&self) -> Result<(), DatasetError> {
+        write_json_atomically(&self.dir.join("manifest.json"), &self.manifest)
+    }
+}
+
+/// Appends one episode's frames and labels.
+#[derive(Debug)]
+pub struct EpisodeWriter {
+    frames: BufWriter<File>,
+    labels: BufWriter<File>,
+    dir: PathBuf,
+    written: u64,
+    expected: u64,
+}
+
+impl EpisodeWriter {
+    /// Appends a frame with its label; flushes once per simulated second.
+    pub fn append(&mut self, pixels: &[u8], label: &Label) -> Result<(), DatasetError> {
+        assert_eq!(pixels.len(), FRAME_BYTES, "frames are 160×120 gray");
+        self.expected += 1;
+        let frames_path = self.dir.join("frames.u8");
+        self.frames.write_all(pixels).map_err(io(&frames_path))?;
+        let labels_path = self.dir.join("labels.csv");
+        writeln!(
+            self.labels,
+            "{},{},{},{},{},{},{}",
+            label.index,
+            label.t,
+            command_name(label.label),
+            command_name(label.executed),
+            label.x,
+            label.z,
+            label.heading
+        )
+        .map_err(io(&labels_path))?;
+        self.written += 1;
+        if self.written.is_multiple_of(FLUSH_EVERY) {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Counts a frame the camera captured but that could not be written.
+    pub fn count_dropped(&mut self) {
+        self.expected += 1;
+    }
+
+    fn flush(&mut self) -> Result<(), DatasetError> {
+        // Frames first: a label row is only ever on disk after its frame.
+        self.frames
+            .flush()
+            .map_err(io(&self.dir.join("frames.u8")))?;
+        self.labels
+            .flush()
+            .map_err(io(&self.dir.join("labels.csv")))
+    }
+}
+
+fn write_json_atomically(path: &Path, value: &impl Serialize) -> Result<(), DatasetError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| DatasetError::Json {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    let tmp = path.with_extension("json.tmp");
+    fs::write(&tmp, text).map_err(io(&tmp))?;
+    fs::rename(&tmp, path).map_err(io(path))
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, DatasetError> {
+    let text = fs::read_to_string(path).map_err(io(path))?;
+    serde_json::from_str(&text).map_err(|e| DatasetError::Json {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+/// One episode as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeData {
+    /// Folder name.
+    pub name: String,
+    /// The summary, present only for episodes that ended cleanly.
+    pub summary: Option<EpisodeSummary>,
+    /// `labels.len()` frames of [`FRAME_BYTES`] each.
+    pub frames: Vec<u8>,
+    /// One per frame.
+    pub labels: Vec<Label>,
+}
+
+impl EpisodeData {
+    /// True when the episode ended cleanly.
+    pub fn is_complete(&self) -> bool {
+        self.summary.is_some()
+    }
+
+    /// Frame `i`'s pixels.
+    pub fn frame(&self, i: usize) -> &[u8] {
+        &self.frames[i * FRAME_BYTES..(i + 1) * FRAME_BYTES]
+    }
+}
+
+/// A dataset read back: the readable episodes and what was wrong with the others.
+#[derive(Debug)]
+pub struct Dataset {
+    /// The session's manifest.
+    pub manifest: Manifest,
+    /// Episodes that could be read, complete or not, in recording order.
+    pub episodes: Vec<EpisodeData>,
+    /// One error per episode that could not be read.
+    pub problems: Vec<DatasetError>,
+}
+
+impl Dataset {
+    /// Reads a session folder. A missing or corrupt manifest is an error; a bad episode is
+    /// listed in `problems` and the rest stay readable. An episode cut short by a crash is
+    /// read up to its last whole frame that has a label, and is not complete.
+    pub fn open(dir: &Path) -> Result<Self, DatasetError> {
+        let manifest: Manifest = read_json(&dir.join("manifest.json"))?;
+        let mut episodes = Vec::new();
+        let mut problems = Vec::new();
+        for name in &manifest.episodes {
+            match read_episode(&dir.join("episodes").join(name), name) {
+                Ok(e) => episodes.push(e),
+                Err(e) => problems.push(e),
+            }
+        }
+        Ok(Self {
+            manifest,
+            episodes,
+            problems,
+        })
+    }
+
+    /// Frames per label over all readable episodes, in [`Command::ALL`] order.
+    pub fn class_counts(&self) -> [usize; 3] {
+        let mut counts = [0; 3];
+        for label in self.episodes.iter().flat_map(|e| &e.labels) {
+            counts[Command::ALL
+                .iter()
+                .position(|c| *c == label.label)
+                .expect("ALL holds every command")] += 1;
+        }
+        counts
+    }
+}
+
+/// One-hot vector of a label, in [`Command::ALL`] order.
+pub fn one_hot(command: Command) -> [f32; 3] {
+    let mut v = [0.0; 3];
+    v[Command::ALL
+        .iter()
+        .position(|c| *c == command)
+        .expect("ALL holds every command")] = 1.0;
+    v
+}
+
+fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
+    let summary_path = dir.join("episode.json");
+    let summary = if summary_path.exists() {
+        Some(read_json::<EpisodeSummary>(&summary_path)?)
+    } else {
+        None
+    };
+    let labels_path = dir.join("labels.csv");
+    let text = fs::read_to_string(&labels_path).map_err(io(&labels_path))?;
+    let bad = |line: usize, message: String| DatasetError::Record {
+        path: labels_path.clone(),
+        line,
+        message,
+    };
+    let mut lines = text.split_inclusive('\n').enumerate();
+    match lines.next() {
+        Some((_, header)) if header.trim_end() == LABELS_HEADER => {}
+        _ => return Err(bad(1, format!("expected the header `{LABELS_HEADER}`"))),
+    }
+    let mut labels = Vec::new();
+    for (i, raw) in lines {
+        if !raw.ends_with('\n') && summary.is_none() {
+            // The process died while writing this row.
+            break;
+        }
+        let line = i + 1;
+        let fields: Vec<&str> = raw.trim_end().split(',').collect();
+        if fields.len() != 7 {
+            return Err(bad(
+                line,
+                format!("expected 7 fields, found {}", fields.len()),
+            ));
+        }
+        let number = |k: usize, what: &str| -> Result<f64, DatasetError> {
+            fields[k]
+                .parse::<f64>()
+                .map_err(|_| bad(line, format!("{what}: `{}` is not a number", fields[k])))
+        };
+        let command = |k: usize, what: &str| {
+            parse_command(fields[k]).ok_or_else(|| {
+                bad(
+                    line,
+                    format!("{what}: `{}` is not left, straight or right", fields[k]),
+                )
+            })
+        };
+        let index = fields[0].parse::<u64>().map_err(|_| {
+            bad(
+                line,
+                format!("index: `{}` is not a frame number", fields[0]),
+            )
+        })?;
+        if index != labels.len() as u64 {
+            return Err(bad(
+                line,
+                format!("index {index} out of order, expected {}", labels.len()),
+            ));
+        }
+        labels.push(Label {
+            index,
+            t: number(1, "t")?,
+            label: command(2, "label")?,
+            executed: command(3, "executed")?,
+            x: number(4, "x")? as f32,
+            z: number(5, "z")? as f32,
+            heading: number(6, "heading")? as f32,
+        });
+    }
+    let frames_path = dir.join("frames.u8");
+    let mut frames = fs::read(&frames_path).map_err(io(&frames_path))?;
+    let whole = frames.len() / FRAME_BYTES;
+    if summary.is_some() && (whole != labels.len() || frames.len() % FRAME_BYTES != 0) {
+        return Err(DatasetError::Frames {
+            path: frames_path,
+            message: format!(
+                "holds {} bytes = {whole} frames and {} extra bytes, but labels.csv has {} rows",
+                frames.len(),
+                frames.len() % FRAME_BYTES,
+                labels.len()
+            ),
+        });
+    }
+    // A crash can leave a frame without its label row, or a partial frame: keep the pairs.
+    let kept = whole.min(labels.len());
+    labels.truncate(kept);
+    frames.truncate(kept * FRAME_BYTES);
+    Ok(EpisodeData {
+        name: name.to_owned(),
+        summary,
+        frames,
+        labels,
+    })
+}

@@ -1,0 +1,132 @@
+//! Demonstrations from a scripted pilot: [`Recorder`] flies a policy, now and then forces a
+//! short seeded perturbation that the pilot then has to correct, and records every frame with
+//! the pilot's own choice as the label, so the data shows recoveries as well as clean flight.
+
+use std::sync::{Arc, Mutex};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{Command, Observation, Policy};
+use crate::dataset::{DatasetError, EpisodeWriter, Label};
+
+/// How often and how long perturbations are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perturbations {
+    /// Mean perturbations per simulated second (0 = none).
+    pub rate_hz: f32,
+    /// Each lasts a uniform draw from this range, seconds.
+    pub duration_s: (f32, f32),
+    /// A perturbation only starts while the drone's body clearance is at least this, metres,
+    /// so that the pilot can still recover.
+    pub min_clearance: f32,
+}
+
+impl Default for Perturbations {
+    fn default() -> Self {
+        Self {
+            rate_hz: 0.15,
+            duration_s: (0.2, 0.5),
+            min_clearance: 0.8,
+        }
+    }
+}
+
+/// What the recorder hands back after an episode.
+#[derive(Debug, Default)]
+pub struct Tape {
+    /// The episode's writer, returned when the episode is over.
+    pub writer: Option<EpisodeWriter>,
+    /// The first write error, if any; later frames are counted as dropped.
+    pub error: Option<DatasetError>,
+}
+
+/// Flies `pilot` with perturbations and writes each frame with the pilot's label.
+pub struct Recorder {
+    pilot: Box<dyn Policy>,
+    tape: Arc<Mutex<Tape>>,
+    perturbations: Perturbations,
+    rng: ChaCha8Rng,
+    forced: Option<(Command, f64)>,
+}
+
+impl Recorder {
+    /// Records into `tape` (which must hold a writer); perturbations are seeded by `seed`.
+    pub fn new(
+        pilot: Box<dyn Policy>,
+        tape: Arc<Mutex<Tape>>,
+        perturbations: Perturbations,
+        seed: u64,
+    ) -> Self {
+        Self {
+            pilot,
+            tape,
+            perturbations,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7E57_0000_0000_0003),
+            forced: None,
+        }
+    }
+
+    /// The command to fly this tick: a running perturbation, a new one, or the label.
+    fn executed(&mut self, label: Command, now: f64, clearance: f32) -> Command {
+        if let Some((command, until)) = self.forced {
+            if now < until {
+                return command;
+            }
+            self.forced = None;
+        }
+        let p = self.perturbations;
+        let chance = p.rate_hz / crate::DECISION_HZ as f32;
+        // Draw every tick, so that the clearance gate does not shift later draws.
+        let draw = self.rng.random::<f32>();
+        if draw < chance && clearance >= p.min_clearance {
+            let command = if self.rng.random::<bool>() {
+                Command::Left
+            } else {
+                Command::Right
+            };
+            let (lo, hi) = p.duration_s;
+            let length = if hi > lo {
+                self.rng.random_range(lo..hi)
+            } else {
+                lo
+            };
+            self.forced = Some((command, now + length as f64));
+            return command;
+        }
+        label
+    }
+}
+
+impl Policy for Recorder {
+    fn decide(&mut self, obs: &Observation) -> Command {
+        let label = self.pilot.decide(obs);
+        let clearance = obs.free_space.clearance([obs.pose.x, obs.pose.z]) - obs.radius;
+        let executed = self.executed(label, obs.time_s, clearance);
+        let mut tape = self
+            .tape
+            .lock()
+            .expect("the tape is only shared with its owner");
+        let tape = &mut *tape;
+        let (Some(writer), Some(frame)) = (tape.writer.as_mut(), obs.frames.latest()) else {
+            return executed;
+        };
+        if tape.error.is_some() {
+            writer.count_dropped();
+            return executed;
+        }
+        let row = Label {
+            index: frame.index,
+            t: frame.time_s,
+            label,
+            executed,
+            x: obs.pose.x,
+            z: obs.pose.z,
+            heading: obs.pose.heading,
+        };
+        if let Err(e) = writer.append(&frame.pixels, &row) {
+            tape.error = Some(e);
+        }
+        executed
+    }
+}

@@ -1,0 +1,212 @@
+//! Recorded demonstrations: the `record` binary writes the documented format, a killed
+//! recording stays readable, and bad files get errors that name the file and record.
+
+use std::path::{Path, PathBuf};
+use std::process::Command as Process;
+use std::time::{Duration, Instant};
+
+use kestrel::dataset::{Dataset, DatasetError, FRAME_BYTES};
+use kestrel::policy::Command;
+use kestrel::render::RendererKind;
+
+fn record() -> Process {
+    let mut cmd = Process::new(env!("CARGO_BIN_EXE_record"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("kestrel-data-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn record_minutes(dir: &Path, minutes: &str, rate: &str) {
+    let out = record()
+        .args([
+            "--headless",
+            "--policy",
+            "expert",
+            "--minutes",
+            minutes,
+            "--perturb-rate",
+            rate,
+            "--out",
+        ])
+        .arg(dir)
+        .output()
+        .expect("record runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn expert_recording_writes_complete_consistent_episodes() {
+    let dir = temp_dir("clean");
+    record_minutes(&dir, "0.6", "0.3");
+    let data = Dataset::open(&dir).expect("readable");
+    assert!(data.problems.is_empty(), "{:?}", data.problems);
+    assert!(data.episodes.len() >= 2 && data.episodes.iter().all(|e| e.is_complete()));
+    let m = &data.manifest;
+    assert_eq!(
+        (m.renderer, m.fps, m.width, m.height),
+        (RendererKind::Cpu, 15, 160, 120)
+    );
+    assert_eq!(m.scene_file, Path::new("scenes/train.ron"));
+    assert_eq!(m.frames_written, m.frames_expected, "no dropped frames");
+    let mut frames = 0;
+    for e in &data.episodes {
+        let summary = e.summary.as_ref().expect("complete");
+        assert_eq!(e.labels.len() as u64, summary.frames);
+        assert_eq!(e.frames.len(), e.labels.len() * FRAME_BYTES);
+        for (k, label) in e.labels.iter().enumerate() {
+            assert_eq!(
+                label.t,
+                (k + 1) as f64 / 15.0,
+                "{}: frame {k} at 15 Hz",
+                e.name
+            );
+        }
+        frames += e.labels.len();
+    }
+    assert_eq!(frames as u64, m.frames_written);
+    let layouts: Vec<_> = data
+        .episodes
+        .iter()
+        .map(|e| e.summary.as_ref().and_then(|s| s.layout_seed))
+        .collect();
+    assert!(
+        layouts.windows(2).all(|w| w[0] != w[1]),
+        "fresh layout per episode: {layouts:?}"
+    );
+    let counts = data.class_counts();
+    assert_eq!(counts.iter().sum::<usize>(), frames);
+    assert!(
+        counts.iter().all(|&n| n > 0),
+        "all three commands occur: {counts:?}"
+    );
+    let recoveries = data
+        .episodes
+        .iter()
+        .flat_map(|e| &e.labels)
+        .filter(|l| l.label != l.executed)
+        .count();
+    assert!(recoveries > 0, "perturbations show in the data");
+    let stats = record()
+        .arg("--stats")
+        .arg(&dir)
+        .output()
+        .expect("stats runs");
+    let text = String::from_utf8_lossy(&stats.stdout);
+    for word in ["class balance", "left", "straight", "right", "dropped: 0"] {
+        assert!(text.contains(word), "--stats lacks {word}:\n{text}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn without_perturbations_every_frame_flies_its_label() {
+    let dir = temp_dir("calm");
+    record_minutes(&dir, "0.3", "0");
+    let data = Dataset::open(&dir).expect("readable");
+    assert!(
+        data.episodes
+            .iter()
+            .flat_map(|e| &e.labels)
+            .all(|l| l.label == l.executed)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_killed_recording_leaves_a_readable_dataset() {
+    let dir = temp_dir("killed");
+    let mut child = record()
+        .args(["--policy", "expert", "--minutes", "1000", "--out"])
+        .arg(&dir)
+        .spawn()
+        .expect("record starts");
+    let start = Instant::now();
+    let episodes = dir.join("episodes");
+    while std::fs::read_dir(&episodes).map_or(0, |d| d.count()) < 3 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "recording makes progress"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let data = Dataset::open(&dir).expect("a killed recording is readable");
+    assert!(data.problems.is_empty(), "{:?}", data.problems);
+    let (complete, cut): (Vec<_>, Vec<_>) = data.episodes.iter().partition(|e| e.is_complete());
+    assert!(complete.len() >= 2);
+    assert_eq!(cut.len(), 1, "only the episode in flight is incomplete");
+    for e in data.episodes {
+        assert_eq!(e.frames.len(), e.labels.len() * FRAME_BYTES, "{}", e.name);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_files_are_named_and_the_rest_stays_readable() {
+    let dir = temp_dir("bad");
+    record_minutes(&dir, "0.6", "0.15");
+    let first = dir.join("episodes/000000");
+    let labels = first.join("labels.csv");
+    let text = std::fs::read_to_string(&labels).expect("labels");
+    let broken: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 4 {
+                l.replacen("straight", "up", 1)
+                    .replacen("left", "up", 1)
+                    .replacen("right", "up", 1)
+            } else {
+                l.to_owned()
+            }
+        })
+        .collect();
+    std::fs::write(&labels, broken.join("\n") + "\n").expect("write");
+    let second = dir.join("episodes/000001/frames.u8");
+    let bytes = std::fs::read(&second).expect("frames");
+    std::fs::write(&second, &bytes[..bytes.len() - 100]).expect("truncate");
+    let data = Dataset::open(&dir).expect("the manifest is fine");
+    assert_eq!(data.problems.len(), 2, "{:?}", data.problems);
+    let messages: Vec<String> = data.problems.iter().map(|p| p.to_string()).collect();
+    assert!(
+        messages[0].contains("000000/labels.csv:5:") && messages[0].contains("`up`"),
+        "{messages:?}"
+    );
+    assert!(
+        messages[1].contains("000001/frames.u8") && messages[1].contains("extra bytes"),
+        "{messages:?}"
+    );
+    assert_eq!(
+        data.episodes.len(),
+        data.manifest.episodes.len() - 2,
+        "the other episodes read"
+    );
+    std::fs::remove_file(dir.join("manifest.json")).expect("remove");
+    let err = Dataset::open(&dir).unwrap_err();
+    assert!(
+        matches!(err, DatasetError::Io { .. }) && err.to_string().contains("manifest.json"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn one_hot_follows_the_documented_class_order() {
+    assert_eq!(kestrel::dataset::one_hot(Command::Left), [1.0, 0.0, 0.0]);
+    assert_eq!(
+        kestrel::dataset::one_hot(Command::Straight),
+        [0.0, 1.0, 0.0]
+    );
+    assert_eq!(kestrel::dataset::one_hot(Command::Right), [0.0, 0.0, 1.0]);
+}
