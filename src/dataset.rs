@@ -62,8 +62,8 @@ fn parse_command(text: &str) -> Option<Command> {
 /// Written beside an episode's data once it ended cleanly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeSummary {
-    /// How the flight ended.
-    pub outcome: Outcome,
+    /// How the flight ended; `None` when the pilot stopped recording (or quit) mid-flight.
+    pub outcome: Option<Outcome>,
     /// Frames written.
     pub frames: u64,
     /// Frames the camera captured while recording; equal to `frames` unless some were lost.
@@ -291,6 +291,11 @@ impl EpisodeWriter {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// Frames written so far.
+    pub fn written(&self) -> u64 {
+        self.written
     }
 
     /// Counts a frame the camera captured but that could not be written.

@@ -60,6 +60,10 @@ impl Plugin for SimPlugin {
             self.physics_hz
         );
         let dt = 1.0 / self.physics_hz as f64;
+        // DefaultPlugins (play mode) bring their own; MinimalPlugins do not.
+        if !app.is_plugin_added::<TransformPlugin>() {
+            app.add_plugins(TransformPlugin);
+        }
         app.insert_resource(Time::<Fixed>::from_seconds(dt))
             .insert_resource(TimestepMode::Fixed {
                 dt: dt as f32,
@@ -69,10 +73,7 @@ impl Plugin for SimPlugin {
                 self.physics_hz,
                 DECISION_HZ,
             ))
-            .add_plugins((
-                TransformPlugin,
-                RapierPhysicsPlugin::<NoUserData>::default().in_fixed_schedule(),
-            ))
+            .add_plugins(RapierPhysicsPlugin::<NoUserData>::default().in_fixed_schedule())
             .configure_sets(
                 FixedUpdate,
                 (

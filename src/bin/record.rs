@@ -104,7 +104,7 @@ fn main() -> anyhow::Result<()> {
             .take()
             .expect("the recorder hands the writer back");
         let summary = session.end_episode(writer, |frames, expected_frames| EpisodeSummary {
-            outcome: episode.outcome.expect("run_episode returns ended episodes"),
+            outcome: episode.outcome,
             frames,
             expected_frames,
             seed,
@@ -114,10 +114,8 @@ fn main() -> anyhow::Result<()> {
         recorded_s += summary.time_s;
         episodes += 1;
         bar.set_position(recorded_s.min(target_s) as u64);
-        bar.set_message(format!(
-            "{episodes} episodes, last {}",
-            summary.outcome.as_str()
-        ));
+        let outcome = summary.outcome.map_or("stopped", |o| o.as_str());
+        bar.set_message(format!("{episodes} episodes, last {outcome}"));
     }
     bar.finish_and_clear();
     let m = session.manifest();

@@ -5,6 +5,7 @@
 //! observation at each 15 Hz decision tick and applies the command.
 
 pub mod expert;
+pub mod human;
 pub mod recorder;
 pub mod straight;
 

@@ -95,15 +95,15 @@ impl GpuRenderer {
                 })
                 .disable::<bevy::log::LogPlugin>(),
         )
-        .add_plugins(MaterialPlugin::<SurfaceMaterial>::default());
-        embedded_asset!(app, "gpu.wgsl");
+        .add_plugins(SurfaceMaterialPlugin);
         while app.plugins_state() == bevy::app::PluginsState::Adding {
             bevy::tasks::tick_global_task_pools_on_main_thread();
         }
         app.finish();
         app.cleanup();
 
-        let camera = spawn_scene(app.world_mut(), world);
+        spawn_surfaces(app.world_mut(), world);
+        let camera = spawn_camera(app.world_mut(), world);
         let latest = Arc::new(Mutex::new(None));
         let sink = latest.clone();
         let target = app
@@ -213,8 +213,22 @@ impl GpuRenderer {
     }
 }
 
-/// Spawns floor, prisms and the camera; returns the camera.
-fn spawn_scene(ecs: &mut World, world: &RenderWorld) -> Entity {
+/// Registers the material that draws scene surfaces with kestrel's shading model.
+pub struct SurfaceMaterialPlugin;
+
+impl Plugin for SurfaceMaterialPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(MaterialPlugin::<SurfaceMaterial>::default());
+        embedded_asset!(app, "gpu.wgsl");
+    }
+}
+
+/// Marks the mesh entities that draw a [`RenderWorld`].
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Surface;
+
+/// Spawns the floor and every prism of `world` as meshes with the surface material.
+pub fn spawn_surfaces(ecs: &mut World, world: &RenderWorld) {
     let light = (
         world.sun.extend(world.sun_intensity),
         Vec4::new(world.ambient, 0.0, 0.0, 0.0),
@@ -272,13 +286,39 @@ fn spawn_scene(ecs: &mut World, world: &RenderWorld) -> Entity {
         let mesh = ecs.resource_mut::<Assets<Mesh>>().add(mesh);
         let material = ecs.resource_mut::<Assets<SurfaceMaterial>>().add(material);
         ecs.spawn((
-            Name::new(format!("gpu_surface_{i}")),
+            Name::new(format!("surface_{i}")),
+            Surface,
             Mesh3d(mesh),
             MeshMaterial3d(material),
             transform,
         ));
     }
+}
 
+/// A dark sphere of `radius` metres that shows the drone in a 3D view, lit like the scene.
+pub fn drone_body(ecs: &mut World, world: &RenderWorld, radius: f32) -> impl Bundle {
+    let material = SurfaceMaterial {
+        surface: SurfaceUniform {
+            look: Vec4::new(0.12, 0.0, 1.0, 0.0),
+            shape: Vec4::ZERO,
+            frame: Vec4::ZERO,
+            sun: world.sun.extend(world.sun_intensity),
+            ambient: Vec4::new(world.ambient, 0.0, 0.0, 0.0),
+        },
+    };
+    let mesh = ecs
+        .resource_mut::<Assets<Mesh>>()
+        .add(Sphere::new(radius).mesh().build());
+    let material = ecs.resource_mut::<Assets<SurfaceMaterial>>().add(material);
+    (
+        Name::new("drone_body"),
+        Mesh3d(mesh),
+        MeshMaterial3d(material),
+    )
+}
+
+/// Spawns the drone camera rendering into a 160×120 image that can be read back.
+fn spawn_camera(ecs: &mut World, world: &RenderWorld) -> Entity {
     let mut image =
         Image::new_target_texture(WIDTH as u32, HEIGHT as u32, TextureFormat::Rgba8Unorm, None);
     image.texture_descriptor.usage |= TextureUsages::COPY_SRC;

@@ -3,5 +3,7 @@
 pub mod camera;
 pub mod drone;
 pub mod episode;
+#[cfg(feature = "play")]
+pub mod play;
 pub mod policy;
 pub mod scene;

@@ -9,5 +9,7 @@ mod episode;
 mod heading;
 #[cfg(feature = "render")]
 mod parity;
+#[cfg(feature = "play")]
+mod play;
 mod policies;
 mod scene;

@@ -1,0 +1,102 @@
+//! `play`: fly the drone yourself in a window and record demonstrations (feature `play`).
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use anyhow::Context;
+use bevy::prelude::*;
+use bevy::window::WindowResolution;
+use clap::Parser;
+
+use kestrel::SimPlugin;
+use kestrel::components::camera::CameraConfig;
+use kestrel::components::episode::EpisodeSeed;
+use kestrel::components::play::{Bindings, PlaySession};
+use kestrel::components::scene::Scene;
+use kestrel::policy::Command;
+use kestrel::policy::recorder::Tape;
+use kestrel::render::RendererKind;
+use kestrel::systems::camera::CameraPlugin;
+use kestrel::systems::play::PlayPlugin;
+
+/// Fly the drone with keyboard or gamepad; R records frames with your commands.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Scene to fly.
+    #[arg(long, default_value = "scenes/train.ron")]
+    scene: PathBuf,
+    /// Input bindings (see the file for the format).
+    #[arg(long, default_value = "assets/bindings.ron")]
+    bindings: PathBuf,
+    /// Dataset folder for recordings; must not exist or be empty. Default:
+    /// data/human-<unix time>.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// First seed of start jitter and layouts.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write every drone-camera frame as PNG under DIR/episode_NNNN/.
+    #[arg(long, value_name = "DIR")]
+    dump_frames: Option<PathBuf>,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let scene = Scene::load(&args.scene)?;
+    let bindings = Bindings::load(&args.bindings).map_err(anyhow::Error::msg)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        PathBuf::from(format!("data/human-{secs}"))
+    });
+    if out.exists()
+        && std::fs::read_dir(&out)
+            .context("reading --out")?
+            .next()
+            .is_some()
+    {
+        anyhow::bail!(
+            "{}: dataset folder is not empty; choose another --out",
+            out.display()
+        );
+    }
+    let dump_root = args.dump_frames.clone();
+    App::new()
+        .add_plugins(DefaultPlugins.set(WindowPlugin {
+            primary_window: Some(Window {
+                title: "kestrel play".into(),
+                resolution: WindowResolution::new(1280, 720),
+                ..default()
+            }),
+            ..default()
+        }))
+        .add_plugins(SimPlugin::default())
+        .insert_resource(scene)
+        .insert_resource(EpisodeSeed(args.seed))
+        .insert_resource(CameraConfig {
+            renderer: RendererKind::Cpu,
+            dump_dir: dump_root.as_ref().map(|root| root.join("episode_0000")),
+        })
+        .add_plugins((CameraPlugin, PlayPlugin))
+        .insert_resource(PlaySession {
+            scene_file: args.scene.clone(),
+            bindings_file: args.bindings.clone(),
+            out,
+            seed: args.seed,
+            episodes: 0,
+            layouts: 0,
+            input: Arc::new(Mutex::new(Command::Straight)),
+            tape: Arc::new(Mutex::new(Tape::default())),
+            writer: None,
+            frames_recorded: 0,
+            last_outcome: None,
+            dump_root,
+        })
+        .add_systems(Startup, move |mut commands: Commands| {
+            commands.spawn((Name::new("pilot_input"), bindings.input_map()));
+        })
+        .run();
+    Ok(())
+}

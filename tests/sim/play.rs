@@ -1,0 +1,157 @@
+//! Play mode as a person uses it (feature `play`): a real window under Xvfb, key presses
+//! injected with xdotool, a screenshot of scene and HUD, and the recording it wrote.
+//!
+//! Needs `xvfb`, `xdotool` and ImageMagick's `import` (installed by .ci/run). Run alone:
+//! `cargo test --features play --test sim play -- --nocapture`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use kestrel::dataset::Dataset;
+
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn xdotool(display: &str, args: &[&str]) -> bool {
+    Command::new("xdotool")
+        .args(args)
+        .env("DISPLAY", display)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+fn wait_for(what: &str, limit: Duration, log: &Path, mut ready: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !ready() {
+        if start.elapsed() > limit {
+            let log = std::fs::read_to_string(log).unwrap_or_default();
+            let tail: Vec<&str> = log.lines().rev().take(20).collect();
+            panic!(
+                "timed out waiting for {what}; play's last output:\n{}",
+                tail.join("\n")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// Holds a key long enough for a frame to see it, as a person's press is.
+fn press(display: &str, key: &str, hold: Duration) {
+    assert!(xdotool(display, &["keydown", key]), "keydown {key}");
+    std::thread::sleep(hold);
+    assert!(xdotool(display, &["keyup", key]), "keyup {key}");
+}
+
+#[test]
+fn play_under_xvfb_records_what_the_pilot_flies() {
+    let display = format!(":{}", 40 + std::process::id() % 50);
+    let dir = std::env::temp_dir().join(format!("kestrel-play-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let _xvfb = Killed(
+        Command::new("Xvfb")
+            .args([
+                display.as_str(),
+                "-screen",
+                "0",
+                "1280x800x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb is installed"),
+    );
+    let log = dir.join("play.log");
+    wait_for("Xvfb", Duration::from_secs(20), &log, || {
+        xdotool(&display, &["getmouselocation"])
+    });
+    let data: PathBuf = dir.join("rec");
+    let mut play = Killed(
+        Command::new(env!("CARGO_BIN_EXE_play"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["--scene", "scenes/train.ron", "--out"])
+            .arg(&data)
+            .env("DISPLAY", &display)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).expect("log file"))
+            .spawn()
+            .expect("play starts"),
+    );
+    let find = ["search", "--name", "kestrel play"];
+    wait_for("the play window", Duration::from_secs(90), &log, || {
+        xdotool(&display, &find)
+    });
+    std::thread::sleep(Duration::from_secs(3));
+    let focus = ["search", "--name", "kestrel play", "windowfocus", "--sync"];
+    assert!(xdotool(&display, &focus));
+    let tap = Duration::from_millis(250);
+    press(&display, "r", tap);
+    std::thread::sleep(Duration::from_millis(300));
+    press(&display, "Left", Duration::from_millis(1500));
+    std::thread::sleep(Duration::from_millis(1500));
+    let shot = dir.join("screenshot.png");
+    let status = Command::new("import")
+        .args(["-window", "root"])
+        .arg(&shot)
+        .env("DISPLAY", &display)
+        .status()
+        .expect("ImageMagick import is installed");
+    assert!(status.success());
+    press(&display, "Escape", tap);
+    wait_for("play to exit", Duration::from_secs(30), &log, || {
+        play.0.try_wait().ok().flatten().is_some()
+    });
+
+    let data = Dataset::open(&data).expect("the session was recorded");
+    assert_eq!(data.manifest.pilot, "human");
+    assert!(
+        data.manifest
+            .bindings
+            .as_deref()
+            .is_some_and(|b| b.ends_with("bindings.ron"))
+    );
+    let episode = data.episodes.first().expect("one episode");
+    assert!(episode.is_complete(), "quitting closes the episode cleanly");
+    assert!(
+        episode.labels.len() >= 20,
+        "{} frames",
+        episode.labels.len()
+    );
+    assert!(
+        episode
+            .labels
+            .iter()
+            .any(|l| l.label == kestrel::policy::Command::Left),
+        "holding Left is recorded as left"
+    );
+    assert_eq!(data.manifest.frames_written, data.manifest.frames_expected);
+    assert_screenshot_shows_a_scene(&shot);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The screenshot is not blank: it has the many gray levels of a rendered scene.
+fn assert_screenshot_shows_a_scene(path: &Path) {
+    let bytes = std::fs::read(path).expect("screenshot written");
+    assert_eq!(&bytes[1..4], b"PNG");
+    let image = image::load_from_memory(&bytes).expect("a PNG").to_luma8();
+    let mut levels = [false; 256];
+    for p in image.pixels() {
+        levels[p.0[0] as usize] = true;
+    }
+    let distinct = levels.iter().filter(|&&l| l).count();
+    assert!(
+        distinct > 30,
+        "{} gray levels: the window shows a scene",
+        distinct
+    );
+}
