@@ -81,8 +81,13 @@ impl GpuRenderer {
     /// Starts the render app and uploads `world` as meshes.
     pub fn new(world: &RenderWorld) -> Result<Self, GpuError> {
         let mut app = App::new();
+        let plugins = DefaultPlugins.build();
+        // With the play feature, DefaultPlugins carry winit, which wants the main thread and
+        // a display; this app never opens a window.
+        #[cfg(feature = "play")]
+        let plugins = plugins.disable::<bevy::winit::WinitPlugin>();
         app.add_plugins(
-            DefaultPlugins
+            plugins
                 .set(WindowPlugin {
                     primary_window: None,
                     exit_condition: ExitCondition::DontExit,
