@@ -332,17 +332,17 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, DatasetErro
     })
 }
 
-/// One episode as read back.
+/// One episode as read back: its labels, and its frames on demand (two hours of frames are
+/// two gigabytes).
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeData {
     /// Folder name.
     pub name: String,
     /// The summary, present only for episodes that ended cleanly.
     pub summary: Option<EpisodeSummary>,
-    /// `labels.len()` frames of [`FRAME_BYTES`] each.
-    pub frames: Vec<u8>,
     /// One per frame.
     pub labels: Vec<Label>,
+    frames_path: PathBuf,
 }
 
 impl EpisodeData {
@@ -351,9 +351,18 @@ impl EpisodeData {
         self.summary.is_some()
     }
 
-    /// Frame `i`'s pixels.
-    pub fn frame(&self, i: usize) -> &[u8] {
-        &self.frames[i * FRAME_BYTES..(i + 1) * FRAME_BYTES]
+    /// The `labels.len()` frames, [`FRAME_BYTES`] each, read from `frames.u8`.
+    pub fn frames(&self) -> Result<Vec<u8>, DatasetError> {
+        let mut frames = fs::read(&self.frames_path).map_err(io(&self.frames_path))?;
+        let wanted = self.labels.len() * FRAME_BYTES;
+        if frames.len() < wanted {
+            return Err(DatasetError::Frames {
+                path: self.frames_path.clone(),
+                message: format!("shrank to {} bytes since it was opened", frames.len()),
+            });
+        }
+        frames.truncate(wanted);
+        Ok(frames)
     }
 }
 
@@ -481,27 +490,24 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         });
     }
     let frames_path = dir.join("frames.u8");
-    let mut frames = fs::read(&frames_path).map_err(io(&frames_path))?;
-    let whole = frames.len() / FRAME_BYTES;
-    if summary.is_some() && (whole != labels.len() || frames.len() % FRAME_BYTES != 0) {
+    let bytes = fs::metadata(&frames_path).map_err(io(&frames_path))?.len() as usize;
+    let whole = bytes / FRAME_BYTES;
+    if summary.is_some() && (whole != labels.len() || !bytes.is_multiple_of(FRAME_BYTES)) {
         return Err(DatasetError::Frames {
             path: frames_path,
             message: format!(
-                "holds {} bytes = {whole} frames and {} extra bytes, but labels.csv has {} rows",
-                frames.len(),
-                frames.len() % FRAME_BYTES,
+                "holds {bytes} bytes = {whole} frames and {} extra bytes, but labels.csv has {} rows",
+                bytes % FRAME_BYTES,
                 labels.len()
             ),
         });
     }
     // A crash can leave a frame without its label row, or a partial frame: keep the pairs.
-    let kept = whole.min(labels.len());
-    labels.truncate(kept);
-    frames.truncate(kept * FRAME_BYTES);
+    labels.truncate(whole.min(labels.len()));
     Ok(EpisodeData {
         name: name.to_owned(),
         summary,
-        frames,
         labels,
+        frames_path,
     })
 }

@@ -61,7 +61,12 @@ fn expert_recording_writes_complete_consistent_episodes() {
     for e in &data.episodes {
         let summary = e.summary.as_ref().expect("complete");
         assert_eq!(e.labels.len() as u64, summary.frames);
-        assert_eq!(e.frames.len(), e.labels.len() * FRAME_BYTES);
+        let pixels = e.frames().expect("frames read");
+        assert_eq!(pixels.len(), e.labels.len() * FRAME_BYTES);
+        assert!(
+            pixels.iter().any(|&p| p != pixels[0]),
+            "frames hold an image"
+        );
         for (k, label) in e.labels.iter().enumerate() {
             assert_eq!(
                 label.t,
@@ -147,7 +152,8 @@ fn a_killed_recording_leaves_a_readable_dataset() {
     assert!(complete.len() >= 2);
     assert_eq!(cut.len(), 1, "only the episode in flight is incomplete");
     for e in data.episodes {
-        assert_eq!(e.frames.len(), e.labels.len() * FRAME_BYTES, "{}", e.name);
+        let pixels = e.frames().expect("frames read");
+        assert_eq!(pixels.len(), e.labels.len() * FRAME_BYTES, "{}", e.name);
     }
     std::fs::remove_dir_all(&dir).ok();
 }
