@@ -39,6 +39,16 @@ struct Args {
     /// Write every drone-camera frame as PNG under DIR/episode_NNNN/.
     #[arg(long, value_name = "DIR")]
     dump_frames: Option<PathBuf>,
+    /// Renderer of the drone camera: `cpu` (the default, as in headless trials and expert
+    /// recordings) or `gpu` (Bevy render-to-texture with readback).
+    #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
+    renderer: RendererArg,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum RendererArg {
+    Cpu,
+    Gpu,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -76,7 +86,10 @@ fn main() -> anyhow::Result<()> {
         .insert_resource(scene)
         .insert_resource(EpisodeSeed(args.seed))
         .insert_resource(CameraConfig {
-            renderer: RendererKind::Cpu,
+            renderer: match args.renderer {
+                RendererArg::Cpu => RendererKind::Cpu,
+                RendererArg::Gpu => RendererKind::Gpu,
+            },
             dump_dir: dump_root.as_ref().map(|root| root.join("episode_0000")),
         })
         .add_plugins((CameraPlugin, PlayPlugin))
