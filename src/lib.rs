@@ -36,6 +36,14 @@ pub enum SimSystems {
     Record,
 }
 
+/// `PARENT/NAME-<unix seconds>`: the default folder for a run's output, new each run.
+pub fn timestamped_dir(parent: &str, name: &str) -> std::path::PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    std::path::Path::new(parent).join(format!("{name}-{secs}"))
+}
+
 /// The headless simulation core.
 #[derive(Debug, Clone)]
 pub struct SimPlugin {

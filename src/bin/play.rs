@@ -55,12 +55,10 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let scene = Scene::load(&args.scene)?;
     let bindings = Bindings::load(&args.bindings).map_err(anyhow::Error::msg)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        PathBuf::from(format!("data/human-{secs}"))
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| kestrel::timestamped_dir("data", "human"));
     if out.exists()
         && std::fs::read_dir(&out)
             .context("reading --out")?

@@ -10,13 +10,12 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use kestrel::components::camera::CameraConfig;
-use kestrel::components::policy::PolicyRegistry;
 use kestrel::components::scene::Scene;
 use kestrel::dataset::{Dataset, EpisodeSummary, Manifest, SessionWriter, command_name};
 use kestrel::policy::Command;
 use kestrel::policy::recorder::{Perturbations, Recorder, Tape};
 use kestrel::render::RendererKind;
-use kestrel::systems::policy::BuiltinPoliciesPlugin;
+use kestrel::systems::policy::builtin_registry;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
 
 /// Record demonstrations headless, or report on a dataset.
@@ -55,21 +54,12 @@ fn main() -> anyhow::Result<()> {
         return stats(dir);
     }
     let scene = Scene::load(&args.scene)?;
-    let registry = {
-        let mut app = bevy::app::App::new();
-        app.add_plugins(BuiltinPoliciesPlugin);
-        app.world().resource::<PolicyRegistry>().clone()
-    };
+    let registry = builtin_registry();
     registry.create(&args.policy)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        PathBuf::from(format!(
-            "data/{}-{secs}",
-            args.policy.replace([':', '/'], "_")
-        ))
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| kestrel::timestamped_dir("data", &args.policy.replace([':', '/'], "_")));
     let manifest = Manifest::new(RendererKind::Cpu, &args.scene, &scene.name, &args.policy);
     let mut session = SessionWriter::create(&out, manifest)?;
     let target_s = args.minutes * 60.0;

@@ -8,10 +8,9 @@ use bevy::prelude::*;
 use clap::{CommandFactory, FromArgMatches, Parser};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use kestrel::components::policy::PolicyRegistry;
 use kestrel::components::scene::Scene;
 use kestrel::render::RendererKind;
-use kestrel::systems::policy::BuiltinPoliciesPlugin;
+use kestrel::systems::policy::builtin_registry;
 use kestrel::trials::{self, Summary, TrialOptions, TrialResult};
 
 /// Fly policies over maps, headless, and report success rates and farthest points.
@@ -65,14 +64,8 @@ fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-fn registry() -> PolicyRegistry {
-    let mut app = App::new();
-    app.add_plugins(BuiltinPoliciesPlugin);
-    app.world().resource::<PolicyRegistry>().clone()
-}
-
 fn main() -> anyhow::Result<()> {
-    let registry = registry();
+    let registry = builtin_registry();
     let mut listing = String::from("Policies:\n");
     for (name, description) in registry.entries() {
         listing.push_str(&format!("  {name:<10} {description}\n"));
@@ -92,12 +85,10 @@ fn main() -> anyhow::Result<()> {
     for spec in &args.policies {
         registry.create(spec)?;
     }
-    let out = args.out.clone().unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        PathBuf::from(format!("results/run-{secs}"))
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| kestrel::timestamped_dir("results", "run"));
     if out.exists() && std::fs::read_dir(&out)?.next().is_some() {
         bail!(
             "{}: results folder is not empty; choose another --out",

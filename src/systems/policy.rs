@@ -42,6 +42,14 @@ impl Plugin for BuiltinPoliciesPlugin {
     }
 }
 
+/// The registry of the built-in policies, for binaries that choose a policy before any
+/// trial app exists.
+pub fn builtin_registry() -> PolicyRegistry {
+    let mut app = App::new();
+    app.add_plugins(BuiltinPoliciesPlugin);
+    app.world().resource::<PolicyRegistry>().clone()
+}
+
 /// The true geometry as seen by rapier scene queries, at flight altitude.
 struct RapierFreeSpace<'a, 'w> {
     context: &'a RapierContext<'w>,
