@@ -10,13 +10,31 @@ use std::time::{Duration, Instant};
 
 use kestrel::dataset::Dataset;
 
+/// A child process ended when the test ends: SIGTERM first, so that Xvfb removes its lock
+/// file, then SIGKILL.
 struct Killed(Child);
 
 impl Drop for Killed {
     fn drop(&mut self) {
+        let _ = Command::new("kill").arg(self.0.id().to_string()).status();
+        for _ in 0..50 {
+            if self.0.try_wait().ok().flatten().is_some() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
+}
+
+/// A display number no X server holds.
+fn free_display() -> String {
+    let n = (40..100)
+        .map(|k| 40 + (k + std::process::id()) % 60)
+        .find(|n| !Path::new(&format!("/tmp/.X{n}-lock")).exists())
+        .expect("a free X display number");
+    format!(":{n}")
 }
 
 fn xdotool(display: &str, args: &[&str]) -> bool {
@@ -53,7 +71,7 @@ fn press(display: &str, key: &str, hold: Duration) {
 
 #[test]
 fn play_under_xvfb_records_what_the_pilot_flies() {
-    let display = format!(":{}", 40 + std::process::id() % 50);
+    let display = free_display();
     let dir = std::env::temp_dir().join(format!("kestrel-play-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
