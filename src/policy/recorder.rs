@@ -116,7 +116,7 @@ impl Policy for Recorder {
             return executed;
         }
         let row = Label {
-            index: frame.index,
+            index: writer.written(),
             t: frame.time_s,
             label,
             executed,

@@ -138,16 +138,17 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
             .as_deref()
             .is_some_and(|b| b.ends_with("bindings.ron"))
     );
-    let episode = data.episodes.first().expect("one episode");
-    assert!(episode.is_complete(), "quitting closes the episode cleanly");
+    // A collision restarts the episode, and recording goes on in the next one.
+    assert!(data.problems.is_empty(), "{:?}", data.problems);
+    assert!(!data.episodes.is_empty(), "recording started");
     assert!(
-        episode.labels.len() >= 20,
-        "{} frames",
-        episode.labels.len()
+        data.episodes.iter().all(|e| e.is_complete()),
+        "quitting and restarts close episodes cleanly"
     );
+    let labels: Vec<_> = data.episodes.iter().flat_map(|e| &e.labels).collect();
+    assert!(labels.len() >= 20, "{} frames", labels.len());
     assert!(
-        episode
-            .labels
+        labels
             .iter()
             .any(|l| l.label == kestrel::policy::Command::Left),
         "holding Left is recorded as left"
