@@ -20,7 +20,7 @@ use crate::policy::Command;
 use crate::policy::human::Human;
 use crate::policy::recorder::{Perturbations, Recorder};
 use crate::render::gpu::{Surface, SurfaceMaterialPlugin, spawn_surfaces};
-use crate::render::{HEIGHT, RendererKind, WIDTH};
+use crate::render::{HEIGHT, WIDTH};
 
 /// The windowed play mode on top of `SimPlugin` and `CameraPlugin`.
 pub struct PlayPlugin;
@@ -364,15 +364,8 @@ pub fn update_hud(
         Some(w) => ("REC", w.written()),
         None => ("not recording", 0),
     };
-    let command = match command.0 {
-        Command::Left => "LEFT",
-        Command::Straight => "STRAIGHT",
-        Command::Right => "RIGHT",
-    };
-    let renderer = match config.renderer {
-        RendererKind::Cpu => "cpu",
-        RendererKind::Gpu => "gpu",
-    };
+    let command = crate::dataset::command_name(command.0).to_uppercase();
+    let renderer = config.renderer.as_str();
     text.0 = format!(
         "command {command}   [{rec}]{}\nepisode {}  t {:.1} s  x {:.1} m\nframes recorded {}   camera {renderer}\nlast episode: {}\nArrows or A/D turn, R record, Backspace reset, N new layout, Space pause, Esc quit",
         if time.is_paused() { "  PAUSED" } else { "" },

@@ -2,16 +2,12 @@
 
 use std::process::Command;
 
+use crate::common::temp_dir;
+
 fn trials() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_trials"));
     cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
     cmd
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("kestrel-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
 }
 
 #[test]

@@ -48,3 +48,10 @@ pub fn corridor(width: f32, extra: &str) -> Scene {
         "(name: \"corridor\", width: {width}, start: (jitter_z: 0.0, jitter_yaw_deg: 0.0), {extra})"
     ))
 }
+
+/// A fresh, empty temporary folder path for one test (not created).
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("kestrel-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}

@@ -1,7 +1,7 @@
 //! Recorded demonstrations: the `record` binary writes the documented format, a killed
 //! recording stays readable, and bad files get errors that name the file and record.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command as Process;
 use std::time::{Duration, Instant};
 
@@ -9,16 +9,12 @@ use kestrel::dataset::{Dataset, DatasetError, FRAME_BYTES};
 use kestrel::policy::Command;
 use kestrel::render::RendererKind;
 
+use crate::common::temp_dir;
+
 fn record() -> Process {
     let mut cmd = Process::new(env!("CARGO_BIN_EXE_record"));
     cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
     cmd
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("kestrel-data-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
 }
 
 fn record_minutes(dir: &Path, minutes: &str, rate: &str) {
@@ -45,7 +41,7 @@ fn record_minutes(dir: &Path, minutes: &str, rate: &str) {
 
 #[test]
 fn expert_recording_writes_complete_consistent_episodes() {
-    let dir = temp_dir("clean");
+    let dir = temp_dir("data-clean");
     record_minutes(&dir, "0.6", "0.3");
     let data = Dataset::open(&dir).expect("readable");
     assert!(data.problems.is_empty(), "{:?}", data.problems);
@@ -114,7 +110,7 @@ fn expert_recording_writes_complete_consistent_episodes() {
 
 #[test]
 fn without_perturbations_every_frame_flies_its_label() {
-    let dir = temp_dir("calm");
+    let dir = temp_dir("data-calm");
     record_minutes(&dir, "0.3", "0");
     let data = Dataset::open(&dir).expect("readable");
     assert!(
@@ -128,7 +124,7 @@ fn without_perturbations_every_frame_flies_its_label() {
 
 #[test]
 fn a_killed_recording_leaves_a_readable_dataset() {
-    let dir = temp_dir("killed");
+    let dir = temp_dir("data-killed");
     let mut child = record()
         .args(["--policy", "expert", "--minutes", "1000", "--out"])
         .arg(&dir)
@@ -160,7 +156,7 @@ fn a_killed_recording_leaves_a_readable_dataset() {
 
 #[test]
 fn bad_files_are_named_and_the_rest_stays_readable() {
-    let dir = temp_dir("bad");
+    let dir = temp_dir("data-bad");
     record_minutes(&dir, "0.6", "0.15");
     let first = dir.join("episodes/000000");
     let labels = first.join("labels.csv");
