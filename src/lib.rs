@@ -4,10 +4,14 @@
 //! the policy loop, all in `FixedUpdate`, ordered by [`SimSystems`]. It runs on
 //! `MinimalPlugins` and never links a renderer. [`trials`] runs whole episodes headless.
 
+pub mod cli;
 pub mod components;
 pub mod dataset;
+pub mod learn;
+pub mod plot;
 pub mod policy;
 pub mod render;
+pub mod report;
 pub mod systems;
 pub mod trials;
 

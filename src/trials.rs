@@ -140,6 +140,9 @@ pub enum TrialError {
     /// The policy could not be built.
     #[error(transparent)]
     Policy(#[from] PolicyError),
+    /// The policy (or the simulation) panicked mid-trial.
+    #[error("trial stopped by a panic: {0}")]
+    Panicked(String),
 }
 
 /// Runs one trial to its end.
@@ -200,7 +203,19 @@ pub fn run_trials(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = specs.get(i) else { break };
-                    if tx.send((i, run_trial(spec, options, extend))).is_err() {
+                    // A failing policy costs its own trial, not the suite.
+                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_trial(spec, options, extend)
+                    }))
+                    .unwrap_or_else(|panic| {
+                        let message = panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                            .unwrap_or_else(|| "unknown cause".into());
+                        Err(TrialError::Panicked(message))
+                    });
+                    if tx.send((i, result)).is_err() {
                         break;
                     }
                 }
@@ -238,8 +253,9 @@ pub fn suite(scenes: &[Arc<Scene>], policies: &[String], trials: u32, seed: u64)
     specs
 }
 
-/// File-system-safe form of a policy spec such as `3dcnn:runs/a`.
-fn file_stem(text: &str) -> String {
+/// File-system-safe form of a policy spec such as `3dcnn:runs/a`: every character but ASCII
+/// letters, digits and `-` becomes `_`.
+pub fn file_stem(text: &str) -> String {
     text.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '-' {
@@ -251,7 +267,7 @@ fn file_stem(text: &str) -> String {
         .collect()
 }
 
-/// Writes one trial as `DIR/trials/<policy>__<map>__<trial>.json`.
+/// Writes one trial as `DIR/trials/<policy>__<map>__<trial>.json`, atomically.
 pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<PathBuf> {
     let folder = dir.join("trials");
     std::fs::create_dir_all(&folder)?;
@@ -260,7 +276,10 @@ pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<Pat
         trial_stem(&result.policy, &result.map, result.trial)
     ));
     let json = serde_json::to_string(result).map_err(std::io::Error::other)?;
-    std::fs::write(&path, json)?;
+    // Whole or absent, so an interrupted run resumes from whole results only.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, json)?;
+    std::fs::rename(&tmp, &path)?;
     Ok(path)
 }
 
@@ -311,6 +330,23 @@ impl Cell {
     pub fn success_rate(&self) -> f64 {
         self.successes as f64 / self.trials().max(1) as f64
     }
+
+    /// 95% Wilson score interval of the success rate, 0–1: honest at 10 trials, where the
+    /// normal approximation gives intervals outside 0–1.
+    pub fn success_interval(&self) -> (f64, f64) {
+        wilson_interval(self.successes, self.trials())
+    }
+}
+
+/// 95% Wilson score interval for `successes` out of `n`, 0–1; (0, 1) when `n` is 0.
+pub fn wilson_interval(successes: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, n, p) = (1.959_964f64, n as f64, successes as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// Policy × map table of a suite, in first-seen order of policies and maps.
@@ -394,13 +430,16 @@ impl Summary {
         };
         table(
             &mut out,
-            "Success rate (thesis Table 7): successes / trials",
+            "Success rate (thesis Table 7): successes / trials [95% Wilson interval]",
             &|c| {
+                let (lo, hi) = c.success_interval();
                 format!(
-                    "{:.0}% ({}/{})",
+                    "{:.0}% ({}/{}) [{:.0}–{:.0}]",
                     100.0 * c.success_rate(),
                     c.successes,
-                    c.trials()
+                    c.trials(),
+                    100.0 * lo,
+                    100.0 * hi
                 )
             },
         );

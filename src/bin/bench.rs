@@ -1,6 +1,7 @@
-//! `bench`: headless simulation speed, in simulated seconds per wall-clock second on one
-//! core (one trial at a time, single-threaded schedule), with and without the camera, and
-//! the CPU renderer's frame rate. Results go in BENCHMARKS.md.
+//! `bench [sim|learn]`: headless simulation speed, in simulated seconds per wall-clock second
+//! on one core (one trial at a time, single-threaded schedule), with and without the camera,
+//! and the CPU renderer's frame rate (`sim`); training samples per second and single-clip
+//! inference latency of each network and preset (`learn`). Results go in BENCHMARKS.md.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -31,6 +32,173 @@ fn report(label: &str, (sim, wall): (f64, f64)) {
 }
 
 fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        None => {
+            simulation()?;
+            learning(burn::prelude::Device::default(), false, false);
+        }
+        Some("sim") => simulation()?,
+        Some("policies") => policies()?,
+        Some("learn") => {
+            // `--cpu-only` skips the paper-size input (minutes a step on slow backends).
+            let cpu_only = args.iter().any(|a| a == "--cpu-only");
+            // `--inference-only` times single-clip inference alone.
+            let inference_only = args.iter().any(|a| a == "--inference-only");
+            let mut backends: Vec<&str> = args[1..]
+                .iter()
+                .map(String::as_str)
+                .filter(|a| !a.starts_with("--"))
+                .collect();
+            if backends.is_empty() {
+                backends.push("default");
+            }
+            for backend in backends {
+                learning(device(backend)?, cpu_only, inference_only);
+            }
+        }
+        Some(other) => {
+            anyhow::bail!(
+                "unknown section `{other}`: use `sim`, `learn [BACKEND…] [--cpu-only] [--inference-only]`, `policies` or nothing"
+            )
+        }
+    }
+    Ok(())
+}
+
+/// Trials per hour of each bundled policy and the expert, one trial at a time on one thread
+/// (the learned policies' burn inference may use both cores), CPU camera, one trial per map.
+fn policies() -> anyhow::Result<()> {
+    let maps = (1..=4)
+        .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
+        .collect::<Result<Vec<_>, _>>()?;
+    let seeing = TrialOptions {
+        renderer: Some(RendererKind::Cpu),
+        dump_frames: None,
+    };
+    println!("policies on test_1..4, one trial each, CPU camera, one trial at a time");
+    let mut specs: Vec<String> = kestrel::cli::BUNDLED_POLICIES.map(String::from).to_vec();
+    specs.push("expert".into());
+    for policy in specs {
+        let suite = trials::suite(&maps, std::slice::from_ref(&policy), 1, 0);
+        let (sim, wall) = time_trials(&suite, &seeing);
+        println!(
+            "{policy:<28} {sim:>7.1} sim s {wall:>7.2} wall s {:>7.1}× real time {:>8.0} trials/hour",
+            sim / wall,
+            suite.len() as f64 * 3600.0 / wall
+        );
+    }
+    Ok(())
+}
+
+/// A burn device by backend name: `default`, `flex`, or `ndarray` (with `--features ndarray`).
+fn device(name: &str) -> anyhow::Result<burn::prelude::Device> {
+    use burn::prelude::Device;
+    Ok(match name {
+        "default" => Device::default(),
+        "flex" => Device::flex(),
+        #[cfg(feature = "ndarray")]
+        "ndarray" => Device::ndarray(),
+        other => anyhow::bail!(
+            "backend `{other}`: this build has `default` and `flex` (and `ndarray` with \
+             `--features ndarray`)"
+        ),
+    })
+}
+
+/// Training throughput and single-clip inference latency of each network and preset on
+/// burn's default device (flex on this CPU), with random clips.
+fn learning(device: burn::prelude::Device, cpu_only: bool, inference_only: bool) {
+    use burn::data::dataloader::batcher::Batcher;
+    use burn::optim::{AdamConfig, GradientsParams};
+    use burn::prelude::*;
+    use kestrel::learn::{Clip, ClipBatcher, ModelConfig, ModelKind, Preset};
+
+    println!(
+        "\nburn on {device:?}, {} rayon threads; batch 50, Adam; random 15-frame clips",
+        rayon_threads()
+    );
+    let presets: &[Preset] = if cpu_only {
+        &[Preset::Cpu]
+    } else {
+        &[Preset::Cpu, Preset::Paper]
+    };
+    for &preset in presets {
+        for kind in ModelKind::ALL {
+            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+                .with_downsample(preset.downsample());
+            let batcher = ClipBatcher {
+                frames_used: config.frames_used(),
+                width: config.width(),
+                height: config.height(),
+            };
+            let clip = |i: usize| Clip {
+                frames: (0..config.frames_used() * config.width() * config.height())
+                    .map(|p| ((p * 31 + i * 17) % 251) as u8)
+                    .collect(),
+                label: i % 3,
+                episode: 0,
+                end: i,
+            };
+            let train = device.clone().autodiff();
+            let mut model = config.init(&train);
+            let mut optim = AdamConfig::new().init();
+            let loss = burn::nn::loss::CrossEntropyLossConfig::new().init(&train);
+            // The paper-size 3D-CNN takes tens of seconds a step here: time fewer.
+            let steps = if inference_only {
+                0
+            } else if kind == ModelKind::Cnn3d && preset == Preset::Paper {
+                2
+            } else {
+                6
+            };
+            let mut elapsed = 0.0;
+            for step in (0..=steps).take_while(|_| !inference_only) {
+                let batch = batcher.batch((0..50).map(|i| clip(i + step)).collect(), &train);
+                let start = Instant::now();
+                let l = loss.forward(model.forward(batch.frames), batch.targets);
+                let grads = GradientsParams::from_grads(l.backward(), &model);
+                model = optim.step(0.005, model, grads);
+                // Step 0 warms up allocations and is not counted.
+                if step > 0 {
+                    elapsed += start.elapsed().as_secs_f64();
+                }
+            }
+            let net = model.valid();
+            let one = batcher.batch(vec![clip(0)], &device);
+            let _ = net.forward(one.frames.clone()).into_data();
+            let runs = 10;
+            let start = Instant::now();
+            for _ in 0..runs {
+                let _ = net.forward(one.frames.clone()).into_data();
+            }
+            let latency_ms = 1e3 * start.elapsed().as_secs_f64() / runs as f64;
+            let training = if inference_only {
+                "         – samples/s training".to_owned()
+            } else {
+                format!("{:>9.1} samples/s training", (steps * 50) as f64 / elapsed)
+            };
+            println!(
+                "{:<5} {:<5} {:>3}×{:<3} {training} {latency_ms:>9.2} ms/clip inference",
+                kind.as_str(),
+                format!("{preset:?}").to_lowercase(),
+                config.width(),
+                config.height(),
+            );
+        }
+    }
+}
+
+fn rayon_threads() -> String {
+    std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| {
+        std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .to_string()
+    })
+}
+
+/// Simulation speed with and without the camera, and the renderers' frame rates.
+fn simulation() -> anyhow::Result<()> {
     println!("kestrel bench: one core, physics 60 Hz, decisions and frames 15 Hz");
     let blind = TrialOptions::default();
     let seeing = TrialOptions {

@@ -89,8 +89,27 @@ pub struct Observation<'a> {
     pub frames: &'a FrameHistory,
 }
 
+/// The drone camera a run will fly with, for policies that depend on what it delivers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CameraSpec {
+    /// The renderer making the frames; `None` when the drone has no camera.
+    pub renderer: Option<crate::render::RendererKind>,
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// Frames kept in [`Observation::frames`].
+    pub history: usize,
+}
+
 /// A decision rule called once per decision tick (15 Hz of simulated time).
 pub trait Policy: Send + Sync {
     /// Chooses the command to hold until the next tick.
     fn decide(&mut self, observation: &Observation) -> Command;
+
+    /// Says why this policy cannot fly with `camera` (a model trained on other frames, say).
+    /// Called once before a run; the default accepts any camera.
+    fn check_camera(&self, _camera: &CameraSpec) -> Result<(), String> {
+        Ok(())
+    }
 }

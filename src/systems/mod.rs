@@ -3,6 +3,7 @@
 pub mod camera;
 pub mod drone;
 pub mod episode;
+pub mod learned;
 #[cfg(feature = "play")]
 pub mod play;
 pub mod policy;

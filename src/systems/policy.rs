@@ -16,7 +16,10 @@ use crate::policy::{Command, FrameHistory, FreeSpace, Observation, Pose};
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<PolicyRegistry>()
-        .add_plugins(BuiltinPoliciesPlugin)
+        .add_plugins((
+            BuiltinPoliciesPlugin,
+            crate::systems::learned::LearnedPoliciesPlugin,
+        ))
         .add_systems(
             FixedUpdate,
             decide_heading
@@ -42,11 +45,14 @@ impl Plugin for BuiltinPoliciesPlugin {
     }
 }
 
-/// The registry of the built-in policies, for binaries that choose a policy before any
-/// trial app exists.
+/// The registry of the built-in policies and the learned ones, for binaries that choose a
+/// policy before any trial app exists.
 pub fn builtin_registry() -> PolicyRegistry {
     let mut app = App::new();
-    app.add_plugins(BuiltinPoliciesPlugin);
+    app.add_plugins((
+        BuiltinPoliciesPlugin,
+        crate::systems::learned::LearnedPoliciesPlugin,
+    ));
     app.world().resource::<PolicyRegistry>().clone()
 }
 

@@ -58,10 +58,10 @@ fn a_run_prints_both_tables_and_writes_per_trial_results() {
         "{stdout}"
     );
     assert!(
-        stdout.contains("| expert | 100% (2/2) |"),
+        stdout.contains("| expert | 100% (2/2) ["),
         "expert row beside the others: {stdout}"
     );
-    assert!(stdout.contains("| straight | 0% (0/2) |"), "{stdout}");
+    assert!(stdout.contains("| straight | 0% (0/2) ["), "{stdout}");
     let csv = std::fs::read_to_string(dir.join("trials.csv")).expect("trials.csv");
     assert_eq!(
         csv.lines().count(),

@@ -7,9 +7,11 @@ mod cli;
 mod dataset;
 mod episode;
 mod heading;
+mod learn;
 #[cfg(feature = "render")]
 mod parity;
 #[cfg(feature = "play")]
 mod play;
 mod policies;
+mod report;
 mod scene;

@@ -1,0 +1,177 @@
+//! `train`: fit the 3D-CNN, CNN or DNN to recorded demonstrations with burn, then report
+//! training and test accuracy and confusion matrices (the thesis's Tables 3–6).
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::bail;
+use burn::data::dataset::Dataset;
+use burn::prelude::Device;
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use kestrel::learn::eval::CLASSES;
+use kestrel::learn::{FcInput, ModelConfig, ModelKind, Preset, SplitMode, TrainConfig, Trainer};
+use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+
+/// Train a policy network on recorded sessions.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Network: 3dcnn (15-frame clips), cnn or dnn (latest frame).
+    #[arg(long, value_enum)]
+    model: Option<ModelKind>,
+    /// Recording session folder (from `record` or `play`); repeat to pool several.
+    #[arg(long = "data", value_name = "DIR", num_args = 1..)]
+    data: Vec<PathBuf>,
+    /// Run folder for weights, logs and evaluation.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// `cpu`: input shrunk 4× to 40×30, 600 iterations, lr 0.001 (minutes on 2 cores);
+    /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (for GPU backends). Both:
+    /// Adam, batch 50, cross-entropy.
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    preset: Preset,
+    /// Override the preset's iteration count.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Override the preset's input shrink factor (1, 2, 4 or 8).
+    #[arg(long)]
+    downsample: Option<usize>,
+    /// Override the preset's Adam learning rate.
+    #[arg(long)]
+    learning_rate: Option<f64>,
+    /// Seed of weights, split and batch order.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// `episode`: whole flights on one side (default); `frame`: random clips as the thesis
+    /// did, which leaks neighbouring frames into the test set.
+    #[arg(long, value_enum, default_value_t = SplitMode::Episode)]
+    split: SplitMode,
+    /// Weight each class's loss by its inverse frequency.
+    #[arg(long)]
+    class_weights: bool,
+    /// 3D-CNN: feed only the latest time step to the fully connected layer (`latest`,
+    /// default) or all of them (`all`).
+    #[arg(long, value_enum, default_value_t = FcInput::Latest)]
+    fc_input: FcInput,
+    /// Largest number of clips per side evaluated at the end (0 = all).
+    #[arg(long, default_value_t = 3000)]
+    eval_clips: usize,
+    /// Continue the run in --out from its last checkpoint, with its saved settings.
+    #[arg(long)]
+    resume: bool,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let device = Device::default();
+    let trainer = if args.resume {
+        Trainer::resume(&args.out, device.clone())?
+    } else {
+        let Some(kind) = args.model else {
+            bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
+        };
+        if args.data.is_empty() {
+            bail!("--data DIR is required: a session recorded with `record --headless`");
+        }
+        let model = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_downsample(args.downsample.unwrap_or(args.preset.downsample()))
+            .with_fc_input(args.fc_input);
+        let config = TrainConfig::new(
+            model,
+            args.preset,
+            args.data.clone(),
+            args.iterations.unwrap_or(args.preset.iterations()),
+        )
+        .with_learning_rate(args.learning_rate.unwrap_or(args.preset.learning_rate()))
+        .with_seed(args.seed)
+        .with_split(args.split)
+        .with_class_weights(args.class_weights)
+        .with_eval_clips(args.eval_clips);
+        Trainer::create(&args.out, config, device.clone())?
+    };
+    for line in &trainer.skipped {
+        eprintln!("{line}");
+    }
+    let c = &trainer.config;
+    let counts = trainer.train.class_counts();
+    let total = counts.iter().sum::<usize>().max(1) as f64;
+    println!(
+        "{} on {:?}: {}×{} input, {} frame(s) per clip, {} iterations of {}, lr {}",
+        c.model.kind.as_str(),
+        device,
+        c.model.width(),
+        c.model.height(),
+        c.model.frames_used(),
+        c.iterations,
+        c.batch_size,
+        c.learning_rate
+    );
+    println!(
+        "split by {:?}: {} training clips from {} episodes, {} test clips from {} episodes",
+        c.split,
+        trainer.train.len(),
+        trainer.train.episodes().len(),
+        trainer.test.len(),
+        trainer.test.episodes().len()
+    );
+    println!(
+        "training class balance: {}{}",
+        CLASSES
+            .iter()
+            .zip(counts)
+            .map(|(n, k)| format!("{n} {:.1}%", 100.0 * k as f64 / total))
+            .collect::<Vec<_>>()
+            .join(", "),
+        if c.class_weights {
+            " (loss weighted by inverse frequency)"
+        } else {
+            ""
+        }
+    );
+    // Every command that wrote to this run, in order, so it can be reproduced.
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(args.out.join("command.txt"))?;
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    writeln!(log, "cargo run --release --bin train -- {}", argv.join(" "))?;
+
+    let bar = ProgressBar::new(c.iterations as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} it  {elapsed}/{duration}  {msg}")
+            .expect("the template is valid"),
+    );
+    let mut recent: Vec<(f32, f32)> = Vec::new();
+    let eval = trainer.run(|row| {
+        if bar.position() == 0 {
+            bar.set_position(row.iteration as u64 - 1);
+            bar.reset_eta();
+        }
+        recent.push((row.loss, row.accuracy));
+        if recent.len() > 50 {
+            recent.remove(0);
+        }
+        let n = recent.len() as f32;
+        bar.set_message(format!(
+            "loss {:.3}  acc {:.1}%",
+            recent.iter().map(|r| r.0).sum::<f32>() / n,
+            100.0 * recent.iter().map(|r| r.1).sum::<f32>() / n
+        ));
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "\n{}: training accuracy {:.1}%, test accuracy {:.1}% ({:.1} clips/s while training)\n",
+        eval.model,
+        100.0 * eval.train_accuracy,
+        100.0 * eval.test_accuracy,
+        eval.samples_per_s
+    );
+    println!(
+        "Test confusion matrix:\n{}",
+        eval.test_confusion.to_markdown()
+    );
+    println!("Run: {}", args.out.display());
+    Ok(())
+}

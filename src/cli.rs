@@ -1,0 +1,300 @@
+//! The `trials` command line, as a library function so that a program adding its own policy
+//! plugins (see `examples/brightness_policy.rs`) gets the very same command.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, bail};
+use bevy::prelude::*;
+use clap::{CommandFactory, FromArgMatches, Parser};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::components::policy::PolicyRegistry;
+use crate::components::scene::Scene;
+use crate::policy::CameraSpec;
+use crate::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+use crate::report::{self, Failure};
+use crate::trials::{self, AppExtension, TrialOptions, TrialResult, TrialSpec};
+
+/// The models bundled in assets/models, flown when no `--policy` is given.
+pub const BUNDLED_POLICIES: [&str; 3] = [
+    "3dcnn:assets/models/3dcnn",
+    "cnn:assets/models/cnn",
+    "dnn:assets/models/dnn",
+];
+
+/// Fly policies over maps, headless, and write the thesis's tables and figures.
+#[derive(Parser, Debug)]
+#[command(name = "trials", version)]
+struct Args {
+    /// Run without a window. Trials always run headless (MinimalPlugins, simulated time);
+    /// the flag is accepted so scripts can say so.
+    #[arg(long)]
+    headless: bool,
+    /// Scene files to fly, one column each in the report.
+    #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
+        "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
+    ])]
+    maps: Vec<PathBuf>,
+    /// Trials per policy and map; trial i starts with the jitter of seed SEED+i.
+    #[arg(long, default_value_t = 10)]
+    trials: u32,
+    /// First seed of the start jitter.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Policy to fly, NAME or NAME:ARG (e.g. 3dcnn:runs/a); repeat for several. Default: the
+    /// bundled models (3dcnn, cnn, dnn from assets/models). The expert always flies too, as
+    /// the reference row.
+    #[arg(long = "policy", value_name = "NAME[:ARG]")]
+    policies: Vec<String>,
+    /// Folder for results; must not exist or be empty (unless --resume). Default:
+    /// results/run-<unix time>.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Finish an interrupted run in --out: its saved settings are used, finished trials are
+    /// kept and only the missing ones run.
+    #[arg(long)]
+    resume: bool,
+    /// Trials run in parallel, one per thread; results do not depend on it.
+    #[arg(long, default_value_t = default_jobs())]
+    jobs: usize,
+    /// Renderer of the drone camera: `cpu` (ray caster of the scene's primitives, the
+    /// headless default), `gpu` (Bevy render-to-texture; needs a build with
+    /// `--features render`) or `none` (no camera, for policies that do not look).
+    #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
+    renderer: RendererArg,
+    /// Fly a learned policy even if the camera differs from the one its training frames came
+    /// from (renderer, size, clip length): a warning instead of an error.
+    #[arg(long)]
+    allow_camera_mismatch: bool,
+    /// Write every camera frame as PNG, plus a contact sheet per trial, under
+    /// DIR/<policy>__<map>__<trial>/.
+    #[arg(long, value_name = "DIR")]
+    dump_frames: Option<PathBuf>,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum RendererArg {
+    Cpu,
+    Gpu,
+    None,
+}
+
+/// What a run folder's `run.json` keeps, so `--resume` flies the same suite.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct RunSettings {
+    maps: Vec<PathBuf>,
+    trials: u32,
+    seed: u64,
+    policies: Vec<String>,
+    renderer: RendererArg,
+}
+
+fn default_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The registry every trial app will have: built-in, learned, and `extend`'s policies.
+fn registry(extend: &AppExtension) -> PolicyRegistry {
+    let mut app = App::new();
+    app.add_plugins((
+        crate::systems::policy::BuiltinPoliciesPlugin,
+        crate::systems::learned::LearnedPoliciesPlugin,
+    ));
+    extend(&mut app);
+    app.world().resource::<PolicyRegistry>().clone()
+}
+
+/// Runs the `trials` command with the process's arguments; `extend` adds plugins (user
+/// policies) to every trial app.
+pub fn trials_main(extend: &AppExtension) -> anyhow::Result<()> {
+    let registry = registry(extend);
+    let mut listing = String::from("Policies:\n");
+    for (name, description) in registry.entries() {
+        listing.push_str(&format!("  {name:<10} {description}\n"));
+    }
+    listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts).");
+    let matches = Args::command().after_help(listing).get_matches();
+    let args = Args::from_arg_matches(&matches)?;
+
+    let (out, settings) = settings(&args)?;
+    let scenes = settings
+        .maps
+        .iter()
+        .map(|p| Scene::load(p).map(Arc::new))
+        .collect::<Result<Vec<_>, _>>()?;
+    let renderer = renderer(settings.renderer, &scenes)?;
+    if renderer.is_none() && args.dump_frames.is_some() {
+        bail!("--dump-frames needs a camera: use --renderer cpu");
+    }
+    let camera = CameraSpec {
+        renderer,
+        width: WIDTH,
+        height: HEIGHT,
+        history: HISTORY_LEN,
+    };
+    for spec in &settings.policies {
+        let policy = registry.create(spec)?;
+        if let Err(why) = policy.check_camera(&camera) {
+            if args.allow_camera_mismatch {
+                eprintln!("warning: --policy {spec}: {why}");
+            } else {
+                bail!("--policy {spec}: {why} (--allow-camera-mismatch flies it anyway)");
+            }
+        }
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(
+        out.join("run.json"),
+        serde_json::to_string_pretty(&settings).expect("settings serialize"),
+    )
+    .with_context(|| format!("writing {}", out.join("run.json").display()))?;
+
+    let options = TrialOptions {
+        renderer,
+        dump_frames: args.dump_frames.clone(),
+    };
+    let specs = trials::suite(&scenes, &settings.policies, settings.trials, settings.seed);
+    let mut finished: Vec<Option<TrialResult>> =
+        specs.iter().map(|s| read_finished(&out, s)).collect();
+    let todo: Vec<TrialSpec> = specs
+        .iter()
+        .zip(&finished)
+        .filter(|(_, done)| done.is_none())
+        .map(|(s, _)| s.clone())
+        .collect();
+    if specs.len() > todo.len() {
+        println!(
+            "resuming: {} of {} trials already finished",
+            specs.len() - todo.len(),
+            specs.len()
+        );
+    }
+    let bar = ProgressBar::new(todo.len() as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} trials  {elapsed}/{duration} {msg}")
+            .expect("the template is valid"),
+    );
+    let mut write_error = None;
+    let mut failures = Vec::new();
+    let results = trials::run_trials(&todo, args.jobs, &options, extend, |spec, result| {
+        bar.inc(1);
+        match result {
+            Ok(r) => {
+                bar.set_message(format!(
+                    "{} {} #{}: {}",
+                    r.policy,
+                    r.map,
+                    r.trial,
+                    r.outcome.as_str()
+                ));
+                if let Err(e) = trials::write_trial_json(&out, r) {
+                    write_error.get_or_insert(e);
+                }
+            }
+            Err(e) => {
+                bar.println(format!("{}: {e}", spec.stem()));
+                failures.push(Failure {
+                    trial: spec.stem(),
+                    message: e.to_string(),
+                });
+            }
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = write_error {
+        bail!("writing trial results to {}: {e}", out.display());
+    }
+    let mut fresh = results.into_iter();
+    for slot in finished.iter_mut().filter(|s| s.is_none()) {
+        *slot = fresh.next().and_then(Result::ok);
+    }
+    let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
+    trials::write_trials_csv(&out, &done)?;
+    let summary = report::write_report(&out, &scenes, &settings.policies, &done, &failures)
+        .map_err(|e| anyhow::anyhow!("writing the report in {}: {e}", out.display()))?;
+    println!("{summary}");
+    println!("Report: {}", out.join("index.html").display());
+    if done.len() < specs.len() {
+        bail!(
+            "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
+            specs.len() - done.len(),
+            specs.len(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// The results folder and the suite to fly: from the flags, or from `run.json` on resume.
+fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
+    if args.resume {
+        let Some(out) = args.out.clone() else {
+            bail!("--resume needs --out DIR: the folder of the run to finish");
+        };
+        let path = out.join("run.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: not a trials run to resume", path.display()))?;
+        let settings = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a trials run file", path.display()))?;
+        return Ok((out, settings));
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::timestamped_dir("results", "run"));
+    if out.exists() && std::fs::read_dir(&out)?.next().is_some() {
+        bail!(
+            "{}: results folder is not empty; choose another --out, or --resume to finish it",
+            out.display()
+        );
+    }
+    let mut policies = args.policies.clone();
+    if policies.is_empty() {
+        policies.extend(BUNDLED_POLICIES.map(String::from));
+    }
+    if !policies.iter().any(|p| p == "expert") {
+        policies.push("expert".to_owned());
+    }
+    Ok((
+        out,
+        RunSettings {
+            maps: args.maps.clone(),
+            trials: args.trials,
+            seed: args.seed,
+            policies,
+            renderer: args.renderer,
+        },
+    ))
+}
+
+fn renderer(arg: RendererArg, scenes: &[Arc<Scene>]) -> anyhow::Result<Option<RendererKind>> {
+    Ok(match arg {
+        RendererArg::Cpu => Some(RendererKind::Cpu),
+        RendererArg::None => None,
+        #[cfg(feature = "render")]
+        RendererArg::Gpu => {
+            // Fail here, once and clearly, rather than in every trial.
+            crate::render::gpu::GpuRenderer::new(&crate::render::RenderWorld::new(&scenes[0], 0))?;
+            Some(RendererKind::Gpu)
+        }
+        #[cfg(not(feature = "render"))]
+        RendererArg::Gpu => {
+            let _ = scenes;
+            bail!(
+                "--renderer gpu: this build has no GPU renderer; rebuild with `--features render` \
+                 or use --renderer cpu (the same shading model)"
+            )
+        }
+    })
+}
+
+/// A trial's result from an earlier, interrupted run, if it finished.
+fn read_finished(out: &Path, spec: &TrialSpec) -> Option<TrialResult> {
+    let path = out.join("trials").join(format!("{}.json", spec.stem()));
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str::<TrialResult>(&text)
+        .ok()
+        .filter(|r| r.policy == spec.policy && r.seed == spec.seed && r.map == spec.scene.name)
+}

@@ -1,0 +1,364 @@
+//! Clips for training: recorded sessions in memory, a burn `Dataset` of 15-frame clips, the
+//! train/test split and the batcher.
+//!
+//! A clip is the `clip` frames ending at a labelled frame, never crossing into another
+//! episode. The first frames of an episode have fewer predecessors; their clips are padded by
+//! repeating the episode's first frame, which is also what the learned policy sees during the
+//! first second of a flight.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use burn::data::dataloader::batcher::Batcher;
+use burn::data::dataset::{Dataset, DatasetError as BurnDatasetError};
+use burn::prelude::*;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{self, DatasetError};
+use crate::policy::Command;
+use crate::render::RendererKind;
+
+/// One episode's frames, shrunk to the network's input size, and its labels.
+#[derive(Debug, Clone)]
+pub struct EpisodeFrames {
+    /// `session/episodes/NAME`, for messages.
+    pub name: String,
+    /// Gray levels, `labels.len()` frames of `width × height`, row-major.
+    pub frames: Vec<u8>,
+    /// Class index per frame, in [`Command::ALL`] order.
+    pub labels: Vec<u8>,
+}
+
+/// Every readable episode of one or more recording sessions, in memory.
+#[derive(Debug, Clone)]
+pub struct Recordings {
+    /// Episodes in session order, then recording order.
+    pub episodes: Vec<EpisodeFrames>,
+    /// The renderer that made every frame.
+    pub renderer: RendererKind,
+    /// Recorded image width, pixels.
+    pub camera_width: usize,
+    /// Recorded image height, pixels.
+    pub camera_height: usize,
+    /// Shrink factor applied on load.
+    pub downsample: usize,
+    /// What was skipped, one line each, naming the file.
+    pub skipped: Vec<String>,
+}
+
+/// Why recordings could not be used for training.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// The session's manifest is missing or corrupt.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// Sessions that cannot be mixed, or nothing to learn from.
+    #[error("{path}: {message}")]
+    Unusable {
+        /// The session folder.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl Recordings {
+    /// Reads sessions, shrinking frames by `downsample` (box average). Episodes that cannot
+    /// be read are listed in `skipped`; sessions made by different renderers or at different
+    /// sizes are an error.
+    pub fn load(sessions: &[PathBuf], downsample: usize) -> Result<Self, DataError> {
+        let downsample = downsample.max(1);
+        let mut out: Option<Recordings> = None;
+        for dir in sessions {
+            let data = dataset::Dataset::open(dir)?;
+            let m = &data.manifest;
+            let unusable = |message: String| DataError::Unusable {
+                path: dir.clone(),
+                message,
+            };
+            if m.width % downsample != 0 || m.height % downsample != 0 {
+                return Err(unusable(format!(
+                    "{}×{} frames do not shrink evenly by {downsample}",
+                    m.width, m.height
+                )));
+            }
+            let rec = out.get_or_insert_with(|| Recordings {
+                episodes: Vec::new(),
+                renderer: m.renderer,
+                camera_width: m.width,
+                camera_height: m.height,
+                downsample,
+                skipped: Vec::new(),
+            });
+            if (m.renderer, m.width, m.height)
+                != (rec.renderer, rec.camera_width, rec.camera_height)
+            {
+                return Err(unusable(format!(
+                    "frames are {}×{} from the {} renderer, but the first session's are {}×{} from {}",
+                    m.width,
+                    m.height,
+                    m.renderer.as_str(),
+                    rec.camera_width,
+                    rec.camera_height,
+                    rec.renderer.as_str()
+                )));
+            }
+            rec.skipped
+                .extend(data.problems.iter().map(|p| format!("skipped: {p}")));
+            for episode in &data.episodes {
+                if episode.labels.is_empty() {
+                    continue;
+                }
+                let frames = match episode.frames() {
+                    Ok(f) => f,
+                    Err(e) => {
+                        rec.skipped.push(format!("skipped: {e}"));
+                        continue;
+                    }
+                };
+                rec.episodes.push(EpisodeFrames {
+                    name: format!("{}/episodes/{}", dir.display(), episode.name),
+                    frames: shrink(&frames, m.width, m.height, downsample),
+                    labels: episode.labels.iter().map(|l| class_of(l.label)).collect(),
+                });
+            }
+        }
+        match out {
+            Some(rec) if !rec.episodes.is_empty() => Ok(rec),
+            _ => Err(DataError::Unusable {
+                path: sessions.first().cloned().unwrap_or_default(),
+                message: "no readable frames: record some with `record --headless`".into(),
+            }),
+        }
+    }
+
+    /// Network input width, pixels.
+    pub fn width(&self) -> usize {
+        self.camera_width / self.downsample
+    }
+
+    /// Network input height, pixels.
+    pub fn height(&self) -> usize {
+        self.camera_height / self.downsample
+    }
+
+    /// Frames per class over all episodes, in [`Command::ALL`] order.
+    pub fn class_counts(&self) -> [usize; 3] {
+        let mut counts = [0; 3];
+        for &l in self.episodes.iter().flat_map(|e| &e.labels) {
+            counts[l as usize] += 1;
+        }
+        counts
+    }
+
+    /// Splits into training and test clips. `Episode` puts whole episodes on one side (no
+    /// neighbouring frames leak); `Frame` shuffles single clips as the thesis did.
+    pub fn split(
+        self,
+        mode: SplitMode,
+        train_fraction: f64,
+        frames_used: usize,
+        seed: u64,
+    ) -> (ClipDataset, ClipDataset) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let all_items = |episodes: &[usize]| -> Vec<(u32, u32)> {
+            episodes
+                .iter()
+                .flat_map(|&e| {
+                    (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32))
+                })
+                .collect()
+        };
+        let (train, test) = match mode {
+            SplitMode::Episode => {
+                let mut order: Vec<usize> = (0..self.episodes.len()).collect();
+                order.shuffle(&mut rng);
+                // Both sides get an episode whenever there are two.
+                let n = order.len();
+                let cut = if n < 2 {
+                    n
+                } else {
+                    ((n as f64 * train_fraction).round() as usize).clamp(1, n - 1)
+                };
+                let (a, b) = order.split_at(cut);
+                let (mut a, mut b) = (a.to_vec(), b.to_vec());
+                a.sort_unstable();
+                b.sort_unstable();
+                (all_items(&a), all_items(&b))
+            }
+            SplitMode::Frame => {
+                let mut items = all_items(&(0..self.episodes.len()).collect::<Vec<_>>());
+                items.shuffle(&mut rng);
+                let cut = ((items.len() as f64) * train_fraction).round() as usize;
+                let test = items.split_off(cut.min(items.len()));
+                (items, test)
+            }
+        };
+        let shared = Arc::new(self);
+        let make = |items| ClipDataset {
+            recordings: shared.clone(),
+            items,
+            frames_used,
+        };
+        (make(train), make(test))
+    }
+}
+
+/// How clips are divided between training and test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SplitMode {
+    /// Whole episodes on one side (the default: no frames of one flight on both sides).
+    Episode,
+    /// Single clips at random, as the thesis did (neighbouring frames leak across).
+    Frame,
+}
+
+fn class_of(command: Command) -> u8 {
+    Command::ALL
+        .iter()
+        .position(|c| *c == command)
+        .expect("ALL holds every command") as u8
+}
+
+/// Box-average `frames` (whole frames of `width × height`) by an integer factor.
+pub fn shrink(frames: &[u8], width: usize, height: usize, factor: usize) -> Vec<u8> {
+    if factor == 1 {
+        return frames.to_vec();
+    }
+    let (w, h) = (width / factor, height / factor);
+    let area = (factor * factor) as u32;
+    let mut out = Vec::with_capacity(frames.len() / (factor * factor));
+    for frame in frames.chunks_exact(width * height) {
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = 0u32;
+                for dy in 0..factor {
+                    let row = (y * factor + dy) * width + x * factor;
+                    sum += frame[row..row + factor]
+                        .iter()
+                        .map(|&p| p as u32)
+                        .sum::<u32>();
+                }
+                out.push(((sum + area / 2) / area) as u8);
+            }
+        }
+    }
+    out
+}
+
+/// One training example.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clip {
+    /// `frames_used` frames of `width × height` gray levels, oldest first.
+    pub frames: Vec<u8>,
+    /// Class index in [`Command::ALL`] order.
+    pub label: usize,
+    /// Index of the episode in [`Recordings::episodes`].
+    pub episode: usize,
+    /// Frame index of the labelled (newest) frame in its episode.
+    pub end: usize,
+}
+
+/// Clips ending at each labelled frame of a set of episodes (one side of a split).
+#[derive(Debug, Clone)]
+pub struct ClipDataset {
+    recordings: Arc<Recordings>,
+    items: Vec<(u32, u32)>,
+    frames_used: usize,
+}
+
+impl ClipDataset {
+    /// The recordings the clips come from.
+    pub fn recordings(&self) -> &Recordings {
+        &self.recordings
+    }
+
+    /// Episode indices that have at least one clip here, sorted.
+    pub fn episodes(&self) -> Vec<usize> {
+        let mut e: Vec<usize> = self.items.iter().map(|&(e, _)| e as usize).collect();
+        e.sort_unstable();
+        e.dedup();
+        e
+    }
+
+    /// Clips per class, in [`Command::ALL`] order.
+    pub fn class_counts(&self) -> [usize; 3] {
+        let mut counts = [0; 3];
+        for &(e, f) in &self.items {
+            counts[self.recordings.episodes[e as usize].labels[f as usize] as usize] += 1;
+        }
+        counts
+    }
+
+    /// The clip at `index`; panics past the end (burn's contract).
+    pub fn clip(&self, index: usize) -> Clip {
+        let (e, end) = self.items[index];
+        let episode = &self.recordings.episodes[e as usize];
+        let size = self.recordings.width() * self.recordings.height();
+        let mut frames = Vec::with_capacity(self.frames_used * size);
+        for k in 0..self.frames_used {
+            // Padded at the episode's start with its first frame.
+            let back = self.frames_used - 1 - k;
+            let f = (end as usize).saturating_sub(back);
+            frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
+        }
+        Clip {
+            frames,
+            label: episode.labels[end as usize] as usize,
+            episode: e as usize,
+            end: end as usize,
+        }
+    }
+}
+
+impl Dataset<Clip> for ClipDataset {
+    fn get(&self, index: usize) -> Result<Clip, BurnDatasetError> {
+        Ok(self.clip(index))
+    }
+
+    fn len(&self) -> usize {
+        self.items.len()
+    }
+}
+
+/// A batch on a device.
+#[derive(Debug, Clone)]
+pub struct ClipBatch {
+    /// `[batch, frames_used, height, width]`, gray levels scaled to 0–1.
+    pub frames: Tensor<4>,
+    /// `[batch]` class indices.
+    pub targets: Tensor<1, Int>,
+}
+
+/// Stacks clips into a [`ClipBatch`].
+#[derive(Debug, Clone, Copy)]
+pub struct ClipBatcher {
+    /// Frames per clip the network reads.
+    pub frames_used: usize,
+    /// Network input width, pixels.
+    pub width: usize,
+    /// Network input height, pixels.
+    pub height: usize,
+}
+
+impl Batcher<Clip, ClipBatch> for ClipBatcher {
+    fn batch(&self, items: Vec<Clip>, device: &Device) -> ClipBatch {
+        let n = items.len();
+        let pixels: Vec<f32> = items
+            .iter()
+            .flat_map(|c| c.frames.iter().map(|&p| p as f32 / 255.0))
+            .collect();
+        let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
+        ClipBatch {
+            frames: Tensor::from_data(
+                TensorData::new(pixels, [n, self.frames_used, self.height, self.width]),
+                device,
+            ),
+            targets: Tensor::from_data(TensorData::new(labels, [n]), device),
+        }
+    }
+}

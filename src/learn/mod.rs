@@ -1,0 +1,17 @@
+//! Imitation learning with burn: clips from recorded sessions, the thesis's three networks,
+//! training and evaluation, and the trained network as a policy.
+//!
+//! Nothing here imports Bevy: training needs recorded files, not the engine. Tensors run on
+//! burn's `flex` CPU backend unless a GPU backend feature is enabled (see the README).
+
+pub mod data;
+pub mod eval;
+pub mod model;
+pub mod policy;
+pub mod train;
+
+pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode};
+pub use eval::Confusion;
+pub use model::{FcInput, ModelConfig, ModelKind, Net};
+pub use policy::{LearnedPolicy, RunError};
+pub use train::{Preset, TrainConfig, Trainer};

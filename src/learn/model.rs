@@ -1,0 +1,271 @@
+//! The thesis's three networks in burn: the 3D-CNN over 15-frame clips, a 2D-CNN on the
+//! latest frame and a fully connected DNN on the latest frame.
+//!
+//! burn 0.22 has no 3-D max-pool, so [`max_pool_2x2x2`] builds one from a 2-D max-pool over
+//! height × width and a max over pairs of frames.
+
+use burn::nn::conv::{Conv2d, Conv2dConfig, Conv3d, Conv3dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::{Linear, LinearConfig, PaddingConfig2d, PaddingConfig3d, Relu};
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::render::RendererKind;
+
+/// Which network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+pub enum ModelKind {
+    /// 3D-CNN over the whole clip (the thesis's main model).
+    #[serde(rename = "3dcnn")]
+    #[value(name = "3dcnn")]
+    Cnn3d,
+    /// 2D-CNN on the most recent frame.
+    #[serde(rename = "cnn")]
+    Cnn,
+    /// Fully connected network on the most recent frame.
+    #[serde(rename = "dnn")]
+    Dnn,
+}
+
+impl ModelKind {
+    /// All kinds, in the thesis's table order.
+    pub const ALL: [ModelKind; 3] = [ModelKind::Cnn3d, ModelKind::Cnn, ModelKind::Dnn];
+
+    /// The name used on the command line, in `--policy NAME:RUN` and in config.json.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelKind::Cnn3d => "3dcnn",
+            ModelKind::Cnn => "cnn",
+            ModelKind::Dnn => "dnn",
+        }
+    }
+}
+
+/// Which features of the 3D-CNN's last feature map feed its fully connected layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FcInput {
+    /// Only the most recent time step ("we connected the most recent image to the fully
+    /// connected layer"): the convolutions see the whole clip, the decision reads the newest
+    /// slice of their output. The default.
+    Latest,
+    /// Every time step of the last feature map (all of them flattened into the layer).
+    All,
+}
+
+/// What a model was trained on and how it is built; saved as `config.json` beside the weights.
+#[derive(Config, Debug)]
+pub struct ModelConfig {
+    /// Which network.
+    pub kind: ModelKind,
+    /// Camera frames per clip (the thesis: 15, one second at 15 Hz).
+    pub clip: usize,
+    /// Camera image width, pixels, as recorded.
+    pub camera_width: usize,
+    /// Camera image height, pixels, as recorded.
+    pub camera_height: usize,
+    /// The renderer that made the training frames; a policy refuses frames of another.
+    pub renderer: RendererKind,
+    /// Integer factor the camera image is shrunk by (box average) before the network: 1 keeps
+    /// 160 × 120, 4 gives 40 × 30.
+    #[config(default = 1)]
+    pub downsample: usize,
+    /// 3D-CNN only: which time steps feed the fully connected layer.
+    #[config(default = "FcInput::Latest")]
+    pub fc_input: FcInput,
+}
+
+impl ModelConfig {
+    /// Network input width, pixels.
+    pub fn width(&self) -> usize {
+        self.camera_width / self.downsample
+    }
+
+    /// Network input height, pixels.
+    pub fn height(&self) -> usize {
+        self.camera_height / self.downsample
+    }
+
+    /// Frames the network reads per decision: the whole clip for the 3D-CNN, else the latest.
+    pub fn frames_used(&self) -> usize {
+        match self.kind {
+            ModelKind::Cnn3d => self.clip,
+            ModelKind::Cnn | ModelKind::Dnn => 1,
+        }
+    }
+
+    /// Builds the network with fresh weights on `device`.
+    pub fn init(&self, device: &Device) -> Net {
+        let (w, h) = (self.width(), self.height());
+        match self.kind {
+            ModelKind::Cnn3d => {
+                let conv = |i, o| {
+                    Conv3dConfig::new([i, o], [3, 3, 3])
+                        .with_padding(PaddingConfig3d::Same)
+                        .init(device)
+                };
+                let steps = match self.fc_input {
+                    FcInput::Latest => 1,
+                    FcInput::All => self.clip / 2 / 2,
+                };
+                Net::Cnn3d(Cnn3d {
+                    conv1: conv(1, 8),
+                    conv2: conv(8, 8),
+                    conv3: conv(8, 16),
+                    conv4: conv(16, 16),
+                    pool: MaxPool2dConfig::new([2, 2]).init(),
+                    fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), 3).init(device),
+                    relu: Relu::new(),
+                })
+            }
+            ModelKind::Cnn => {
+                let conv = |i, o| {
+                    Conv2dConfig::new([i, o], [3, 3])
+                        .with_padding(PaddingConfig2d::Same)
+                        .init(device)
+                };
+                Net::Cnn(Cnn {
+                    conv1: conv(1, 8),
+                    conv2: conv(8, 8),
+                    conv3: conv(8, 16),
+                    conv4: conv(16, 16),
+                    pool: MaxPool2dConfig::new([2, 2]).init(),
+                    fc: LinearConfig::new(16 * (h / 4) * (w / 4), 3).init(device),
+                    relu: Relu::new(),
+                })
+            }
+            ModelKind::Dnn => Net::Dnn(Dnn {
+                fc1: LinearConfig::new(h * w, 100).init(device),
+                fc2: LinearConfig::new(100, 100).init(device),
+                fc3: LinearConfig::new(100, 100).init(device),
+                out: LinearConfig::new(100, 3).init(device),
+                relu: Relu::new(),
+            }),
+        }
+    }
+}
+
+/// One of the three networks.
+#[derive(Module, Debug)]
+pub enum Net {
+    /// See [`Cnn3d`].
+    Cnn3d(Cnn3d),
+    /// See [`Cnn`].
+    Cnn(Cnn),
+    /// See [`Dnn`].
+    Dnn(Dnn),
+}
+
+impl Net {
+    /// Logits for left, straight, right.
+    ///
+    /// # Shapes
+    /// - `frames`: `[batch, frames_used, height, width]`, gray levels scaled to 0–1, oldest
+    ///   frame first.
+    /// - output: `[batch, 3]`.
+    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+        match self {
+            Net::Cnn3d(m) => m.forward(frames),
+            Net::Cnn(m) => m.forward(frames),
+            Net::Dnn(m) => m.forward(frames),
+        }
+    }
+}
+
+/// Conv3d 3×3×3 ×8 twice, max-pool 2×2×2, Conv3d 3×3×3 ×16 twice, max-pool 2×2×2, one fully
+/// connected layer to 3 logits; ReLU after every convolution; 'same' padding.
+#[derive(Module, Debug)]
+pub struct Cnn3d {
+    conv1: Conv3d,
+    conv2: Conv3d,
+    conv3: Conv3d,
+    conv4: Conv3d,
+    pool: MaxPool2d,
+    fc: Linear,
+    relu: Relu,
+}
+
+impl Cnn3d {
+    /// # Shapes
+    /// `[batch, clip, height, width]` → `[batch, 3]`.
+    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+        let x: Tensor<5> = frames.unsqueeze_dim(1);
+        let x = self.relu.forward(self.conv1.forward(x));
+        let x = self.relu.forward(self.conv2.forward(x));
+        let x = max_pool_2x2x2(&self.pool, x);
+        let x = self.relu.forward(self.conv3.forward(x));
+        let x = self.relu.forward(self.conv4.forward(x));
+        let x = max_pool_2x2x2(&self.pool, x);
+        let [batch, channels, steps, h, w] = x.dims();
+        // The layer's width says which reading it was built for (see `FcInput`).
+        let x = if self.fc.weight.dims()[0] == channels * h * w {
+            x.narrow(2, steps - 1, 1)
+        } else {
+            x
+        };
+        self.fc.forward(x.reshape([batch as i32, -1]))
+    }
+}
+
+/// Max-pool 2×2×2 with stride 2 over `[batch, channels, time, height, width]`. An odd frame
+/// count drops the oldest frame, so the newest always survives.
+pub fn max_pool_2x2x2(pool: &MaxPool2d, x: Tensor<5>) -> Tensor<5> {
+    let [b, c, t, h, w] = x.dims();
+    let pairs = t / 2;
+    let x = x.narrow(2, t - 2 * pairs, 2 * pairs);
+    let x = pool.forward(x.reshape([b, c * 2 * pairs, h, w]));
+    let [_, _, h2, w2] = x.dims();
+    let x: Tensor<6> = x.reshape([b, c, pairs, 2, h2, w2]);
+    x.max_dim(3).reshape([b, c, pairs, h2, w2])
+}
+
+/// The 3D-CNN's 2-D twin on the most recent frame: Conv2d 3×3 ×8 twice, max-pool 2×2,
+/// Conv2d 3×3 ×16 twice, max-pool 2×2, one fully connected layer to 3 logits.
+#[derive(Module, Debug)]
+pub struct Cnn {
+    conv1: Conv2d,
+    conv2: Conv2d,
+    conv3: Conv2d,
+    conv4: Conv2d,
+    pool: MaxPool2d,
+    fc: Linear,
+    relu: Relu,
+}
+
+impl Cnn {
+    /// # Shapes
+    /// `[batch, 1, height, width]` → `[batch, 3]` (only the last frame is read).
+    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+        let t = frames.dims()[1];
+        let x = frames.narrow(1, t - 1, 1);
+        let x = self.relu.forward(self.conv1.forward(x));
+        let x = self.pool.forward(self.relu.forward(self.conv2.forward(x)));
+        let x = self.relu.forward(self.conv3.forward(x));
+        let x = self.pool.forward(self.relu.forward(self.conv4.forward(x)));
+        let batch = x.dims()[0];
+        self.fc.forward(x.reshape([batch as i32, -1]))
+    }
+}
+
+/// Three fully connected layers of 100 with ReLU on the flattened latest frame, then 3 logits.
+#[derive(Module, Debug)]
+pub struct Dnn {
+    fc1: Linear,
+    fc2: Linear,
+    fc3: Linear,
+    out: Linear,
+    relu: Relu,
+}
+
+impl Dnn {
+    /// # Shapes
+    /// `[batch, 1, height, width]` → `[batch, 3]` (only the last frame is read).
+    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+        let [batch, t, _, _] = frames.dims();
+        let x = frames.narrow(1, t - 1, 1).reshape([batch as i32, -1]);
+        let x = self.relu.forward(self.fc1.forward(x));
+        let x = self.relu.forward(self.fc2.forward(x));
+        let x = self.relu.forward(self.fc3.forward(x));
+        self.out.forward(x)
+    }
+}

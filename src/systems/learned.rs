@@ -1,0 +1,36 @@
+//! The learned-policy plugin: `3dcnn:RUN`, `cnn:RUN` and `dnn:RUN` fly a trained run folder.
+//!
+//! The network itself lives in [`crate::learn`], free of Bevy; this plugin only puts it in
+//! the [`PolicyRegistry`], so the policy loop of `systems::policy` asks it like any other.
+
+use bevy::prelude::*;
+
+use crate::components::policy::PolicyRegistry;
+use crate::learn::{LearnedPolicy, ModelKind};
+
+/// Registers one policy per network kind; the argument is the run folder.
+pub struct LearnedPoliciesPlugin;
+
+impl Plugin for LearnedPoliciesPlugin {
+    fn build(&self, app: &mut App) {
+        let mut registry = app.world_mut().get_resource_or_init::<PolicyRegistry>();
+        for kind in ModelKind::ALL {
+            let description = match kind {
+                ModelKind::Cnn3d => "trained 3D-CNN over 15-frame clips: 3dcnn:RUN_DIR",
+                ModelKind::Cnn => "trained 2D-CNN on the latest frame: cnn:RUN_DIR",
+                ModelKind::Dnn => "trained fully connected net on the latest frame: dnn:RUN_DIR",
+            };
+            registry.register(kind.as_str(), description, move |arg| {
+                if arg.is_empty() {
+                    return Err(format!(
+                        "name the trained run: --policy {}:runs/NAME",
+                        kind.as_str()
+                    ));
+                }
+                LearnedPolicy::load(std::path::Path::new(arg), kind)
+                    .map(|p| Box::new(p) as Box<dyn crate::policy::Policy>)
+                    .map_err(|e| e.to_string())
+            });
+        }
+    }
+}

@@ -1,0 +1,359 @@
+//! Training with burn: clips, split, model shapes, loss going down, save/load, resume, and
+//! clear errors for bad datasets and model files.
+
+use std::path::{Path, PathBuf};
+
+use burn::data::dataset::Dataset;
+use burn::prelude::*;
+use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
+use kestrel::learn::train::read_loss_log;
+use kestrel::learn::{
+    FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, TrainConfig,
+    Trainer,
+};
+use kestrel::policy::Command;
+use kestrel::render::{HEIGHT, RendererKind, WIDTH};
+
+use crate::common::temp_dir;
+
+/// The frame a synthetic pilot sees before choosing `command`: the side to turn to is bright,
+/// the other dark (straight: both mid-gray), with a per-frame ripple so frames differ.
+fn synthetic_frame(command: Command, ripple: u8) -> Vec<u8> {
+    let (left, right) = match command {
+        Command::Left => (210, 40),
+        Command::Straight => (120, 120),
+        Command::Right => (40, 210),
+    };
+    let mut pixels = vec![0u8; WIDTH * HEIGHT];
+    for (i, p) in pixels.iter_mut().enumerate() {
+        let x = i % WIDTH;
+        let base: u8 = if x < WIDTH / 2 { left } else { right };
+        *p = base.saturating_add(((x + i / WIDTH) as u8 ^ ripple) % 16);
+    }
+    pixels
+}
+
+/// A session of `episodes` episodes of `frames` frames whose labels follow the frames.
+/// With `constant`, every frame of episode e is the gray level e (to trace clips).
+pub fn synthetic_session(
+    dir: &Path,
+    episodes: usize,
+    frames: usize,
+    renderer: RendererKind,
+    constant: bool,
+) -> PathBuf {
+    let manifest = Manifest::new(
+        renderer,
+        Path::new("scenes/train.ron"),
+        "train",
+        "synthetic",
+    );
+    let mut session = SessionWriter::create(dir, manifest).expect("session folder");
+    for e in 0..episodes {
+        let mut episode = session.begin_episode().expect("episode");
+        for i in 0..frames {
+            let command = Command::ALL[(i / 4 + e) % 3];
+            let pixels = if constant {
+                vec![e as u8; WIDTH * HEIGHT]
+            } else {
+                synthetic_frame(command, (i * 7 + e) as u8)
+            };
+            let label = Label {
+                index: i as u64,
+                t: (i + 1) as f64 / 15.0,
+                label: command,
+                executed: command,
+                x: i as f32 * 0.1,
+                z: 0.0,
+                heading: 0.0,
+            };
+            episode.append(&pixels, &label).expect("append");
+        }
+        session
+            .end_episode(episode, |written, expected| EpisodeSummary {
+                outcome: None,
+                frames: written,
+                expected_frames: expected,
+                seed: e as u64,
+                layout_seed: None,
+                time_s: frames as f64 / 15.0,
+            })
+            .expect("end episode");
+    }
+    dir.to_owned()
+}
+
+fn config(kind: ModelKind, session: &Path, iterations: usize) -> TrainConfig {
+    let model = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu).with_downsample(8);
+    TrainConfig::new(model, Preset::Cpu, vec![session.to_owned()], iterations)
+        .with_batch_size(16)
+        .with_learning_rate(0.003)
+        .with_checkpoint_every(5)
+        .with_eval_clips(200)
+}
+
+/// A tiny trained run, for the tests that fly or load one.
+pub fn tiny_run(name: &str, kind: ModelKind, renderer: RendererKind) -> PathBuf {
+    let root = temp_dir(name);
+    let session = synthetic_session(&root.join("data"), 6, 40, renderer, false);
+    let run = root.join("run");
+    Trainer::create(&run, config(kind, &session, 30), Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
+    run
+}
+
+#[test]
+fn each_model_maps_a_batch_of_clips_to_three_logits() {
+    let device = Device::flex();
+    for kind in ModelKind::ALL {
+        for downsample in [1, 4] {
+            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+                .with_downsample(downsample);
+            let net = config.init(&device);
+            let input = Tensor::<4>::zeros(
+                [2, config.frames_used(), config.height(), config.width()],
+                &device,
+            );
+            assert_eq!(
+                net.forward(input).dims(),
+                [2, 3],
+                "{kind:?} at 1/{downsample}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_paper_size_networks_have_the_thesis_layer_sizes() {
+    let device = Device::flex();
+    let params = |kind, fc| {
+        ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_fc_input(fc)
+            .init(&device)
+            .num_params()
+    };
+    // Convolutions: 224 + 1 736 + 3 472 + 6 928 = 12 360. The FC layer reads 16 × 30 × 40
+    // features per time step: 1 step (latest) or the 3 left after two 2×2×2 pools (all).
+    assert_eq!(
+        params(ModelKind::Cnn3d, FcInput::Latest),
+        12_360 + 19_200 * 3 + 3
+    );
+    assert_eq!(
+        params(ModelKind::Cnn3d, FcInput::All),
+        12_360 + 3 * 19_200 * 3 + 3
+    );
+    // 2-D twin: 80 + 584 + 1 168 + 2 320 convolution weights and biases.
+    assert_eq!(
+        params(ModelKind::Cnn, FcInput::Latest),
+        4_152 + 19_200 * 3 + 3
+    );
+    assert_eq!(
+        params(ModelKind::Dnn, FcInput::Latest),
+        19_200 * 100 + 100 + 2 * (100 * 100 + 100) + 100 * 3 + 3
+    );
+}
+
+#[test]
+fn clips_stay_inside_their_episode_and_pad_with_its_first_frame() {
+    let dir = temp_dir("clips");
+    let session = synthetic_session(&dir, 4, 20, RendererKind::Cpu, true);
+    let recordings = Recordings::load(&[session], 4).expect("load");
+    let (train, test) = recordings.split(SplitMode::Frame, 0.7, 15, 1);
+    for data in [&train, &test] {
+        for i in 0..data.len() {
+            let clip = data.clip(i);
+            assert_eq!(clip.frames.len(), 15 * 40 * 30);
+            assert!(
+                clip.frames.iter().all(|&p| p as usize == clip.episode),
+                "clip ending at frame {} of episode {} holds another episode's frames",
+                clip.end,
+                clip.episode
+            );
+        }
+    }
+    assert_eq!(train.len() + test.len(), 4 * 20);
+}
+
+#[test]
+fn split_by_episode_shares_no_episode_and_keeps_seventy_percent() {
+    let dir = temp_dir("split");
+    let session = synthetic_session(&dir, 10, 12, RendererKind::Cpu, false);
+    let recordings = Recordings::load(&[session], 8).expect("load");
+    let (train, test) = recordings.clone().split(SplitMode::Episode, 0.7, 1, 3);
+    let (a, b) = (train.episodes(), test.episodes());
+    assert_eq!((a.len(), b.len()), (7, 3));
+    assert!(a.iter().all(|e| !b.contains(e)), "{a:?} vs {b:?}");
+    assert_eq!(train.len(), 7 * 12);
+    // The frame split, for comparison, puts clips of one episode on both sides.
+    let (train, test) = recordings.split(SplitMode::Frame, 0.7, 1, 3);
+    assert!(train.episodes().iter().any(|e| test.episodes().contains(e)));
+}
+
+#[test]
+fn a_few_training_steps_lower_the_loss_and_the_run_reports_accuracy() {
+    for kind in ModelKind::ALL {
+        let dir = temp_dir(&format!("train-{}", kind.as_str()));
+        let session = synthetic_session(&dir.join("data"), 6, 40, RendererKind::Cpu, false);
+        let run = dir.join("run");
+        let eval = Trainer::create(&run, config(kind, &session, 30), Device::flex())
+            .expect("trainer")
+            .run(|_| {})
+            .expect("training");
+        let rows = read_loss_log(&run.join("loss.csv")).expect("loss.csv");
+        assert_eq!(rows.len(), 30);
+        let mean = |r: &[kestrel::learn::train::LossRow]| {
+            r.iter().map(|r| r.loss).sum::<f32>() / r.len() as f32
+        };
+        let (first, last) = (mean(&rows[..5]), mean(&rows[25..]));
+        assert!(last < 0.7 * first, "{kind:?}: loss {first} → {last}");
+        assert!(eval.test_accuracy > 0.6, "{kind:?}: {eval:?}");
+        for file in [
+            "config.json",
+            "train.json",
+            "model.bpk",
+            "eval.json",
+            "loss.png",
+            "confusion.png",
+            "confusion_test.csv",
+        ] {
+            assert!(run.join(file).exists(), "{kind:?}: no {file}");
+        }
+    }
+}
+
+#[test]
+fn training_is_seeded_and_a_resumed_run_matches_an_uninterrupted_one() {
+    let dir = temp_dir("resume");
+    let session = synthetic_session(&dir.join("data"), 4, 30, RendererKind::Cpu, false);
+    let whole = dir.join("whole");
+    Trainer::create(&whole, config(ModelKind::Cnn, &session, 10), Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
+    // Stopped after 5 iterations (the checkpoint), then resumed to 10.
+    let split = dir.join("split");
+    Trainer::create(&split, config(ModelKind::Cnn, &session, 5), Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("first half");
+    let mut saved = TrainConfig::load(split.join("train.json")).expect("train.json");
+    saved.iterations = 10;
+    saved.save(split.join("train.json")).expect("save");
+    let mut resumed_from = None;
+    Trainer::resume(&split, Device::flex())
+        .expect("resume")
+        .run(|row| {
+            resumed_from.get_or_insert(row.iteration);
+        })
+        .expect("second half");
+    assert_eq!(resumed_from, Some(6), "resumes after the checkpoint");
+    let a = read_loss_log(&whole.join("loss.csv")).expect("whole");
+    let b = read_loss_log(&split.join("loss.csv")).expect("split");
+    assert_eq!(a, b, "same seed, same batches, same losses");
+}
+
+#[test]
+fn save_then_load_gives_identical_outputs() {
+    let run = tiny_run("roundtrip", ModelKind::Cnn3d, RendererKind::Cpu);
+    let a = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
+    let b = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load again");
+    let frames: Vec<Vec<u8>> = (0..15)
+        .map(|i| synthetic_frame(Command::ALL[i % 3], i as u8))
+        .collect();
+    let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+    assert_eq!(a.logits(&refs), b.logits(&refs));
+    let fresh = a.config().init(&Device::flex());
+    let fresh_out: Vec<f32> = fresh
+        .forward(Tensor::zeros([1, 15, 15, 20], &Device::flex()))
+        .into_data()
+        .try_to_vec()
+        .expect("f32");
+    let loaded_out = a.logits(&vec![&[0u8; WIDTH * HEIGHT][..]; 15]);
+    assert_ne!(
+        fresh_out,
+        loaded_out.to_vec(),
+        "the loaded weights are the trained ones"
+    );
+}
+
+#[test]
+fn bad_datasets_and_model_files_give_clear_errors() {
+    let dir = temp_dir("bad-learn");
+    // A missing dataset names the manifest it looked for.
+    let missing = dir.join("nowhere");
+    let e = Recordings::load(&[missing], 4).unwrap_err().to_string();
+    assert!(e.contains("nowhere") && e.contains("manifest.json"), "{e}");
+    // A corrupt manifest is named with its line and column.
+    let corrupt = dir.join("corrupt");
+    std::fs::create_dir_all(&corrupt).unwrap();
+    std::fs::write(corrupt.join("manifest.json"), "{ \"format_version\": ").unwrap();
+    let e = Recordings::load(&[corrupt], 4).unwrap_err().to_string();
+    assert!(e.contains("manifest.json") && e.contains("line"), "{e}");
+
+    let run = tiny_run("bad-model", ModelKind::Cnn, RendererKind::Cpu);
+    // Asking for another architecture than the run holds.
+    let e = LearnedPolicy::load(&run, ModelKind::Dnn)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("config.json") && e.contains("`cnn` model"),
+        "{e}"
+    );
+    // Weights of another architecture under a config that claims this one.
+    let other = tiny_run("bad-model-dnn", ModelKind::Dnn, RendererKind::Cpu);
+    std::fs::copy(other.join("model.bpk"), run.join("model.bpk")).unwrap();
+    let e = LearnedPolicy::load(&run, ModelKind::Cnn)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.bpk") && e.contains("does not match"),
+        "{e}"
+    );
+    // A config that does not match its weights (another input size).
+    std::fs::copy(other.join("model.bpk"), other.join("weights.bak")).unwrap();
+    let mut config = ModelConfig::load(other.join("config.json")).unwrap();
+    config.downsample = 4;
+    config.save(other.join("config.json")).unwrap();
+    let e = LearnedPolicy::load(&other, ModelKind::Dnn)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.bpk") && e.contains("does not match"),
+        "{e}"
+    );
+    // A truncated weights file, under its own config.
+    config.downsample = 8;
+    config.save(other.join("config.json")).unwrap();
+    let bytes = std::fs::read(other.join("weights.bak")).unwrap();
+    std::fs::write(other.join("model.bpk"), &bytes[..bytes.len() / 2]).unwrap();
+    let e = LearnedPolicy::load(&other, ModelKind::Dnn)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("model.bpk"), "{e}");
+    // A run folder that is not there.
+    let e = LearnedPolicy::load(&dir.join("no-run"), ModelKind::Cnn)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no-run") && e.contains("no such run"), "{e}");
+}
+
+#[test]
+fn the_train_command_names_a_missing_dataset_and_writes_nothing() {
+    let dir = temp_dir("train-cli");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(["--model", "cnn", "--data"])
+        .arg(dir.join("no-data"))
+        .arg("--out")
+        .arg(dir.join("run"))
+        .output()
+        .expect("train runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("no-data") && stderr.contains("manifest.json"),
+        "{stderr}"
+    );
+    assert!(!dir.join("run").exists(), "nothing written for a bad dataset");
+}
