@@ -168,10 +168,15 @@ fn main() -> anyhow::Result<()> {
         100.0 * eval.test_accuracy,
         eval.samples_per_s
     );
-    println!(
-        "Test confusion matrix:\n{}",
-        eval.test_confusion.to_markdown()
-    );
+    for (side, confusion) in [
+        ("Training", &eval.train_confusion),
+        ("Test", &eval.test_confusion),
+    ] {
+        println!(
+            "{side} confusion matrix (rows: true class):\n{}",
+            confusion.to_markdown()
+        );
+    }
     println!("Run: {}", args.out.display());
     Ok(())
 }

@@ -355,5 +355,8 @@ fn the_train_command_names_a_missing_dataset_and_writes_nothing() {
         stderr.contains("no-data") && stderr.contains("manifest.json"),
         "{stderr}"
     );
-    assert!(!dir.join("run").exists(), "nothing written for a bad dataset");
+    assert!(
+        !dir.join("run").exists(),
+        "nothing written for a bad dataset"
+    );
 }
