@@ -24,8 +24,6 @@ use crate::render::RendererKind;
 /// One episode's frames, shrunk to the network's input size, and its labels.
 #[derive(Debug, Clone)]
 pub struct EpisodeFrames {
-    /// `session/episodes/NAME`, for messages.
-    pub name: String,
     /// Gray levels, `labels.len()` frames of `width × height`, row-major.
     pub frames: Vec<u8>,
     /// Class index per frame, in [`Command::ALL`] order.
@@ -120,7 +118,6 @@ impl Recordings {
                     }
                 };
                 rec.episodes.push(EpisodeFrames {
-                    name: format!("{}/episodes/{}", dir.display(), episode.name),
                     frames: shrink(&frames, m.width, m.height, downsample),
                     labels: episode.labels.iter().map(|l| class_of(l.label)).collect(),
                 });
@@ -143,15 +140,6 @@ impl Recordings {
     /// Network input height, pixels.
     pub fn height(&self) -> usize {
         self.camera_height / self.downsample
-    }
-
-    /// Frames per class over all episodes, in [`Command::ALL`] order.
-    pub fn class_counts(&self) -> [usize; 3] {
-        let mut counts = [0; 3];
-        for &l in self.episodes.iter().flat_map(|e| &e.labels) {
-            counts[l as usize] += 1;
-        }
-        counts
     }
 
     /// Splits into training and test clips. `Episode` puts whole episodes on one side (no
@@ -272,11 +260,6 @@ pub struct ClipDataset {
 }
 
 impl ClipDataset {
-    /// The recordings the clips come from.
-    pub fn recordings(&self) -> &Recordings {
-        &self.recordings
-    }
-
     /// Episode indices that have at least one clip here, sorted.
     pub fn episodes(&self) -> Vec<usize> {
         let mut e: Vec<usize> = self.items.iter().map(|&(e, _)| e as usize).collect();
