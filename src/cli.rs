@@ -5,12 +5,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use bevy::prelude::*;
 use clap::{CommandFactory, FromArgMatches, Parser};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::components::policy::PolicyRegistry;
 use crate::components::scene::Scene;
 use crate::policy::CameraSpec;
 use crate::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
@@ -96,21 +94,10 @@ fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// The registry every trial app will have: built-in, learned, and `extend`'s policies.
-fn registry(extend: &AppExtension) -> PolicyRegistry {
-    let mut app = App::new();
-    app.add_plugins((
-        crate::systems::policy::BuiltinPoliciesPlugin,
-        crate::systems::learned::LearnedPoliciesPlugin,
-    ));
-    extend(&mut app);
-    app.world().resource::<PolicyRegistry>().clone()
-}
-
 /// Runs the `trials` command with the process's arguments; `extend` adds plugins (user
 /// policies) to every trial app.
 pub fn trials_main(extend: &AppExtension) -> anyhow::Result<()> {
-    let registry = registry(extend);
+    let registry = crate::systems::policy::policy_registry(extend);
     let mut listing = String::from("Policies:\n");
     for (name, description) in registry.entries() {
         listing.push_str(&format!("  {name:<10} {description}\n"));

@@ -157,8 +157,7 @@ pub fn write_report(
             let density = Density::new(
                 &plan,
                 DENSITY_CELL_M,
-                rs.iter()
-                    .flat_map(|r| r.trajectory.iter().map(|t| (t.x, -t.z))),
+                paths.iter().flat_map(|(points, _)| points.iter().copied()),
             );
             let heatmap = figures.join(format!("density__{stem}.png"));
             plot::density(&heatmap, &plan, &density)?;

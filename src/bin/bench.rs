@@ -1,7 +1,9 @@
-//! `bench [sim|learn]`: headless simulation speed, in simulated seconds per wall-clock second
-//! on one core (one trial at a time, single-threaded schedule), with and without the camera,
-//! and the CPU renderer's frame rate (`sim`); training samples per second and single-clip
-//! inference latency of each network and preset (`learn`). Results go in BENCHMARKS.md.
+//! `bench [sim|learn|policies]`: headless simulation speed, in simulated seconds per
+//! wall-clock second on one core (one trial at a time, single-threaded schedule), with and
+//! without the camera, and the CPU renderer's frame rate (`sim`); training samples per second
+//! and single-clip inference latency of each network and preset (`learn`); trials per hour of
+//! the bundled policies (`policies`). No argument runs `sim` and `learn`. Results go in
+//! BENCHMARKS.md.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -10,7 +12,7 @@ use std::time::Instant;
 use bevy::math::Vec3;
 use kestrel::components::scene::Scene;
 use kestrel::render::cpu::CpuRenderer;
-use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
+use kestrel::render::{CameraPose, HEIGHT, HISTORY_LEN, RenderWorld, RendererKind, WIDTH};
 use kestrel::trials::{self, TrialOptions, TrialResult};
 
 /// Runs `specs` one after another; returns (simulated s, wall s).
@@ -125,13 +127,9 @@ fn learning(device: burn::prelude::Device, cpu_only: bool, inference_only: bool)
     };
     for &preset in presets {
         for kind in ModelKind::ALL {
-            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+            let config = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
                 .with_downsample(preset.downsample());
-            let batcher = ClipBatcher {
-                frames_used: config.frames_used(),
-                width: config.width(),
-                height: config.height(),
-            };
+            let batcher = ClipBatcher::new(&config);
             let clip = |i: usize| Clip {
                 frames: (0..config.frames_used() * config.width() * config.height())
                     .map(|p| ((p * 31 + i * 17) % 251) as u8)

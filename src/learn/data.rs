@@ -17,6 +17,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::model::ModelConfig;
 use crate::dataset::{self, DatasetError};
 use crate::policy::Command;
 use crate::render::RendererKind;
@@ -238,6 +239,13 @@ pub fn shrink(frames: &[u8], width: usize, height: usize, factor: usize) -> Vec<
     out
 }
 
+/// Indices of the `frames_used` frames ending at frame `end`, oldest first. Before the
+/// episode's first frame, that frame stands in: training clips and the flying policy are
+/// padded alike.
+pub fn clip_frames(end: usize, frames_used: usize) -> impl Iterator<Item = usize> {
+    (0..frames_used).map(move |k| (end + k + 1).saturating_sub(frames_used))
+}
+
 /// One training example.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clip {
@@ -283,10 +291,7 @@ impl ClipDataset {
         let episode = &self.recordings.episodes[e as usize];
         let size = self.recordings.width() * self.recordings.height();
         let mut frames = Vec::with_capacity(self.frames_used * size);
-        for k in 0..self.frames_used {
-            // Padded at the episode's start with its first frame.
-            let back = self.frames_used - 1 - k;
-            let f = (end as usize).saturating_sub(back);
+        for f in clip_frames(end as usize, self.frames_used) {
             frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
         }
         Clip {
@@ -328,20 +333,38 @@ pub struct ClipBatcher {
     pub height: usize,
 }
 
+impl ClipBatcher {
+    /// The batcher of the input `config`'s network reads.
+    pub fn new(config: &ModelConfig) -> Self {
+        Self {
+            frames_used: config.frames_used(),
+            width: config.width(),
+            height: config.height(),
+        }
+    }
+
+    /// Clips of gray levels, back to back, as the network's input: `[clips, frames_used,
+    /// height, width]` scaled to 0–1. Training and flight both go through here.
+    pub fn frames(&self, pixels: &[u8], device: &Device) -> Tensor<4> {
+        let n = pixels.len() / (self.frames_used * self.height * self.width);
+        let scaled: Vec<f32> = pixels.iter().map(|&p| p as f32 / 255.0).collect();
+        Tensor::from_data(
+            TensorData::new(scaled, [n, self.frames_used, self.height, self.width]),
+            device,
+        )
+    }
+}
+
 impl Batcher<Clip, ClipBatch> for ClipBatcher {
     fn batch(&self, items: Vec<Clip>, device: &Device) -> ClipBatch {
-        let n = items.len();
-        let pixels: Vec<f32> = items
+        let pixels: Vec<u8> = items
             .iter()
-            .flat_map(|c| c.frames.iter().map(|&p| p as f32 / 255.0))
+            .flat_map(|c| c.frames.iter().copied())
             .collect();
         let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
         ClipBatch {
-            frames: Tensor::from_data(
-                TensorData::new(pixels, [n, self.frames_used, self.height, self.width]),
-                device,
-            ),
-            targets: Tensor::from_data(TensorData::new(labels, [n]), device),
+            frames: self.frames(&pixels, device),
+            targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),
         }
     }
 }

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
 
-use super::data::shrink;
+use super::data::{ClipBatcher, clip_frames, shrink};
 use super::model::{ModelConfig, ModelKind, Net};
 use crate::policy::{CameraSpec, Command, Observation, Policy};
 
@@ -88,18 +88,10 @@ impl LearnedPolicy {
     /// first, fewer than the clip length padded with the oldest).
     pub fn logits(&self, frames: &[&[u8]]) -> [f32; 3] {
         let c = &self.config;
-        let used = c.frames_used();
-        let mut pixels = Vec::with_capacity(used * c.width() * c.height());
-        for k in 0..used {
-            let back = used - 1 - k;
-            let frame = frames[frames.len().saturating_sub(1 + back)];
-            let small = shrink(frame, c.camera_width, c.camera_height, c.downsample);
-            pixels.extend(small.iter().map(|&p| p as f32 / 255.0));
-        }
-        let input = Tensor::from_data(
-            TensorData::new(pixels, [1, used, c.height(), c.width()]),
-            &self.device,
-        );
+        let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
+            .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
+            .collect();
+        let input = ClipBatcher::new(c).frames(&pixels, &self.device);
         let out = self.net.forward(input).into_data();
         let v: Vec<f32> = out.try_to_vec().expect("logits are f32");
         [v[0], v[1], v[2]]

@@ -175,6 +175,7 @@ pub struct Trainer {
 
 impl Trainer {
     /// Loads the recordings and prepares a new run in `dir`, which must not hold a run.
+    /// `config.model`'s renderer and camera size are set from the recordings' manifests.
     pub fn create(dir: &Path, config: TrainConfig, device: Device) -> Result<Self, TrainError> {
         if dir.join("train.json").exists() {
             return Err(file_error(&dir.join("train.json"))(
@@ -258,11 +259,7 @@ impl Trainer {
         };
         let loss_path = self.dir.join("loss.csv");
         let mut log = open_loss_log(&loss_path, start)?;
-        let batcher = ClipBatcher {
-            frames_used: config.model.frames_used(),
-            width: config.model.width(),
-            height: config.model.height(),
-        };
+        let batcher = ClipBatcher::new(&config.model);
         let counts = self.train.class_counts();
         let weights = config.class_weights.then(|| class_weights(counts));
         let loss_fn = CrossEntropyLossConfig::new()

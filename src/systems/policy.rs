@@ -15,17 +15,13 @@ use crate::policy::straight::Straight;
 use crate::policy::{Command, FrameHistory, FreeSpace, Observation, Pose};
 
 pub(crate) fn plugin(app: &mut App) {
-    app.init_resource::<PolicyRegistry>()
-        .add_plugins((
-            BuiltinPoliciesPlugin,
-            crate::systems::learned::LearnedPoliciesPlugin,
-        ))
-        .add_systems(
-            FixedUpdate,
-            decide_heading
-                .in_set(SimSystems::Decide)
-                .run_if(crate::systems::episode::running),
-        );
+    add_shipped_policies(app);
+    app.init_resource::<PolicyRegistry>().add_systems(
+        FixedUpdate,
+        decide_heading
+            .in_set(SimSystems::Decide)
+            .run_if(crate::systems::episode::running),
+    );
 }
 
 /// Registers the policies that ship with kestrel: `expert` and `straight`.
@@ -45,15 +41,26 @@ impl Plugin for BuiltinPoliciesPlugin {
     }
 }
 
-/// The registry of the built-in policies and the learned ones, for binaries that choose a
-/// policy before any trial app exists.
-pub fn builtin_registry() -> PolicyRegistry {
-    let mut app = App::new();
+/// Every policy plugin kestrel ships: the built-in ones and the learned ones.
+fn add_shipped_policies(app: &mut App) {
     app.add_plugins((
         BuiltinPoliciesPlugin,
         crate::systems::learned::LearnedPoliciesPlugin,
     ));
+}
+
+/// The registry a trial app will have, for binaries that choose a policy before any trial
+/// app exists: the shipped policies plus those `extend` adds (user plugins).
+pub fn policy_registry(extend: &dyn Fn(&mut App)) -> PolicyRegistry {
+    let mut app = App::new();
+    add_shipped_policies(&mut app);
+    extend(&mut app);
     app.world().resource::<PolicyRegistry>().clone()
+}
+
+/// The registry of the shipped policies alone.
+pub fn builtin_registry() -> PolicyRegistry {
+    policy_registry(&|_| {})
 }
 
 /// The true geometry as seen by rapier scene queries, at flight altitude.
