@@ -94,8 +94,21 @@ impl ModelConfig {
         }
     }
 
-    /// Builds the network with fresh weights on `device`.
+    /// Builds the network with fresh (unseeded) weights on `device`.
     pub fn init(&self, device: &Device) -> Net {
+        let _drawing = lock_weight_draws();
+        self.build(device)
+    }
+
+    /// Builds the network with weights drawn from `seed`: the same seed gives the same
+    /// weights, whatever other threads initialise meanwhile.
+    pub fn init_seeded(&self, seed: u64, device: &Device) -> Net {
+        let _drawing = lock_weight_draws();
+        device.seed(seed);
+        self.build(device)
+    }
+
+    fn build(&self, device: &Device) -> Net {
         let (w, h) = (self.width(), self.height());
         match self.kind {
             ModelKind::Cnn3d => {
@@ -143,6 +156,16 @@ impl ModelConfig {
             }),
         }
     }
+}
+
+/// burn seeds a backend's random generator for the whole process, so a seeded draw of initial
+/// weights must not interleave with another thread's draw (parallel tests, or a policy loaded
+/// while training). Every weight initialisation here holds this lock.
+fn lock_weight_draws() -> std::sync::MutexGuard<'static, ()> {
+    static DRAWS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    DRAWS
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// One of the three networks.

@@ -239,8 +239,7 @@ impl Trainer {
     pub fn run(&self, mut progress: impl FnMut(&LossRow)) -> Result<Evaluation, TrainError> {
         let config = &self.config;
         let device = self.device.clone().autodiff();
-        device.seed(config.seed);
-        let mut model = config.model.init(&device);
+        let mut model = config.model.init_seeded(config.seed, &device);
         let mut optim = AdamConfig::new().init();
         let start = match read_checkpoint(&self.dir)? {
             Some(iteration) => {
