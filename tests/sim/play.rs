@@ -52,10 +52,15 @@ fn wait_for(what: &str, limit: Duration, log: &Path, mut ready: impl FnMut() -> 
     while !ready() {
         if start.elapsed() > limit {
             let log = std::fs::read_to_string(log).unwrap_or_default();
-            let tail: Vec<&str> = log.lines().rev().take(20).collect();
+            // A panic's message comes before its backtrace: show from there, in order.
+            let lines: Vec<&str> = log.lines().collect();
+            let from = lines
+                .iter()
+                .position(|l| l.contains("panicked"))
+                .unwrap_or(lines.len().saturating_sub(20));
             panic!(
-                "timed out waiting for {what}; play's last output:\n{}",
-                tail.join("\n")
+                "timed out waiting for {what}; play's output:\n{}",
+                lines[from..lines.len().min(from + 20)].join("\n")
             );
         }
         std::thread::sleep(Duration::from_millis(200));
