@@ -97,13 +97,26 @@ fn default_jobs() -> usize {
 /// Runs the `trials` command with the process's arguments; `extend` adds plugins (user
 /// policies) to every trial app.
 pub fn trials_main(extend: &AppExtension) -> anyhow::Result<()> {
+    trials_with_args(std::env::args_os(), extend)
+}
+
+/// Runs the `trials` command with `argv` (program name first), as `dagger` does for each
+/// round's report.
+pub fn trials_with_args<I, T>(argv: I, extend: &AppExtension) -> anyhow::Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
     let registry = crate::systems::policy::policy_registry(extend);
     let mut listing = String::from("Policies:\n");
     for (name, description) in registry.entries() {
         listing.push_str(&format!("  {name:<10} {description}\n"));
     }
     listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts).");
-    let matches = Args::command().after_help(listing).get_matches();
+    let matches = Args::command()
+        .after_help(listing)
+        .try_get_matches_from(argv)
+        .unwrap_or_else(|e| e.exit());
     let args = Args::from_arg_matches(&matches)?;
 
     let (out, settings) = settings(&args)?;

@@ -21,11 +21,48 @@ use crate::render::{HEIGHT, RendererKind, WIDTH};
 pub const FRAME_BYTES: usize = WIDTH * HEIGHT;
 /// Frames between two flushes: one simulated second at 15 Hz.
 const FLUSH_EVERY: u64 = 15;
-/// Version of the on-disk format, in the manifest.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the on-disk format, in the manifest. Version 2 added `labels.csv`'s
+/// `flown_by` column; version 1 sessions stay readable.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The header of `labels.csv`.
-pub const LABELS_HEADER: &str = "index,t,label,executed,x,z,heading";
+pub const LABELS_HEADER: &str = "index,t,label,executed,x,z,heading,flown_by";
+/// The header of version-1 `labels.csv` files, without `flown_by`.
+pub const LABELS_HEADER_V1: &str = "index,t,label,executed,x,z,heading";
+
+/// Who chose the command flown on a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlownBy {
+    /// The pilot whose choice is the label (a human, the expert or the teacher).
+    Pilot,
+    /// A forced recovery perturbation.
+    Perturbation,
+    /// The student being trained (DAgger), its command flown and the pilot's recorded.
+    Student,
+    /// The pilot took over from the student near a collision (DAgger).
+    Takeover,
+}
+
+impl FlownBy {
+    /// All values, in the order of their names in files.
+    pub const ALL: [FlownBy; 4] = [
+        FlownBy::Pilot,
+        FlownBy::Perturbation,
+        FlownBy::Student,
+        FlownBy::Takeover,
+    ];
+
+    /// The value's name in `labels.csv`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FlownBy::Pilot => "pilot",
+            FlownBy::Perturbation => "perturbation",
+            FlownBy::Student => "student",
+            FlownBy::Takeover => "takeover",
+        }
+    }
+}
 
 /// One row of `labels.csv`: what was recorded with one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,6 +81,8 @@ pub struct Label {
     pub z: f32,
     /// Drone heading, radians.
     pub heading: f32,
+    /// Who chose `executed`; `None` in version-1 files, which did not record it.
+    pub flown_by: Option<FlownBy>,
 }
 
 /// The command's name in files.
@@ -276,14 +315,15 @@ impl EpisodeWriter {
         let labels_path = self.dir.join("labels.csv");
         writeln!(
             self.labels,
-            "{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{}",
             label.index,
             label.t,
             command_name(label.label),
             command_name(label.executed),
             label.x,
             label.z,
-            label.heading
+            label.heading,
+            label.flown_by.unwrap_or(FlownBy::Pilot).as_str()
         )
         .map_err(io(&labels_path))?;
         self.written += 1;
@@ -411,6 +451,22 @@ impl Dataset {
     }
 }
 
+/// Lengths of the runs of consecutive equal labels within episodes, per class in
+/// [`Command::ALL`] order: how long the pilot holds each command, in frames.
+pub fn label_runs(episodes: &[EpisodeData]) -> [Vec<usize>; 3] {
+    let mut runs: [Vec<usize>; 3] = Default::default();
+    for episode in episodes {
+        for run in episode.labels.chunk_by(|a, b| a.label == b.label) {
+            let class = Command::ALL
+                .iter()
+                .position(|c| *c == run[0].label)
+                .expect("ALL holds every command");
+            runs[class].push(run.len());
+        }
+    }
+    runs
+}
+
 /// One-hot vector of a label, in [`Command::ALL`] order.
 pub fn one_hot(command: Command) -> [f32; 3] {
     let mut v = [0.0; 3];
@@ -436,10 +492,18 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         message,
     };
     let mut lines = text.split_inclusive('\n').enumerate();
-    match lines.next() {
-        Some((_, header)) if header.trim_end() == LABELS_HEADER => {}
-        _ => return Err(bad(1, format!("expected the header `{LABELS_HEADER}`"))),
-    }
+    let columns = match lines.next() {
+        Some((_, header)) if header.trim_end() == LABELS_HEADER => 8,
+        Some((_, header)) if header.trim_end() == LABELS_HEADER_V1 => 7,
+        _ => {
+            return Err(bad(
+                1,
+                format!(
+                    "expected the header `{LABELS_HEADER}` (or version 1's `{LABELS_HEADER_V1}`)"
+                ),
+            ));
+        }
+    };
     let mut labels = Vec::new();
     for (i, raw) in lines {
         if !raw.ends_with('\n') && summary.is_none() {
@@ -448,10 +512,10 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         }
         let line = i + 1;
         let fields: Vec<&str> = raw.trim_end().split(',').collect();
-        if fields.len() != 7 {
+        if fields.len() != columns {
             return Err(bad(
                 line,
-                format!("expected 7 fields, found {}", fields.len()),
+                format!("expected {columns} fields, found {}", fields.len()),
             ));
         }
         let number = |k: usize, what: &str| -> Result<f64, DatasetError> {
@@ -487,6 +551,22 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
             x: number(4, "x")? as f32,
             z: number(5, "z")? as f32,
             heading: number(6, "heading")? as f32,
+            flown_by: match fields.get(7) {
+                None => None,
+                Some(text) => Some(
+                    FlownBy::ALL
+                        .into_iter()
+                        .find(|f| f.as_str() == *text)
+                        .ok_or_else(|| {
+                            bad(
+                                line,
+                                format!(
+                                    "flown_by: `{text}` is not pilot, perturbation, student or takeover"
+                                ),
+                            )
+                        })?,
+                ),
+            },
         });
     }
     let frames_path = dir.join("frames.u8");

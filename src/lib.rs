@@ -10,6 +10,7 @@ pub mod dataset;
 pub mod learn;
 pub mod plot;
 pub mod policy;
+pub mod record;
 pub mod render;
 pub mod report;
 pub mod systems;

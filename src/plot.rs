@@ -50,7 +50,12 @@ fn png(
 }
 
 /// Loss and batch accuracy against iteration, with a moving average over 50 iterations.
-pub fn loss_curve(path: &Path, title: &str, rows: &[LossRow]) -> PlotResult {
+pub fn loss_curve(
+    path: &Path,
+    title: &str,
+    rows: &[LossRow],
+    validation: &[(usize, f32)],
+) -> PlotResult {
     png(path, (900, 500), |root| {
         let last = rows.last().map_or(1, |r| r.iteration).max(1) as f32;
         let top = rows.iter().map(|r| r.loss).fold(1.0f32, f32::max).min(10.0) * 1.05;
@@ -98,6 +103,21 @@ pub fn loss_curve(path: &Path, title: &str, rows: &[LossRow]) -> PlotResult {
             .draw_secondary_series(LineSeries::new(smooth(|r| r.accuracy), RED.stroke_width(2)))?
             .label("accuracy (mean of 50)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        if !validation.is_empty() {
+            let green = RGBColor(0, 140, 60);
+            chart
+                .draw_secondary_series(LineSeries::new(
+                    validation.iter().map(|&(i, v)| (i as f32, v)),
+                    green.stroke_width(2),
+                ))?
+                .label("validation balanced accuracy")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green));
+            chart.draw_secondary_series(
+                validation
+                    .iter()
+                    .map(|&(i, v)| Circle::new((i as f32, v), 3, green.filled())),
+            )?;
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerLeft)
@@ -121,7 +141,7 @@ pub fn confusion_heatmaps(path: &Path, model: &str, matrices: &[(&str, &Confusio
     let panel = (cell * 3 + 140) as u32;
     png(
         path,
-        (panel * matrices.len() as u32, (cell * 3 + 110) as u32),
+        (panel * matrices.len() as u32, (cell * 3 + 125) as u32),
         |root| {
             let panels = root.split_evenly((1, matrices.len()));
             for ((name, confusion), area) in matrices.iter().zip(panels) {
@@ -130,7 +150,13 @@ pub fn confusion_heatmaps(path: &Path, model: &str, matrices: &[(&str, &Confusio
                     100.0 * confusion.accuracy()
                 );
                 area.draw_text(&title, &(FONT, 18).into_text_style(&area), (10, 8))?;
-                let (x0, y0) = (110, 60);
+                let balance = format!(
+                    "balanced {:.1}% (always-straight {:.1}% / 33.3%)",
+                    100.0 * confusion.balanced_accuracy(),
+                    100.0 * confusion.straight_baseline()
+                );
+                area.draw_text(&balance, &(FONT, 14).into_text_style(&area), (10, 30))?;
+                let (x0, y0) = (110, 75);
                 for (t, class) in CLASSES.iter().enumerate() {
                     let shares = confusion.row_shares(t);
                     let label = format!("{class:>8}");
@@ -430,6 +456,53 @@ pub fn density(path: &Path, plan: &FloorPlan, density: &Density) -> PlotResult {
             }
         }
         draw_obstacles(&mut chart, plan)?;
+        Ok(())
+    })
+}
+
+/// Success rate per DAgger round, one line per map: `rows` holds (round, success 0–1 per map
+/// in `maps` order).
+pub fn rounds_curve(
+    path: &Path,
+    title: &str,
+    maps: &[String],
+    rows: &[(usize, Vec<f64>)],
+) -> PlotResult {
+    png(path, (900, 500), |root| {
+        let last = rows.iter().map(|r| r.0).max().unwrap_or(0).max(1) as f32;
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 22))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.2f32..last + 0.2, 0f32..1.05f32)?;
+        chart
+            .configure_mesh()
+            .x_desc("round (0 = behaviour cloning)")
+            .y_desc("success rate")
+            .x_labels(rows.len().max(2))
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .label_style((FONT, 14))
+            .draw()?;
+        for (m, map) in maps.iter().enumerate() {
+            let color = Palette99::pick(m).to_rgba();
+            let points: Vec<(f32, f32)> = rows
+                .iter()
+                .map(|(round, rates)| (*round as f32, rates[m] as f32))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))?
+                .label(map.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()?;
         Ok(())
     })
 }

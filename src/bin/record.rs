@@ -3,20 +3,17 @@
 //! dataset's class balance.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use kestrel::components::camera::CameraConfig;
 use kestrel::components::scene::Scene;
-use kestrel::dataset::{Dataset, EpisodeSummary, Manifest, SessionWriter, command_name};
+use kestrel::dataset::{Dataset, command_name, label_runs};
 use kestrel::policy::Command;
-use kestrel::policy::recorder::{Perturbations, Recorder, Tape};
-use kestrel::render::RendererKind;
+use kestrel::policy::recorder::Perturbations;
+use kestrel::record::{RecordPlan, record_session};
 use kestrel::systems::policy::builtin_registry;
-use kestrel::trials::{attach_pilot, run_episode, trial_app};
 
 /// Record demonstrations headless, or report on a dataset.
 #[derive(Parser, Debug)]
@@ -60,59 +57,38 @@ fn main() -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| kestrel::timestamped_dir("data", &args.policy.replace([':', '/'], "_")));
-    let manifest = Manifest::new(RendererKind::Cpu, &args.scene, &scene.name, &args.policy);
-    let mut session = SessionWriter::create(&out, manifest)?;
-    let target_s = args.minutes * 60.0;
-    let bar = ProgressBar::new(target_s.ceil() as u64).with_style(
+    let plan = RecordPlan {
+        scene: &scene,
+        scene_file: &args.scene,
+        pilot_name: &args.policy,
+        seconds: args.minutes * 60.0,
+        seed: args.seed,
+        perturbations: Perturbations {
+            rate_hz: args.perturb_rate,
+            ..Perturbations::default()
+        },
+    };
+    let bar = ProgressBar::new(plan.seconds.ceil() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} simulated s  {elapsed} {msg}")
             .expect("the template is valid"),
     );
-    let perturbations = Perturbations {
-        rate_hz: args.perturb_rate,
-        ..Perturbations::default()
-    };
-    let (mut recorded_s, mut episodes) = (0.0, 0u64);
-    while recorded_s < target_s {
-        let seed = args.seed + episodes;
-        let layout = scene.with_generator_seed(seed);
-        let tape = Arc::new(Mutex::new(Tape {
-            writer: Some(session.begin_episode()?),
-            error: None,
-        }));
-        let pilot = registry.create(&args.policy)?;
-        let recorder = Recorder::new(pilot, tape.clone(), perturbations, seed);
-        let mut app = trial_app(&layout, seed, Some(CameraConfig::default()), &|_| {});
-        attach_pilot(&mut app, Box::new(recorder));
-        let episode = run_episode(&mut app);
-        drop(app);
-        let mut tape = tape.lock().expect("the episode is over");
-        if let Some(e) = tape.error.take() {
-            bail!("recording episode {episodes}: {e}");
-        }
-        let writer = tape
-            .writer
-            .take()
-            .expect("the recorder hands the writer back");
-        let summary = session.end_episode(writer, |frames, expected_frames| EpisodeSummary {
-            outcome: episode.outcome,
-            frames,
-            expected_frames,
-            seed,
-            layout_seed: layout.generator.as_ref().map(|g| g.seed),
-            time_s: episode.time_s,
-        })?;
-        recorded_s += summary.time_s;
-        episodes += 1;
-        bar.set_position(recorded_s.min(target_s) as u64);
-        let outcome = summary.outcome.map_or("stopped", |o| o.as_str());
-        bar.set_message(format!("{episodes} episodes, last {outcome}"));
-    }
+    let pilot = || registry.create(&args.policy).map_err(|e| e.to_string());
+    let summary = record_session(&plan, &out, &pilot, &|| Ok(None), |so_far, outcome| {
+        bar.set_position(so_far.seconds.min(plan.seconds) as u64);
+        let outcome = outcome.map_or("stopped", |o| o.as_str());
+        bar.set_message(format!("{} episodes, last {outcome}", so_far.episodes));
+    })
+    .with_context(|| format!("recording into {}", out.display()))?;
     bar.finish_and_clear();
-    let m = session.manifest();
+    let data = Dataset::open(&out)?;
+    let m = &data.manifest;
     println!(
-        "{}: {episodes} episodes, {:.1} simulated minutes, {} frames written of {} captured",
+        "{}: {} episodes ({} reached the goal, {:.1}%), {:.1} simulated minutes, {} frames written of {} captured",
         out.display(),
-        recorded_s / 60.0,
+        summary.episodes,
+        summary.successes,
+        100.0 * summary.successes as f64 / summary.episodes.max(1) as f64,
+        summary.seconds / 60.0,
         m.frames_written,
         m.frames_expected
     );
@@ -149,6 +125,19 @@ fn stats(dir: &Path) -> anyhow::Result<()> {
             "  {:<9} {n:>8}  {:>5.1}%",
             command_name(*command),
             100.0 * n as f64 / frames.max(1) as f64
+        );
+    }
+    let runs = label_runs(&data.episodes);
+    println!("label runs (consecutive frames with one label):");
+    for (command, lengths) in Command::ALL.iter().zip(&runs) {
+        let n = lengths.len().max(1) as f64;
+        let mean = lengths.iter().sum::<usize>() as f64 / n;
+        let single = lengths.iter().filter(|&&l| l == 1).count() as f64 / n;
+        println!(
+            "  {:<9} {:>6} runs, mean {mean:>5.2} frames, {:>5.1}% one frame long",
+            command_name(*command),
+            lengths.len(),
+            100.0 * single
         );
     }
     for problem in &data.problems {

@@ -11,6 +11,7 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use kestrel::learn::eval::CLASSES;
+use kestrel::learn::train::Sampling;
 use kestrel::learn::{FcInput, ModelConfig, ModelKind, Preset, SplitMode, TrainConfig, Trainer};
 use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
@@ -27,7 +28,7 @@ struct Args {
     /// Run folder for weights, logs and evaluation.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// `cpu`: input shrunk 4× to 40×30, 600 iterations, lr 0.001 (minutes on 2 cores);
+    /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (minutes on 2 cores);
     /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (for GPU backends). Both:
     /// Adam, batch 50, cross-entropy.
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
@@ -48,12 +49,19 @@ struct Args {
     /// did, which leaks neighbouring frames into the test set.
     #[arg(long, value_enum, default_value_t = SplitMode::Episode)]
     split: SplitMode,
-    /// Weight each class's loss by its inverse frequency.
+    /// Weight each class's loss by its inverse frequency (on top of --sampling).
     #[arg(long)]
     class_weights: bool,
-    /// 3D-CNN: feed only the latest time step to the fully connected layer (`latest`,
-    /// default) or all of them (`all`).
-    #[arg(long, value_enum, default_value_t = FcInput::Latest)]
+    /// `balanced`: every class drawn equally often (default); `uniform`: clips as recorded.
+    #[arg(long, value_enum, default_value_t = Sampling::Balanced)]
+    sampling: Sampling,
+    /// Do not mirror clips (by default half the drawn clips are flipped left to right with
+    /// left and right swapped).
+    #[arg(long)]
+    no_mirror: bool,
+    /// 3D-CNN: feed every time step of the last feature map to the fully connected layer
+    /// (`all`, default: every frame reaches the decision) or only the latest (`latest`).
+    #[arg(long, value_enum, default_value_t = FcInput::All)]
     fc_input: FcInput,
     /// Largest number of clips per side evaluated at the end (0 = all).
     #[arg(long, default_value_t = 3000)]
@@ -88,6 +96,8 @@ fn main() -> anyhow::Result<()> {
         .with_seed(args.seed)
         .with_split(args.split)
         .with_class_weights(args.class_weights)
+        .with_sampling(args.sampling)
+        .with_mirror(!args.no_mirror)
         .with_eval_clips(args.eval_clips);
         Trainer::create(&args.out, config, device.clone())?
     };
@@ -109,10 +119,12 @@ fn main() -> anyhow::Result<()> {
         c.learning_rate
     );
     println!(
-        "split by {:?}: {} training clips from {} episodes, {} test clips from {} episodes",
+        "split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes",
         c.split,
         trainer.train.len(),
         trainer.train.episodes().len(),
+        trainer.validation.len(),
+        trainer.validation.episodes().len(),
         trainer.test.len(),
         trainer.test.episodes().len()
     );
@@ -124,10 +136,10 @@ fn main() -> anyhow::Result<()> {
             .map(|(n, k)| format!("{n} {:.1}%", 100.0 * k as f64 / total))
             .collect::<Vec<_>>()
             .join(", "),
-        if c.class_weights {
-            " (loss weighted by inverse frequency)"
-        } else {
-            ""
+        match (c.sampling, c.class_weights) {
+            (Sampling::Balanced, _) => " (batches drawn class-balanced)",
+            (Sampling::Uniform, true) => " (loss weighted by inverse frequency)",
+            (Sampling::Uniform, false) => "",
         }
     );
     // Every command that wrote to this run, in order, so it can be reproduced.
@@ -162,10 +174,17 @@ fn main() -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     println!(
-        "\n{}: training accuracy {:.1}%, test accuracy {:.1}% ({:.1} clips/s while training)\n",
+        "\n{}: training accuracy {:.1}%, test accuracy {:.1}% (always-straight {:.1}%), test balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%); kept iteration {} (validation balanced {:.1}%); {:.1} clips/s while training\n",
         eval.model,
         100.0 * eval.train_accuracy,
         100.0 * eval.test_accuracy,
+        100.0 * eval.test_straight_baseline,
+        100.0 * eval.test_balanced_accuracy,
+        100.0 * eval.test_recall[0],
+        100.0 * eval.test_recall[1],
+        100.0 * eval.test_recall[2],
+        eval.best_iteration,
+        100.0 * eval.validation_balanced_accuracy,
         eval.samples_per_s
     );
     for (side, confusion) in [

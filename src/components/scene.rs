@@ -354,6 +354,13 @@ pub struct Generator {
     pub seed: u64,
     /// Number of obstacles to place.
     pub count: usize,
+    /// When set, each layout draws its obstacle count uniformly from this inclusive range
+    /// instead of `count`, so one scene mixes sparse and dense layouts.
+    #[serde(default)]
+    pub count_range: Option<(usize, usize)>,
+    /// When set, each layout draws its `min_gap` uniformly from this range, metres.
+    #[serde(default)]
+    pub min_gap_range: Option<(f32, f32)>,
     /// Obstacle centres lie in this range along the map, metres.
     #[serde(default = "default_x_range")]
     pub x_range: (f32, f32),
@@ -492,6 +499,20 @@ impl Scene {
                     ));
                 }
             }
+            if let Some((lo, hi)) = g.count_range
+                && lo > hi
+            {
+                return Err(format!(
+                    "generator.count_range: ({lo}, {hi}) is not (low, high)"
+                ));
+            }
+            if let Some((lo, hi)) = g.min_gap_range
+                && !(0.0 <= lo && lo <= hi)
+            {
+                return Err(format!(
+                    "generator.min_gap_range: ({lo}, {hi}) is not (low, high) with low ≥ 0"
+                ));
+            }
             if g.radius_range.0 <= 0.0 || g.box_size_range.0 <= 0.0 {
                 return Err("generator: obstacle sizes must be positive".into());
             }
@@ -508,14 +529,25 @@ impl Generator {
     /// it leaves `min_gap` to every wall, every obstacle so far and the start area. Dense
     /// settings may give fewer than `count`; the same seed always gives the same layout.
     pub fn generate(&self, scene: &Scene) -> Vec<Obstacle> {
+        // Density draws come from a stream of their own, so that scenes without ranges keep
+        // their layouts.
+        let mut density = ChaCha8Rng::seed_from_u64(self.seed ^ 0xDE45_1700);
+        let count = match self.count_range {
+            Some((lo, hi)) if hi > lo => density.random_range(lo..=hi),
+            Some((lo, _)) => lo,
+            None => self.count,
+        };
+        let min_gap = self
+            .min_gap_range
+            .map_or(self.min_gap, |range| sample(&mut density, range));
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         let mut placed: Vec<Obstacle> = scene.obstacles.clone();
         let half = 0.5 * scene.width;
         let start = Vec2::new(scene.start.x, scene.start.z);
         let start_keepout = scene.drone.radius + scene.start.jitter_z + 1.0;
-        let mut out = Vec::with_capacity(self.count);
-        for _attempt in 0..self.count.saturating_mul(200) {
-            if out.len() == self.count {
+        let mut out = Vec::with_capacity(count);
+        for _attempt in 0..count.saturating_mul(200) {
+            if out.len() == count {
                 break;
             }
             let x = sample(&mut rng, self.x_range);
@@ -542,11 +574,11 @@ impl Generator {
             };
             let c = candidate.centre();
             let br = candidate.bounding_radius();
-            let clear_of_walls = c.y.abs() + br + self.min_gap <= half;
+            let clear_of_walls = c.y.abs() + br + min_gap <= half;
             let clear_of_start = c.distance(start) >= br + start_keepout;
             let clear_of_others = placed
                 .iter()
-                .all(|o| c.distance(o.centre()) >= br + o.bounding_radius() + self.min_gap);
+                .all(|o| c.distance(o.centre()) >= br + o.bounding_radius() + min_gap);
             if clear_of_walls && clear_of_start && clear_of_others {
                 placed.push(candidate.clone());
                 out.push(candidate);
@@ -658,5 +690,38 @@ mod tests {
             a.layout,
             "new seed, new layout"
         );
+    }
+
+    #[test]
+    fn density_ranges_draw_a_count_and_gap_per_layout() {
+        let text = r#"(name: "g", generator: Some((seed: 3, count: 5, count_range: Some((10, 30)),
+            min_gap_range: Some((0.9, 1.4)))))"#;
+        let scene = parse(text).unwrap();
+        let mut counts = std::collections::BTreeSet::new();
+        for seed in 0..30 {
+            let layout = scene.with_generator_seed(seed).layout;
+            assert_eq!(
+                layout,
+                scene.with_generator_seed(seed).layout,
+                "reproducible"
+            );
+            assert!(
+                layout.len() <= 30,
+                "at most the range's top: {}",
+                layout.len()
+            );
+            for (i, p) in layout.iter().enumerate() {
+                for q in &layout[i + 1..] {
+                    let gap =
+                        p.centre().distance(q.centre()) - p.bounding_radius() - q.bounding_radius();
+                    assert!(gap >= 0.9 - 1e-4, "gap {gap} below the range");
+                }
+            }
+            counts.insert(layout.len());
+        }
+        assert!(counts.len() > 5, "counts vary: {counts:?}");
+        let bad = r#"(name: "g", generator: Some((seed: 3, count: 5, count_range: Some((9, 2)))))"#;
+        let e = parse(bad).unwrap_err().to_string();
+        assert!(e.contains("mem.ron") && e.contains("count_range"), "{e}");
     }
 }

@@ -303,6 +303,70 @@ impl ClipDataset {
     }
 }
 
+impl ClipDataset {
+    /// Item indices of each class, in [`Command::ALL`] order: what class-balanced sampling
+    /// draws from.
+    pub fn class_indices(&self) -> [Vec<usize>; 3] {
+        let mut out: [Vec<usize>; 3] = Default::default();
+        for (i, &(e, f)) in self.items.iter().enumerate() {
+            out[self.recordings.episodes[e as usize].labels[f as usize] as usize].push(i);
+        }
+        out
+    }
+
+    /// Splits off a share `fraction` of this set: whole episodes when every episode lies on
+    /// one side of the split it came from, single clips otherwise. Seeded; at least one
+    /// episode (or clip) stays on each side when there are two.
+    pub fn split_off(self, fraction: f64, seed: u64) -> (ClipDataset, ClipDataset) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5A11_D000);
+        let mut episodes = self.episodes();
+        episodes.shuffle(&mut rng);
+        let (keep, off): (Vec<(u32, u32)>, Vec<(u32, u32)>) = if episodes.len() >= 2 {
+            let n = episodes.len();
+            let cut = ((n as f64 * fraction).round() as usize).clamp(1, n - 1);
+            let off = &episodes[..cut];
+            self.items
+                .iter()
+                .partition(|&&(e, _)| !off.contains(&(e as usize)))
+        } else {
+            let mut items = self.items.clone();
+            items.shuffle(&mut rng);
+            let cut = ((items.len() as f64) * fraction).round() as usize;
+            let off = items.split_off(items.len() - cut.min(items.len()));
+            (items, off)
+        };
+        let make = |items| ClipDataset {
+            recordings: self.recordings.clone(),
+            items,
+            frames_used: self.frames_used,
+        };
+        (make(keep), make(off))
+    }
+}
+
+/// The class index of the mirror image of a command: left and right swap.
+pub fn mirror_label(label: usize) -> usize {
+    2 - label
+}
+
+impl Clip {
+    /// The clip seen in a mirror: every frame flipped left to right, left and right labels
+    /// swapped. The scenes' geometry and the camera are symmetric across the heading, so a
+    /// mirrored clip is a clip the pilot could have flown.
+    pub fn mirrored(&self, width: usize) -> Clip {
+        let mut frames = self.frames.clone();
+        for row in frames.chunks_exact_mut(width) {
+            row.reverse();
+        }
+        Clip {
+            frames,
+            label: mirror_label(self.label),
+            episode: self.episode,
+            end: self.end,
+        }
+    }
+}
+
 impl Dataset<Clip> for ClipDataset {
     fn get(&self, index: usize) -> Result<Clip, BurnDatasetError> {
         Ok(self.clip(index))

@@ -35,6 +35,26 @@ impl Confusion {
         right as f64 / self.total().max(1) as f64
     }
 
+    /// Share of the clips of class `truth` predicted as that class (its recall); 0 when the
+    /// class has no clips.
+    pub fn recall(&self, truth: usize) -> f64 {
+        self.row_shares(truth)[truth]
+    }
+
+    /// Mean recall over the classes present: the accuracy a class-balanced test set would
+    /// give. Always-straight scores 1/3 on it whenever turns are present.
+    pub fn balanced_accuracy(&self) -> f64 {
+        let present: Vec<usize> = (0..3)
+            .filter(|&t| self.counts[t].iter().sum::<usize>() > 0)
+            .collect();
+        present.iter().map(|&t| self.recall(t)).sum::<f64>() / present.len().max(1) as f64
+    }
+
+    /// Accuracy of always predicting `straight` on the same clips.
+    pub fn straight_baseline(&self) -> f64 {
+        self.counts[1].iter().sum::<usize>() as f64 / self.total().max(1) as f64
+    }
+
     /// Row `truth` as shares of its clips (the thesis's tables are row-normalised).
     pub fn row_shares(&self, truth: usize) -> [f64; 3] {
         let n = self.counts[truth].iter().sum::<usize>().max(1) as f64;

@@ -46,10 +46,11 @@ impl ModelKind {
 #[serde(rename_all = "lowercase")]
 pub enum FcInput {
     /// Only the most recent time step ("we connected the most recent image to the fully
-    /// connected layer"): the convolutions see the whole clip, the decision reads the newest
-    /// slice of their output. The default.
+    /// connected layer"): the decision reads the newest slice of the convolutions' output,
+    /// whose temporal reach is the newest 10 of 15 frames.
     Latest,
-    /// Every time step of the last feature map (all of them flattened into the layer).
+    /// Every time step of the last feature map, flattened into the layer: every frame of the
+    /// clip reaches the decision. The default.
     All,
 }
 
@@ -70,7 +71,8 @@ pub struct ModelConfig {
     /// 160 × 120, 4 gives 40 × 30.
     #[config(default = 1)]
     pub downsample: usize,
-    /// 3D-CNN only: which time steps feed the fully connected layer.
+    /// 3D-CNN only: which time steps feed the fully connected layer. Configs written before
+    /// this field existed read as `latest`.
     #[config(default = "FcInput::Latest")]
     pub fc_input: FcInput,
 }
@@ -119,7 +121,7 @@ impl ModelConfig {
                 };
                 let steps = match self.fc_input {
                     FcInput::Latest => 1,
-                    FcInput::All => self.clip / 2 / 2,
+                    FcInput::All => self.clip.div_ceil(2).div_ceil(2),
                 };
                 Net::Cnn3d(Cnn3d {
                     conv1: conv(1, 8),
@@ -231,11 +233,16 @@ impl Cnn3d {
 }
 
 /// Max-pool 2×2×2 with stride 2 over `[batch, channels, time, height, width]`. An odd frame
-/// count drops the oldest frame, so the newest always survives.
+/// count is padded at the old end by repeating the oldest frame, so every frame (the oldest
+/// and the newest) reaches the output.
 pub fn max_pool_2x2x2(pool: &MaxPool2d, x: Tensor<5>) -> Tensor<5> {
     let [b, c, t, h, w] = x.dims();
-    let pairs = t / 2;
-    let x = x.narrow(2, t - 2 * pairs, 2 * pairs);
+    let pairs = t.div_ceil(2);
+    let x = if t % 2 == 1 {
+        Tensor::cat(vec![x.clone().narrow(2, 0, 1), x], 2)
+    } else {
+        x
+    };
     let x = pool.forward(x.reshape([b, c * 2 * pairs, h, w]));
     let [_, _, h2, w2] = x.dims();
     let x: Tensor<6> = x.reshape([b, c, pairs, 2, h2, w2]);

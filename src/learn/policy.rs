@@ -1,4 +1,5 @@
-//! A trained run as a [`Policy`]: the camera's last frames in, the arg-max command out.
+//! A trained run as a [`Policy`]: the camera's last frames in, a command out, chosen from
+//! the network's probabilities as its [`Act`] rule says.
 
 use std::path::{Path, PathBuf};
 
@@ -33,12 +34,93 @@ pub enum RunError {
     },
 }
 
+/// How a learned policy turns the network's three probabilities into a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Act {
+    /// The most probable command. A network that gives a turn 30 % never turns. The default:
+    /// it won in closed loop (BENCHMARKS.md compares the three).
+    #[default]
+    ArgMax,
+    /// A seeded draw from the probabilities.
+    Sample,
+    /// Sigma-delta: adds p(left) − p(right) to an accumulator each tick and issues a turn
+    /// when it reaches half a pulse, taking one pulse off, so the mean turn rate follows the
+    /// predicted one deterministically.
+    Accumulate,
+}
+
+impl Act {
+    /// Parses `argmax`, `sample` or `accumulate`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "argmax" => Ok(Act::ArgMax),
+            "sample" => Ok(Act::Sample),
+            "accumulate" => Ok(Act::Accumulate),
+            other => Err(format!(
+                "unknown act `{other}`: use argmax, sample or accumulate"
+            )),
+        }
+    }
+}
+
+/// An [`Act`] rule with its state over one flight.
+#[derive(Debug, Clone)]
+pub struct Actor {
+    act: Act,
+    accumulator: f32,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Actor {
+    /// A fresh rule: empty accumulator, the sampler's fixed seed.
+    pub fn new(act: Act) -> Self {
+        Self {
+            act,
+            accumulator: 0.0,
+            rng: rand::SeedableRng::seed_from_u64(0x5A3_91E),
+        }
+    }
+
+    /// The command for one tick's probabilities (left, straight, right).
+    pub fn choose(&mut self, p: [f32; 3]) -> Command {
+        let index = match self.act {
+            Act::ArgMax => (0..3)
+                .max_by(|&a, &b| p[a].total_cmp(&p[b]))
+                .expect("three probabilities"),
+            Act::Sample => {
+                let u: f32 = rand::Rng::random(&mut self.rng);
+                if u < p[0] {
+                    0
+                } else if u < p[0] + p[1] {
+                    1
+                } else {
+                    2
+                }
+            }
+            Act::Accumulate => {
+                self.accumulator += p[0] - p[2];
+                if self.accumulator >= 0.5 {
+                    self.accumulator -= 1.0;
+                    0
+                } else if self.accumulator <= -0.5 {
+                    self.accumulator += 1.0;
+                    2
+                } else {
+                    1
+                }
+            }
+        };
+        Command::ALL[index]
+    }
+}
+
 /// A trained network and its config, loaded for inference on the CPU.
 #[derive(Debug)]
 pub struct LearnedPolicy {
     config: ModelConfig,
     net: Net,
     device: Device,
+    actor: Actor,
 }
 
 impl LearnedPolicy {
@@ -76,7 +158,14 @@ impl LearnedPolicy {
             config,
             net,
             device,
+            actor: Actor::new(Act::default()),
         })
+    }
+
+    /// The same policy acting by `act`.
+    pub fn with_act(mut self, act: Act) -> Self {
+        self.actor = Actor::new(act);
+        self
     }
 
     /// The loaded config.
@@ -109,10 +198,10 @@ impl Policy for LearnedPolicy {
             return Command::Straight;
         }
         let logits = self.logits(&frames);
-        let best = (0..3)
-            .max_by(|&a, &b| logits[a].total_cmp(&logits[b]))
-            .expect("three logits");
-        Command::ALL[best]
+        let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let e = logits.map(|l| (l - top).exp());
+        let sum: f32 = e.iter().sum();
+        self.actor.choose(e.map(|v| v / sum))
     }
 
     fn check_camera(&self, camera: &CameraSpec) -> Result<(), String> {
@@ -146,5 +235,43 @@ impl Policy for LearnedPolicy {
         } else {
             Err(problems.join("; "))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fly(act: Act, p: [f32; 3], ticks: usize) -> Vec<Command> {
+        let mut actor = Actor::new(act);
+        (0..ticks).map(|_| actor.choose(p)).collect()
+    }
+
+    #[test]
+    fn argmax_never_turns_on_a_minority_turn_and_the_others_do_at_its_rate() {
+        let p = [0.3, 0.7, 0.0];
+        assert!(
+            fly(Act::ArgMax, p, 30)
+                .iter()
+                .all(|&c| c == Command::Straight)
+        );
+        let turns = |v: &[Command]| v.iter().filter(|&&c| c == Command::Left).count();
+        let accumulated = fly(Act::Accumulate, p, 30);
+        assert_eq!(
+            turns(&accumulated),
+            9,
+            "30 ticks × 0.3 = 9 pulses: {accumulated:?}"
+        );
+        assert!(!accumulated.contains(&Command::Right));
+        let sampled = fly(Act::Sample, p, 300);
+        assert!((60..120).contains(&turns(&sampled)), "about 90 of 300");
+        assert_eq!(sampled, fly(Act::Sample, p, 300), "seeded");
+        assert_eq!(fly(Act::ArgMax, [0.1, 0.2, 0.7], 1), vec![Command::Right]);
+    }
+
+    #[test]
+    fn act_rules_parse_by_name() {
+        assert_eq!(Act::parse("accumulate"), Ok(Act::Accumulate));
+        assert!(Act::parse("greedy").unwrap_err().contains("greedy"));
     }
 }

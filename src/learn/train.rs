@@ -5,6 +5,8 @@
 //! - `train.json` (the [`TrainConfig`]) and `config.json` (the [`ModelConfig`]),
 //! - `loss.csv` (one row per iteration) and `loss.png`,
 //! - `checkpoint/` (weights and optimizer state every `checkpoint_every` iterations),
+//! - `validation.csv` (balanced accuracy on held-out validation episodes at every
+//!   checkpoint); the best of these checkpoints becomes the run's model,
 //! - after the last iteration: `model.bpk`, `eval.json`, `confusion_{train,test}.csv` and
 //!   `confusion.png`.
 
@@ -21,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{ClipBatcher, ClipDataset, DataError, Recordings, SplitMode};
+use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode};
 use super::eval::{Confusion, evaluate};
 use super::model::{ModelConfig, Net};
 
@@ -32,9 +34,9 @@ pub enum Preset {
     /// The thesis's Table 2: full 160 × 120 input, Adam lr 0.005, batch 50, 5000 iterations.
     /// About 40 s a 3D-CNN step on a 2-core CPU: meant for GPU backends.
     Paper,
-    /// Trains on a 2-core CPU in minutes: input shrunk 4× to 40 × 30, 600 iterations and
-    /// Adam lr 0.001 (at 0.005 the small-input CNN collapsed to always-straight); optimizer,
-    /// batch and loss as `paper`.
+    /// Trains on a 2-core CPU in minutes (the 3D-CNN in about half an hour): input shrunk 4×
+    /// to 40 × 30, 1500 iterations and Adam lr 0.001 (at 0.005 the small-input CNN collapsed
+    /// to always-straight); optimizer, batch and loss as `paper`.
     Cpu,
 }
 
@@ -51,7 +53,7 @@ impl Preset {
     pub fn iterations(self) -> usize {
         match self {
             Preset::Paper => 5000,
-            Preset::Cpu => 600,
+            Preset::Cpu => 1500,
         }
     }
 
@@ -62,6 +64,17 @@ impl Preset {
             Preset::Cpu => 0.001,
         }
     }
+}
+
+/// How training batches are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// Each clip draws a class uniformly, then a clip of that class: turns are seen as often
+    /// as straight flight. The default.
+    Balanced,
+    /// Clips uniformly, so classes come as often as in the data.
+    Uniform,
 }
 
 /// Everything that determines a training run; saved as `train.json`.
@@ -93,6 +106,23 @@ pub struct TrainConfig {
     /// Weight each class's loss by the inverse of its frequency in the training clips.
     #[config(default = false)]
     pub class_weights: bool,
+    /// How batches are drawn.
+    #[config(default = "Sampling::Balanced")]
+    pub sampling: Sampling,
+    /// Mirror each drawn clip left to right with probability 1/2, swapping left and right.
+    #[config(default = true)]
+    pub mirror: bool,
+    /// Share of the held-out episodes (those not trained on) used for validation, which
+    /// picks the best checkpoint; the rest is the test set.
+    #[config(default = 0.5)]
+    pub validation_fraction: f64,
+    /// Largest number of validation clips evaluated at each checkpoint; 0 = all.
+    #[config(default = 600)]
+    pub validation_clips: usize,
+    /// Weights (`model.bpk` of a run with the same model config) to start from instead of
+    /// a seeded initialisation: a warm start, as DAgger retrains.
+    #[config(default = "None")]
+    pub init_from: Option<PathBuf>,
     /// Iterations between checkpoints.
     #[config(default = 100)]
     pub checkpoint_every: usize,
@@ -144,6 +174,16 @@ pub struct Evaluation {
     pub train_accuracy: f64,
     /// Accuracy on the test clips evaluated.
     pub test_accuracy: f64,
+    /// Mean per-class recall on the test clips.
+    pub test_balanced_accuracy: f64,
+    /// Test recall of left, straight and right.
+    pub test_recall: [f64; 3],
+    /// Test accuracy of always flying straight (its balanced accuracy is 1/3).
+    pub test_straight_baseline: f64,
+    /// The checkpoint kept as the model: best validation balanced accuracy.
+    pub best_iteration: usize,
+    /// Validation balanced accuracy of that checkpoint (0 without validation episodes).
+    pub validation_balanced_accuracy: f64,
     /// Confusion matrix on training clips, rows = true class.
     pub train_confusion: Confusion,
     /// Confusion matrix on test clips, rows = true class.
@@ -166,7 +206,9 @@ pub struct Trainer {
     pub config: TrainConfig,
     /// Training clips.
     pub train: ClipDataset,
-    /// Test clips.
+    /// Validation clips: held-out episodes that pick the best checkpoint.
+    pub validation: ClipDataset,
+    /// Test clips: held-out episodes never used for a choice.
     pub test: ClipDataset,
     /// Lines about skipped episodes.
     pub skipped: Vec<String>,
@@ -212,12 +254,13 @@ impl Trainer {
         config.model.camera_width = recordings.camera_width;
         config.model.camera_height = recordings.camera_height;
         let skipped = recordings.skipped.clone();
-        let (train, test) = recordings.split(
+        let (train, held_out) = recordings.split(
             config.split,
             config.train_fraction,
             config.model.frames_used(),
             config.seed,
         );
+        let (test, validation) = held_out.split_off(config.validation_fraction, config.seed);
         if train.is_empty() {
             return Err(TrainError::Data(DataError::Unusable {
                 path: config.sessions[0].clone(),
@@ -228,6 +271,7 @@ impl Trainer {
             dir: dir.to_owned(),
             config,
             train,
+            validation,
             test,
             skipped,
             device,
@@ -240,9 +284,17 @@ impl Trainer {
         let config = &self.config;
         let device = self.device.clone().autodiff();
         let mut model = config.model.init_seeded(config.seed, &device);
+        if let Some(path) = &config.init_from {
+            model = model.try_load_file(path).map_err(|e| {
+                file_error(path)(format!(
+                    "cannot warm-start from it (weights of another model config?): {e}"
+                ))
+            })?;
+        }
         let mut optim = AdamConfig::new().init();
-        let start = match read_checkpoint(&self.dir)? {
-            Some(iteration) => {
+        let mut state = read_checkpoint(&self.dir)?;
+        let start = match state {
+            Some(CheckpointState { iteration, .. }) => {
                 let ck = self.dir.join("checkpoint");
                 let path = ck.join(format!("model-{iteration:06}.bpk"));
                 model = model
@@ -258,21 +310,19 @@ impl Trainer {
         };
         let loss_path = self.dir.join("loss.csv");
         let mut log = open_loss_log(&loss_path, start)?;
+        let validation_path = self.dir.join("validation.csv");
+        let mut validation_log = open_validation_log(&validation_path, start)?;
         let batcher = ClipBatcher::new(&config.model);
         let counts = self.train.class_counts();
+        let by_class = self.train.class_indices();
         let weights = config.class_weights.then(|| class_weights(counts));
         let loss_fn = CrossEntropyLossConfig::new()
             .with_weights(weights)
             .init(&device);
         let began = std::time::Instant::now();
         for iteration in start + 1..=config.iterations {
-            let batch = batcher.batch(
-                batch_indices(config.seed, iteration, config.batch_size, self.train.len())
-                    .into_iter()
-                    .map(|i| self.train.clip(i))
-                    .collect(),
-                &device,
-            );
+            let clips = draw_batch(config, iteration, &self.train, &by_class, batcher.width);
+            let batch = batcher.batch(clips, &device);
             let logits = model.forward(batch.frames);
             let correct = logits
                 .clone()
@@ -295,12 +345,46 @@ impl Trainer {
                 .map_err(|e| file_error(&loss_path)(e.to_string()))?;
             progress(&row);
             if iteration % config.checkpoint_every == 0 || iteration == config.iterations {
-                write_checkpoint(&self.dir, iteration, &model, &optim)?;
+                let score = if self.validation.is_empty() {
+                    0.0
+                } else {
+                    let net = model.valid();
+                    let confusion = evaluate(
+                        &net,
+                        &self.validation,
+                        batcher,
+                        config.validation_clips,
+                        &self.device,
+                    );
+                    confusion.balanced_accuracy()
+                };
+                writeln!(validation_log, "{iteration},{score}")
+                    .and_then(|_| validation_log.flush())
+                    .map_err(|e| file_error(&validation_path)(e.to_string()))?;
+                let best = match state {
+                    Some(s) if s.best_score >= score => (s.best_iteration, s.best_score),
+                    _ => (iteration, score),
+                };
+                let next = CheckpointState {
+                    iteration,
+                    best_iteration: best.0,
+                    best_score: best.1,
+                };
+                write_checkpoint(&self.dir, &next, &model, &optim)?;
+                state = Some(next);
             }
         }
         let trained = config.iterations.saturating_sub(start);
         let samples_per_s = (trained * config.batch_size) as f64 / began.elapsed().as_secs_f64();
 
+        let state = state.expect("the last iteration writes a checkpoint");
+        let best = self
+            .dir
+            .join("checkpoint")
+            .join(format!("best-{:06}.bpk", state.best_iteration));
+        let model = model
+            .try_load_file(&best)
+            .map_err(|e| file_error(&best)(e.to_string()))?;
         let path = self.dir.join("model.bpk");
         model
             .clone()
@@ -313,6 +397,11 @@ impl Trainer {
             model: config.model.kind.as_str().to_owned(),
             train_accuracy: train_confusion.accuracy(),
             test_accuracy: test_confusion.accuracy(),
+            test_balanced_accuracy: test_confusion.balanced_accuracy(),
+            test_recall: [0, 1, 2].map(|c| test_confusion.recall(c)),
+            test_straight_baseline: test_confusion.straight_baseline(),
+            best_iteration: state.best_iteration,
+            validation_balanced_accuracy: state.best_score,
             train_confusion,
             test_confusion,
             episodes: [self.train.episodes().len(), self.test.episodes().len()],
@@ -336,8 +425,9 @@ impl Trainer {
             fs::write(&path, confusion.to_csv()).map_err(|e| file_error(&path)(e.to_string()))?;
         }
         let rows = read_loss_log(&self.dir.join("loss.csv"))?;
+        let validation = read_validation_log(&self.dir.join("validation.csv"))?;
         let title = format!("{} training", eval.model);
-        crate::plot::loss_curve(&self.dir.join("loss.png"), &title, &rows)
+        crate::plot::loss_curve(&self.dir.join("loss.png"), &title, &rows, &validation)
             .map_err(|e| file_error(&self.dir.join("loss.png"))(e.to_string()))?;
         crate::plot::confusion_heatmaps(
             &self.dir.join("confusion.png"),
@@ -351,12 +441,36 @@ impl Trainer {
     }
 }
 
-/// The batch of iteration `iteration`: uniform draws, a pure function of the seed and the
-/// iteration so a resumed run sees exactly the batches an uninterrupted one would.
-fn batch_indices(seed: u64, iteration: usize, batch: usize, len: usize) -> Vec<usize> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+/// The clips of iteration `iteration`, drawn as `config.sampling` says and mirrored half
+/// the time when `config.mirror`: a pure function of the seed and the iteration, so a
+/// resumed run sees exactly the batches an uninterrupted one would.
+fn draw_batch(
+    config: &TrainConfig,
+    iteration: usize,
+    data: &ClipDataset,
+    by_class: &[Vec<usize>; 3],
+    width: usize,
+) -> Vec<Clip> {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     rng.set_stream(iteration as u64);
-    (0..batch).map(|_| rng.random_range(0..len)).collect()
+    let present: Vec<&Vec<usize>> = by_class.iter().filter(|c| !c.is_empty()).collect();
+    (0..config.batch_size)
+        .map(|_| {
+            let index = match config.sampling {
+                Sampling::Uniform => rng.random_range(0..data.len()),
+                Sampling::Balanced => {
+                    let class = present[rng.random_range(0..present.len())];
+                    class[rng.random_range(0..class.len())]
+                }
+            };
+            let clip = data.clip(index);
+            if config.mirror && rng.random::<bool>() {
+                clip.mirrored(width)
+            } else {
+                clip
+            }
+        })
+        .collect()
 }
 
 /// Inverse-frequency weights, normalised so a balanced set gets 1 for every class.
@@ -368,7 +482,7 @@ fn class_weights(counts: [usize; 3]) -> Vec<f32> {
         .collect()
 }
 
-fn read_checkpoint(dir: &Path) -> Result<Option<usize>, TrainError> {
+fn read_checkpoint(dir: &Path) -> Result<Option<CheckpointState>, TrainError> {
     let path = dir.join("checkpoint").join("state.json");
     if !path.exists() {
         return Ok(None);
@@ -376,22 +490,26 @@ fn read_checkpoint(dir: &Path) -> Result<Option<usize>, TrainError> {
     let text = fs::read_to_string(&path).map_err(|e| file_error(&path)(e.to_string()))?;
     let state: CheckpointState =
         serde_json::from_str(&text).map_err(|e| file_error(&path)(e.to_string()))?;
-    Ok(Some(state.iteration))
+    Ok(Some(state))
 }
 
-#[derive(Serialize, Deserialize)]
+/// `checkpoint/state.json`: the last checkpoint and the best one so far.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 struct CheckpointState {
     iteration: usize,
+    best_iteration: usize,
+    best_score: f64,
 }
 
 /// Writes weights and optimizer state named by iteration, then points `state.json` at them
 /// (atomically), then removes older ones: a crash at any moment leaves one whole checkpoint.
 fn write_checkpoint(
     dir: &Path,
-    iteration: usize,
+    state: &CheckpointState,
     model: &Net,
     optim: &burn::optim::ModuleOptimizer,
 ) -> Result<(), TrainError> {
+    let iteration = state.iteration;
     let ck = dir.join("checkpoint");
     fs::create_dir_all(&ck).map_err(|e| file_error(&ck)(e.to_string()))?;
     let model_path = ck.join(format!("model-{iteration:06}.bpk"));
@@ -403,15 +521,19 @@ fn write_checkpoint(
     optim
         .save(&optim_path)
         .map_err(|e| file_error(&optim_path)(e.to_string()))?;
-    let state = ck.join("state.json");
+    let best_path = ck.join(format!("best-{:06}.bpk", state.best_iteration));
+    if state.best_iteration == iteration {
+        fs::copy(&model_path, &best_path).map_err(|e| file_error(&best_path)(e.to_string()))?;
+    }
+    let state_path = ck.join("state.json");
     let tmp = ck.join("state.json.tmp");
     fs::write(
         &tmp,
-        serde_json::json!({ "iteration": iteration }).to_string(),
+        serde_json::to_string(state).expect("a checkpoint state serializes"),
     )
-    .and_then(|_| fs::rename(&tmp, &state))
-    .map_err(|e| file_error(&state)(e.to_string()))?;
-    let keep = [model_path, optim_path, state];
+    .and_then(|_| fs::rename(&tmp, &state_path))
+    .map_err(|e| file_error(&state_path)(e.to_string()))?;
+    let keep = [model_path, optim_path, best_path, state_path];
     for entry in fs::read_dir(&ck).map_err(|e| file_error(&ck)(e.to_string()))? {
         let path = entry.map_err(|e| file_error(&ck)(e.to_string()))?.path();
         if !keep.contains(&path) {
@@ -443,6 +565,45 @@ fn open_loss_log(path: &Path, start: usize) -> Result<File, TrainError> {
         .map_err(|e| file_error(path)(e.to_string()))
 }
 
+/// Opens `validation.csv` for appending after iteration `start`, dropping later rows.
+fn open_validation_log(path: &Path, start: usize) -> Result<File, TrainError> {
+    let kept: Vec<(usize, f32)> = if start > 0 && path.exists() {
+        read_validation_log(path)?
+            .into_iter()
+            .filter(|r| r.0 <= start)
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut text = String::from("iteration,balanced_accuracy\n");
+    for (i, v) in &kept {
+        text.push_str(&format!("{i},{v}\n"));
+    }
+    fs::write(path, text).map_err(|e| file_error(path)(e.to_string()))?;
+    OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| file_error(path)(e.to_string()))
+}
+
+/// Reads `validation.csv`: (iteration, validation balanced accuracy) per checkpoint; empty
+/// when the file is absent (runs from before validation existed).
+pub fn read_validation_log(path: &Path) -> Result<Vec<(usize, f32)>, TrainError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = fs::read_to_string(path).map_err(|e| file_error(path)(e.to_string()))?;
+    text.lines()
+        .enumerate()
+        .skip(1)
+        .map(|(n, line)| {
+            let bad = || file_error(path)(format!("line {}: expected iteration,accuracy", n + 1));
+            let (i, v) = line.split_once(',').ok_or_else(bad)?;
+            Ok((i.parse().map_err(|_| bad())?, v.parse().map_err(|_| bad())?))
+        })
+        .collect()
+}
+
 /// Reads `loss.csv`.
 pub fn read_loss_log(path: &Path) -> Result<Vec<LossRow>, TrainError> {
     let file = File::open(path).map_err(|e| file_error(path)(e.to_string()))?;
@@ -465,19 +626,6 @@ pub fn read_loss_log(path: &Path) -> Result<Vec<LossRow>, TrainError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn batches_depend_only_on_seed_and_iteration() {
-        assert_eq!(
-            batch_indices(3, 17, 50, 1000),
-            batch_indices(3, 17, 50, 1000)
-        );
-        assert_ne!(
-            batch_indices(3, 17, 50, 1000),
-            batch_indices(3, 18, 50, 1000)
-        );
-        assert!(batch_indices(3, 1, 500, 7).iter().all(|&i| i < 7));
-    }
 
     #[test]
     fn class_weights_are_one_when_balanced_and_favour_rare_classes() {

@@ -249,7 +249,7 @@ impl Policy for Expert {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{FrameHistory, FreeSpace, Pose};
+    use crate::policy::FreeSpace;
 
     /// Side walls at z = ±4 and one pole of radius 0.3 m at (x 3, z `z`).
     struct Pole {
@@ -261,28 +261,14 @@ mod tests {
             let pole = (at[0] - 3.0).hypot(at[1] - self.z) - 0.3;
             pole.min(4.0 - at[1].abs()).max(0.0)
         }
+
+        fn ray(&self, _from: [f32; 2], _dir: [f32; 2], _max: f32) -> Option<f32> {
+            unreachable!("the expert probes clearance, never rays")
+        }
     }
 
-    const NO_FRAMES: &FrameHistory = &FrameHistory::new();
-
     fn observe(free_space: &dyn FreeSpace, heading: f32) -> Observation<'_> {
-        Observation {
-            time_s: 0.0,
-            pose: Pose {
-                x: 0.0,
-                z: 0.0,
-                heading,
-            },
-            yaw_rate: 0.0,
-            speed: 1.5,
-            max_yaw_rate: 1.0,
-            response_s: 0.15,
-            radius: 0.2,
-            goal_x: 24.0,
-            half_width: 4.0,
-            free_space,
-            frames: NO_FRAMES,
-        }
+        crate::policy::observe_at_origin(free_space, 0.0, heading)
     }
 
     #[test]

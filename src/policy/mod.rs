@@ -8,6 +8,7 @@ pub mod expert;
 pub mod human;
 pub mod recorder;
 pub mod straight;
+pub mod teacher;
 
 use serde::{Deserialize, Serialize};
 
@@ -61,6 +62,11 @@ pub trait FreeSpace {
     /// Distance from the point (x, z, metres) at flight altitude to the nearest obstacle or
     /// wall surface, metres; 0 inside one.
     fn clearance(&self, at: [f32; 2]) -> f32;
+
+    /// Distance along the horizontal ray at flight altitude from `from` (x, z, metres) in
+    /// the unit direction `dir` to the first obstacle or wall surface, metres; `None` when
+    /// nothing lies within `max` metres. What a camera pixel column at `from` would see.
+    fn ray(&self, from: [f32; 2], dir: [f32; 2], max: f32) -> Option<f32>;
 }
 
 /// What a policy may look at when it decides.
@@ -77,8 +83,10 @@ pub struct Observation<'a> {
     pub max_yaw_rate: f32,
     /// Time constant of the yaw-rate lag, seconds.
     pub response_s: f32,
-    /// The drone's body radius, metres.
+    /// The drone's body radius, metres; the camera sits this far ahead of its centre.
     pub radius: f32,
+    /// The drone camera's horizontal field of view, radians.
+    pub hfov: f32,
     /// Goal line position along x, metres.
     pub goal_x: f32,
     /// The side walls stand at z = ±half_width, metres.
@@ -111,5 +119,33 @@ pub trait Policy: Send + Sync {
     /// Called once before a run; the default accepts any camera.
     fn check_camera(&self, _camera: &CameraSpec) -> Result<(), String> {
         Ok(())
+    }
+}
+
+/// An observation at the origin with the shipped drone and camera, for policy unit tests.
+#[cfg(test)]
+pub(crate) fn observe_at_origin(
+    free_space: &dyn FreeSpace,
+    time_s: f64,
+    heading: f32,
+) -> Observation<'_> {
+    const NO_FRAMES: &FrameHistory = &FrameHistory::new();
+    Observation {
+        time_s,
+        pose: Pose {
+            x: 0.0,
+            z: 0.0,
+            heading,
+        },
+        yaw_rate: 0.0,
+        speed: 1.5,
+        max_yaw_rate: 1.0,
+        response_s: 0.15,
+        radius: 0.2,
+        hfov: 90f32.to_radians(),
+        goal_x: 24.0,
+        half_width: 4.0,
+        free_space,
+        frames: NO_FRAMES,
     }
 }

@@ -1,6 +1,10 @@
 //! Demonstrations from a scripted pilot: [`Recorder`] flies a policy, now and then forces a
 //! short seeded perturbation that the pilot then has to correct, and records every frame with
 //! the pilot's own choice as the label, so the data shows recoveries as well as clean flight.
+//!
+//! With a [`Student`] (DAgger), the student flies instead, mixed with the pilot (β-mixing),
+//! and the pilot takes over near a collision; the pilot still labels every frame, and each
+//! row says who flew it.
 
 use std::sync::{Arc, Mutex};
 
@@ -8,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::{Command, Observation, Policy};
-use crate::dataset::{DatasetError, EpisodeWriter, Label};
+use crate::dataset::{DatasetError, EpisodeWriter, FlownBy, Label};
 
 /// How often and how long perturbations are.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,13 +45,25 @@ pub struct Tape {
     pub error: Option<DatasetError>,
 }
 
-/// Flies `pilot` with perturbations and writes each frame with the pilot's label.
+/// A policy being trained that flies while the pilot labels (DAgger).
+pub struct Student {
+    /// The student.
+    pub policy: Box<dyn Policy>,
+    /// Chance that the pilot's own command is flown on a tick, 0–1 (β of DAgger).
+    pub beta: f32,
+    /// The pilot flies while the drone's body clearance is below this, metres.
+    pub takeover_clearance: f32,
+}
+
+/// Flies `pilot` (or a [`Student`]) with perturbations and writes each frame with the
+/// pilot's label.
 pub struct Recorder {
     pilot: Box<dyn Policy>,
     tape: Arc<Mutex<Tape>>,
     perturbations: Perturbations,
     rng: ChaCha8Rng,
     forced: Option<(Command, f64)>,
+    student: Option<Student>,
 }
 
 impl Recorder {
@@ -64,14 +80,42 @@ impl Recorder {
             perturbations,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7E57_0000_0000_0003),
             forced: None,
+            student: None,
         }
     }
 
-    /// The command to fly this tick: a running perturbation, a new one, or the label.
-    fn executed(&mut self, label: Command, now: f64, clearance: f32) -> Command {
+    /// The same recorder with `student` flying instead of the pilot.
+    pub fn with_student(mut self, student: Student) -> Self {
+        self.student = Some(student);
+        self
+    }
+
+    /// The command to fly this tick and who chose it: a running perturbation, a new one, the
+    /// student (unless β or a takeover gives it to the pilot), or the label.
+    fn executed(
+        &mut self,
+        label: Command,
+        obs: &Observation,
+        clearance: f32,
+    ) -> (Command, FlownBy) {
+        let now = obs.time_s;
+        // The student decides every tick, so its own state follows the whole flight.
+        let student = self.student.as_mut().map(|s| {
+            (
+                s.policy.decide(obs),
+                s.beta,
+                clearance < s.takeover_clearance,
+            )
+        });
+        // Drawn every tick when a student flies, so that neither gate shifts later draws
+        // (and not at all without one, so pilot-only recordings keep their draws).
+        let mix = match student {
+            Some(_) => self.rng.random::<f32>(),
+            None => 1.0,
+        };
         if let Some((command, until)) = self.forced {
             if now < until {
-                return command;
+                return (command, FlownBy::Perturbation);
             }
             self.forced = None;
         }
@@ -92,9 +136,14 @@ impl Recorder {
                 lo
             };
             self.forced = Some((command, now + length as f64));
-            return command;
+            return (command, FlownBy::Perturbation);
         }
-        label
+        match student {
+            Some((_, _, true)) => (label, FlownBy::Takeover),
+            Some((_, beta, false)) if mix < beta => (label, FlownBy::Pilot),
+            Some((command, _, false)) => (command, FlownBy::Student),
+            None => (label, FlownBy::Pilot),
+        }
     }
 }
 
@@ -102,7 +151,7 @@ impl Policy for Recorder {
     fn decide(&mut self, obs: &Observation) -> Command {
         let label = self.pilot.decide(obs);
         let clearance = obs.free_space.clearance([obs.pose.x, obs.pose.z]) - obs.radius;
-        let executed = self.executed(label, obs.time_s, clearance);
+        let (executed, flown_by) = self.executed(label, obs, clearance);
         let mut tape = self
             .tape
             .lock()
@@ -123,6 +172,7 @@ impl Policy for Recorder {
             x: obs.pose.x,
             z: obs.pose.z,
             heading: obs.pose.heading,
+            flown_by: Some(flown_by),
         };
         if let Err(e) = writer.append(&frame.pixels, &row) {
             tape.error = Some(e);

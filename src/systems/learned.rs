@@ -1,4 +1,5 @@
-//! The learned-policy plugin: `3dcnn:RUN`, `cnn:RUN` and `dnn:RUN` fly a trained run folder.
+//! The learned-policy plugin: `3dcnn:RUN`, `cnn:RUN` and `dnn:RUN` fly a trained run folder;
+//! `NAME:RUN@argmax|@sample|@accumulate` picks how probabilities become commands.
 //!
 //! The network itself lives in [`crate::learn`], free of Bevy; this plugin only puts it in
 //! the [`PolicyRegistry`], so the policy loop of `systems::policy` asks it like any other.
@@ -6,6 +7,7 @@
 use bevy::prelude::*;
 
 use crate::components::policy::PolicyRegistry;
+use crate::learn::policy::Act;
 use crate::learn::{LearnedPolicy, ModelKind};
 
 /// Registers one policy per network kind; the argument is the run folder.
@@ -16,9 +18,15 @@ impl Plugin for LearnedPoliciesPlugin {
         let mut registry = app.world_mut().get_resource_or_init::<PolicyRegistry>();
         for kind in ModelKind::ALL {
             let description = match kind {
-                ModelKind::Cnn3d => "trained 3D-CNN over 15-frame clips: 3dcnn:RUN_DIR",
-                ModelKind::Cnn => "trained 2D-CNN on the latest frame: cnn:RUN_DIR",
-                ModelKind::Dnn => "trained fully connected net on the latest frame: dnn:RUN_DIR",
+                ModelKind::Cnn3d => {
+                    "trained 3D-CNN over 15-frame clips: 3dcnn:RUN_DIR[@argmax|@sample|@accumulate]"
+                }
+                ModelKind::Cnn => {
+                    "trained 2D-CNN on the latest frame: cnn:RUN_DIR[@argmax|@sample|@accumulate]"
+                }
+                ModelKind::Dnn => {
+                    "trained fully connected net on the latest frame: dnn:RUN_DIR[@argmax|@sample|@accumulate]"
+                }
             };
             registry.register(kind.as_str(), description, move |arg| {
                 if arg.is_empty() {
@@ -27,8 +35,13 @@ impl Plugin for LearnedPoliciesPlugin {
                         kind.as_str()
                     ));
                 }
-                LearnedPolicy::load(std::path::Path::new(arg), kind)
-                    .map(|p| Box::new(p) as Box<dyn crate::policy::Policy>)
+                // A folder name may hold `@` too: only a known rule after the last one is one.
+                let (dir, act) = match arg.rsplit_once('@').map(|(d, a)| (d, Act::parse(a))) {
+                    Some((dir, Ok(act))) => (dir, act),
+                    _ => (arg, Act::default()),
+                };
+                LearnedPolicy::load(std::path::Path::new(dir), kind)
+                    .map(|p| Box::new(p.with_act(act)) as Box<dyn crate::policy::Policy>)
                     .map_err(|e| e.to_string())
             });
         }

@@ -12,6 +12,7 @@ use crate::components::policy::{Pilot, PolicyRegistry};
 use crate::components::scene::Scene;
 use crate::policy::expert::Expert;
 use crate::policy::straight::Straight;
+use crate::policy::teacher::{Teacher, TeacherConfig};
 use crate::policy::{Command, FrameHistory, FreeSpace, Observation, Pose};
 
 pub(crate) fn plugin(app: &mut App) {
@@ -34,6 +35,11 @@ impl Plugin for BuiltinPoliciesPlugin {
             "expert",
             "privileged scripted expert: probes the true geometry, steers to the freest heading",
             |_| Ok(Box::new(Expert::default())),
+        );
+        registry.register(
+            "teacher",
+            "imitable scripted teacher: decides only from what the camera has seen; teacher[:range=M,memory=S,engage=DEG,release=DEG]",
+            |arg| Ok(Box::new(Teacher::new(TeacherConfig::parse(arg)?))),
         );
         registry.register("straight", "always straight: the floor to beat", |_| {
             Ok(Box::new(Straight))
@@ -74,6 +80,14 @@ impl FreeSpace for RapierFreeSpace<'_, '_> {
         let point = Vec3::new(at[0], self.altitude, at[1]);
         crate::systems::episode::clearance(self.context, point, 0.0).max(0.0)
     }
+
+    fn ray(&self, from: [f32; 2], dir: [f32; 2], max: f32) -> Option<f32> {
+        let origin = Vec3::new(from[0], self.altitude, from[1]);
+        let dir = Vec3::new(dir[0], 0.0, dir[1]);
+        self.context
+            .cast_ray(origin, dir, max, true, QueryFilter::only_fixed())
+            .map(|(_, s)| s)
+    }
 }
 
 /// Asks each drone's policy for a command on decision ticks.
@@ -112,6 +126,7 @@ pub fn decide_heading(
             max_yaw_rate: drone.max_yaw_rate,
             response_s: drone.response_s,
             radius: drone.radius,
+            hfov: scene.camera.hfov_deg.to_radians(),
             goal_x: scene.length,
             half_width: 0.5 * scene.width,
             free_space: &free_space,

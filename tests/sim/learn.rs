@@ -66,6 +66,7 @@ pub fn synthetic_session(
                 x: i as f32 * 0.1,
                 z: 0.0,
                 heading: 0.0,
+                flown_by: None,
             };
             episode.append(&pixels, &label).expect("append");
         }
@@ -135,14 +136,15 @@ fn the_paper_size_networks_have_the_thesis_layer_sizes() {
             .num_params()
     };
     // Convolutions: 224 + 1 736 + 3 472 + 6 928 = 12 360. The FC layer reads 16 × 30 × 40
-    // features per time step: 1 step (latest) or the 3 left after two 2×2×2 pools (all).
+    // features per time step: 1 step (latest) or the 4 left after two 2×2×2 pools of 15
+    // frames, each odd count padded with its oldest frame (all).
     assert_eq!(
         params(ModelKind::Cnn3d, FcInput::Latest),
         12_360 + 19_200 * 3 + 3
     );
     assert_eq!(
         params(ModelKind::Cnn3d, FcInput::All),
-        12_360 + 3 * 19_200 * 3 + 3
+        12_360 + 4 * 19_200 * 3 + 3
     );
     // 2-D twin: 80 + 584 + 1 168 + 2 320 convolution weights and biases.
     assert_eq!(

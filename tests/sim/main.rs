@@ -7,6 +7,7 @@ mod cli;
 mod dataset;
 mod episode;
 mod heading;
+mod imitation;
 mod learn;
 #[cfg(feature = "render")]
 mod parity;

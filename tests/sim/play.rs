@@ -89,6 +89,10 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
                 "1280x800x24",
                 "-nolisten",
                 "tcp",
+                // An X server resets when its last client disconnects; the readiness probe
+                // below is such a client, and `play` connecting during that reset failed
+                // with XOpenDisplayFailed (about 3 runs in 11).
+                "-noreset",
             ])
             .stderr(Stdio::null())
             .spawn()

@@ -35,8 +35,17 @@ fn shipped_scenes_load_with_their_obstacles() {
     }
     let train = shipped("train.ron");
     assert!(
-        train.obstacles.is_empty() && train.layout.len() >= 15,
+        train.obstacles.is_empty() && train.layout.len() >= 12,
         "train.ron is generated"
+    );
+    // Its layouts mix densities: counts and gaps vary from seed to seed.
+    let counts: std::collections::BTreeSet<usize> = (0..20)
+        .map(|seed| train.with_generator_seed(seed).layout.len())
+        .collect();
+    assert!(counts.len() >= 5, "obstacle counts per layout: {counts:?}");
+    assert!(
+        (0..20).any(|seed| train.with_generator_seed(seed).layout.len() >= 28),
+        "some layouts are as dense as test_4: {counts:?}"
     );
     let test_4 = shipped("test_4.ron");
     let density = |s: &Scene| s.layout.len() as f32 / (s.length * s.width);

@@ -1,0 +1,119 @@
+//! Recording sessions headless: a pilot (with perturbations, or a student it labels for) flies
+//! fresh generator layouts of a scene, and every frame goes into the dataset format of
+//! DATASET.md. `record` and `dagger` both record through [`record_session`].
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use crate::components::camera::CameraConfig;
+use crate::components::episode::Outcome;
+use crate::components::scene::Scene;
+use crate::dataset::{DatasetError, EpisodeSummary, Manifest, SessionWriter};
+use crate::policy::Policy;
+use crate::policy::recorder::{Perturbations, Recorder, Student, Tape};
+use crate::render::RendererKind;
+use crate::trials::{attach_pilot, run_episode, trial_app};
+
+/// What to record.
+pub struct RecordPlan<'a> {
+    /// The scene; its generator is re-seeded for every episode.
+    pub scene: &'a Scene,
+    /// The scene file, for the manifest.
+    pub scene_file: &'a Path,
+    /// `NAME[:ARG]` of the pilot, for the manifest.
+    pub pilot_name: &'a str,
+    /// Simulated seconds to record; the episode that crosses the mark is finished.
+    pub seconds: f64,
+    /// Episode i uses layout seed and start seed `seed + i`.
+    pub seed: u64,
+    /// Recovery perturbations.
+    pub perturbations: Perturbations,
+}
+
+/// What a recording produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordSummary {
+    /// Episodes recorded.
+    pub episodes: u64,
+    /// Of which reached the goal.
+    pub successes: u64,
+    /// Simulated seconds recorded.
+    pub seconds: f64,
+}
+
+/// Why a recording stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The dataset could not be written.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// A pilot or student could not be built.
+    #[error("{0}")]
+    Policy(String),
+}
+
+/// Records `plan` into a new session folder `out`. `pilot` builds the labelling pilot and
+/// `student` the student flying in its place (if any) for the episode with the given seed;
+/// `progress` is called after each episode with the running summary.
+pub fn record_session(
+    plan: &RecordPlan,
+    out: &Path,
+    pilot: &dyn Fn() -> Result<Box<dyn Policy>, String>,
+    student: &dyn Fn() -> Result<Option<Student>, String>,
+    mut progress: impl FnMut(&RecordSummary, Option<Outcome>),
+) -> Result<RecordSummary, RecordError> {
+    let manifest = Manifest::new(
+        RendererKind::Cpu,
+        plan.scene_file,
+        &plan.scene.name,
+        plan.pilot_name,
+    );
+    let mut session = SessionWriter::create(out, manifest)?;
+    let mut summary = RecordSummary {
+        episodes: 0,
+        successes: 0,
+        seconds: 0.0,
+    };
+    while summary.seconds < plan.seconds {
+        let seed = plan.seed + summary.episodes;
+        let layout = plan.scene.with_generator_seed(seed);
+        let tape = Arc::new(Mutex::new(Tape {
+            writer: Some(session.begin_episode()?),
+            error: None,
+        }));
+        let mut recorder = Recorder::new(
+            pilot().map_err(RecordError::Policy)?,
+            tape.clone(),
+            plan.perturbations,
+            seed,
+        );
+        if let Some(s) = student().map_err(RecordError::Policy)? {
+            recorder = recorder.with_student(s);
+        }
+        let mut app = trial_app(&layout, seed, Some(CameraConfig::default()), &|_| {});
+        attach_pilot(&mut app, Box::new(recorder));
+        let episode = run_episode(&mut app);
+        drop(app);
+        let mut tape = tape.lock().expect("the episode is over");
+        if let Some(e) = tape.error.take() {
+            return Err(e.into());
+        }
+        let writer = tape
+            .writer
+            .take()
+            .expect("the recorder hands the writer back");
+        let ended = session.end_episode(writer, |frames, expected_frames| EpisodeSummary {
+            outcome: episode.outcome,
+            frames,
+            expected_frames,
+            seed,
+            layout_seed: layout.generator.as_ref().map(|g| g.seed),
+            time_s: episode.time_s,
+        })?;
+        summary.seconds += ended.time_s;
+        summary.episodes += 1;
+        summary.successes += u64::from(ended.outcome == Some(Outcome::Success));
+        progress(&summary, ended.outcome);
+    }
+    Ok(summary)
+}

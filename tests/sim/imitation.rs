@@ -1,0 +1,410 @@
+//! Learning to fly like the teacher: clip assembly, flight and training agreeing bit for bit,
+//! every frame reaching the 3D-CNN, the 3-D pool, mirroring, DAgger end to end with resume,
+//! the bundled models, and clear errors for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command as Process;
+
+use burn::data::dataloader::batcher::Batcher;
+use burn::data::dataset::Dataset as _;
+use burn::nn::pool::MaxPool2dConfig;
+use burn::prelude::*;
+use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, SessionWriter};
+use kestrel::learn::data::{Clip, mirror_label};
+use kestrel::learn::model::max_pool_2x2x2;
+use kestrel::learn::{
+    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode, TrainConfig,
+};
+use kestrel::policy::Command;
+use kestrel::render::{HEIGHT, RendererKind, WIDTH};
+
+use crate::common::temp_dir;
+use crate::learn::tiny_run;
+
+/// One episode of `frames` frames, frame i a flat gray of level `10 + i`, labels cycling.
+fn gray_ramp_session(dir: &Path, frames: usize) -> PathBuf {
+    let manifest = Manifest::new(RendererKind::Cpu, Path::new("x.ron"), "x", "synthetic");
+    let mut session = SessionWriter::create(dir, manifest).expect("session");
+    let mut episode = session.begin_episode().expect("episode");
+    for i in 0..frames {
+        let label = Label {
+            index: i as u64,
+            t: (i + 1) as f64 / 15.0,
+            label: Command::ALL[i % 3],
+            executed: Command::ALL[i % 3],
+            x: 0.0,
+            z: 0.0,
+            heading: 0.0,
+            flown_by: Some(FlownBy::Pilot),
+        };
+        episode
+            .append(&vec![10 + i as u8; WIDTH * HEIGHT], &label)
+            .expect("append");
+    }
+    session
+        .end_episode(episode, |frames, expected_frames| EpisodeSummary {
+            outcome: None,
+            frames,
+            expected_frames,
+            seed: 0,
+            layout_seed: None,
+            time_s: frames as f64 / 15.0,
+        })
+        .expect("end");
+    dir.to_owned()
+}
+
+#[test]
+fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
+    let dir = temp_dir("clip-ramp");
+    let session = gray_ramp_session(&dir, 40);
+    let recordings = Recordings::load(&[session], 8).expect("load");
+    let (all, _) = recordings.split(SplitMode::Frame, 1.0, 15, 0);
+    assert_eq!(all.len(), 40);
+    let size = (WIDTH / 8) * (HEIGHT / 8);
+    for i in 0..all.len() {
+        let clip = all.clip(i);
+        let t = clip.end;
+        let levels: Vec<usize> = clip
+            .frames
+            .chunks_exact(size)
+            .map(|f| {
+                assert!(f.iter().all(|&p| p == f[0]), "a frame stays flat");
+                f[0] as usize - 10
+            })
+            .collect();
+        let expected: Vec<usize> = (0..15).map(|k| (t + k).saturating_sub(14)).collect();
+        assert_eq!(levels, expected, "clip ending at {t}");
+        assert_eq!(clip.label, t % 3, "the label is labels[{t}]");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
+    let run = tiny_run("agree", ModelKind::Cnn3d, RendererKind::Cpu);
+    let session = run.parent().expect("run in a folder").join("data");
+    let policy = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
+    let config = policy.config().clone();
+    let device = Device::flex();
+    let net = config
+        .init(&device)
+        .try_load_file(run.join("model.bpk"))
+        .expect("weights");
+    let data = Dataset::open(&session).expect("dataset");
+    let episode = &data.episodes[0];
+    let raw = episode.frames().expect("frames");
+    let frames: Vec<&[u8]> = raw.chunks_exact(WIDTH * HEIGHT).collect();
+    let recordings =
+        Recordings::load(std::slice::from_ref(&session), config.downsample).expect("load");
+    let (all, _) = recordings.split(SplitMode::Frame, 1.0, config.frames_used(), 0);
+    let batcher = ClipBatcher::new(&config);
+    for i in 0..all.len() {
+        let clip = all.clip(i);
+        if clip.episode != 0 {
+            continue;
+        }
+        // What the policy sees in flight: the history up to this frame, at most 15.
+        let history = &frames[(clip.end + 1).saturating_sub(15)..=clip.end];
+        let flown = policy.logits(history);
+        let trained: Vec<f32> = net
+            .forward(batcher.batch(vec![clip.clone()], &device).frames)
+            .into_data()
+            .try_to_vec()
+            .expect("f32");
+        assert_eq!(flown.to_vec(), trained, "frame {}", clip.end);
+    }
+}
+
+#[test]
+fn the_oldest_frame_of_a_clip_reaches_the_3d_cnn_output() {
+    let device = Device::flex();
+    for fc in [FcInput::All, FcInput::Latest] {
+        let config = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_downsample(8)
+            .with_fc_input(fc);
+        let net = config.init_seeded(7, &device);
+        let (h, w) = (config.height(), config.width());
+        let base = Tensor::<4>::random([1, 15, h, w], burn::tensor::Distribution::Default, &device);
+        let mut changed = base.clone().into_data().try_to_vec::<f32>().expect("f32");
+        for v in &mut changed[..h * w] {
+            *v = 1.0 - *v;
+        }
+        let changed = Tensor::<4>::from_data(TensorData::new(changed, [1, 15, h, w]), &device);
+        let a: Vec<f32> = net.forward(base).into_data().try_to_vec().expect("f32");
+        let b: Vec<f32> = net.forward(changed).into_data().try_to_vec().expect("f32");
+        match fc {
+            FcInput::All => assert_ne!(a, b, "the oldest frame must change the logits"),
+            // The latest time step alone reaches back 10 frames: documented, and checked.
+            FcInput::Latest => assert!(
+                a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-6),
+                "fc-input latest sees the newest 10 frames: {a:?} vs {b:?}"
+            ),
+        }
+    }
+}
+
+#[test]
+fn the_3d_max_pool_substitute_equals_a_brute_force_pool() {
+    let device = Device::flex();
+    let pool = MaxPool2dConfig::new([2, 2]).init();
+    for (t, h, w) in [(15usize, 6usize, 8usize), (8, 5, 7), (1, 2, 2)] {
+        let x = Tensor::<5>::random(
+            [2, 3, t, h, w],
+            burn::tensor::Distribution::Default,
+            &device,
+        );
+        let v: Vec<f32> = x.clone().into_data().try_to_vec().expect("f32");
+        let out = max_pool_2x2x2(&pool, x);
+        let (t2, h2, w2) = (t.div_ceil(2), h / 2, w / 2);
+        assert_eq!(out.dims(), [2, 3, t2, h2, w2]);
+        let got: Vec<f32> = out.into_data().try_to_vec().expect("f32");
+        // Odd counts repeat the oldest frame in front: padded index p is frame max(p-1, 0).
+        let pad = t % 2;
+        let at = |b: usize, c: usize, f: usize, y: usize, x: usize| {
+            v[(((b * 3 + c) * t + f) * h + y) * w + x]
+        };
+        for b in 0..2 {
+            for c in 0..3 {
+                for f in 0..t2 {
+                    for y in 0..h2 {
+                        for x in 0..w2 {
+                            let mut best = f32::NEG_INFINITY;
+                            for df in 0..2 {
+                                let frame = (2 * f + df).saturating_sub(pad);
+                                for dy in 0..2 {
+                                    for dx in 0..2 {
+                                        best = best.max(at(b, c, frame, 2 * y + dy, 2 * x + dx));
+                                    }
+                                }
+                            }
+                            let i = (((b * 3 + c) * t2 + f) * h2 + y) * w2 + x;
+                            assert_eq!(got[i], best, "t {t}: ({b},{c},{f},{y},{x})");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Every time step into the fully connected layer: the FcInput::All forward runs.
+    let config = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+        .with_downsample(4)
+        .with_fc_input(FcInput::All);
+    let out = config
+        .init(&device)
+        .forward(Tensor::zeros([3, 15, 30, 40], &device));
+    assert_eq!(out.dims(), [3, 3]);
+}
+
+#[test]
+fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() {
+    let (w, h) = (6, 2);
+    let frames: Vec<u8> = (0..2 * w * h).map(|i| i as u8).collect();
+    let clip = Clip {
+        frames,
+        label: 0,
+        episode: 3,
+        end: 9,
+    };
+    let mirrored = clip.mirrored(w);
+    assert_eq!(mirrored.label, 2, "left becomes right");
+    assert_eq!(&mirrored.frames[..w], &[5, 4, 3, 2, 1, 0], "rows reversed");
+    assert_eq!(mirrored.mirrored(w), clip);
+    assert_eq!(mirror_label(1), 1, "straight stays straight");
+}
+
+fn dagger() -> Process {
+    let mut cmd = Process::new(env!("CARGO_BIN_EXE_dagger"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd
+}
+
+fn run_ok(cmd: &mut Process) -> String {
+    let out = cmd.output().expect("runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    text
+}
+
+#[test]
+fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
+    let dir = temp_dir("dagger");
+    let args = |cmd: &mut Process| {
+        cmd.args([
+            "--model",
+            "dnn",
+            "--rounds",
+            "1",
+            "--minutes",
+            "0.3",
+            "--iterations",
+            "4",
+            "--trials",
+            "1",
+            "--map",
+            "scenes/test_1.ron",
+            "--out",
+        ])
+        .arg(&dir);
+    };
+    let mut first = dagger();
+    args(&mut first);
+    run_ok(&mut first);
+    let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
+    assert_eq!(
+        rounds.lines().count(),
+        3,
+        "header and two rounds:\n{rounds}"
+    );
+    assert!(dir.join("rounds.png").exists());
+    let train = TrainConfig::load(dir.join("round-1/model/train.json")).expect("train.json");
+    assert_eq!(
+        train.sessions,
+        vec![dir.join("round-0/data"), dir.join("round-1/data")],
+        "round 1 trains on round 0's data too"
+    );
+    assert_eq!(
+        train.init_from,
+        Some(dir.join("round-0/model/model.bpk")),
+        "warm start"
+    );
+    let flown: Vec<FlownBy> = Dataset::open(&dir.join("round-1/data"))
+        .expect("round 1 data")
+        .episodes
+        .iter()
+        .flat_map(|e| e.labels.iter().filter_map(|l| l.flown_by))
+        .collect();
+    assert!(
+        flown.contains(&FlownBy::Student),
+        "the student flies in round 1"
+    );
+    assert!(
+        !flown.contains(&FlownBy::Perturbation),
+        "no perturbations after round 0"
+    );
+    // Stopped after round 0: round 1 is gone, round 0 must be kept as it is.
+    let kept = std::fs::read(dir.join("round-0/model/model.bpk")).expect("model");
+    let round0_data = std::fs::metadata(dir.join("round-0/data/manifest.json"))
+        .and_then(|m| m.modified())
+        .expect("mtime");
+    std::fs::remove_dir_all(dir.join("round-1")).expect("remove round 1");
+    let text = run_ok(dagger().args(["--resume", "--out"]).arg(&dir));
+    assert!(text.contains("round 1"), "{text}");
+    assert_eq!(
+        std::fs::read(dir.join("round-0/model/model.bpk")).expect("model"),
+        kept,
+        "round 0 is not retrained"
+    );
+    assert_eq!(
+        std::fs::metadata(dir.join("round-0/data/manifest.json"))
+            .and_then(|m| m.modified())
+            .expect("mtime"),
+        round0_data,
+        "round 0 is not re-recorded"
+    );
+    assert!(dir.join("round-1/trials/summary.md").exists());
+    assert_eq!(
+        std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv"),
+        rounds,
+        "the resumed run reproduces the same rounds"
+    );
+
+    // A round folder from another model is refused, naming the file; nothing is lost.
+    let config = dir.join("round-1/model/config.json");
+    let mut other = ModelConfig::load(&config).expect("config");
+    other.kind = ModelKind::Cnn;
+    other.save(&config).expect("save");
+    let out = dagger()
+        .args(["--resume", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("round-1/model/config.json") && stderr.contains("`cnn`"),
+        "{stderr}"
+    );
+    assert!(
+        dir.join("round-1/model/model.bpk").exists(),
+        "nothing removed"
+    );
+
+    // A bad flag is named, and an existing run is not touched.
+    let out = dagger()
+        .args(["--model", "dnn", "--beta", "2", "--out"])
+        .arg(temp_dir("dagger-bad"))
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--beta"));
+    let out = dagger()
+        .args(["--model", "dnn", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not empty"));
+    assert!(dir.join("rounds.csv").exists(), "the existing run is kept");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_bundled_models_load_and_each_flies_a_trial() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = crate::common::shipped("test_1.ron");
+    for kind in ModelKind::ALL {
+        let run = root.join("assets/models").join(kind.as_str());
+        let policy = LearnedPolicy::load(&run, kind).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(policy.config().kind, kind);
+        let mut app = kestrel::trials::trial_app(
+            &scene,
+            0,
+            Some(kestrel::components::camera::CameraConfig::default()),
+            &|_| {},
+        );
+        kestrel::trials::attach_pilot(&mut app, Box::new(policy));
+        let episode = kestrel::trials::run_episode(&mut app);
+        assert!(
+            episode.outcome.is_some() && episode.farthest_x > 1.0,
+            "{kind:?}: {episode:?}"
+        );
+    }
+}
+
+#[test]
+fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
+    let run = tiny_run("dagger-bc", ModelKind::Dnn, RendererKind::Cpu);
+    let data = run.parent().expect("run in a folder").join("data");
+    let dir = temp_dir("dagger-from-bc");
+    run_ok(
+        dagger()
+            .args(["--model", "dnn", "--rounds", "1", "--minutes", "0.2"])
+            .args(["--round-iterations", "2", "--trials", "1"])
+            .args(["--map", "scenes/test_1.ron", "--bc-data"])
+            .arg(&data)
+            .arg("--bc-model")
+            .arg(&run)
+            .arg("--out")
+            .arg(&dir),
+    );
+    assert!(
+        !dir.join("round-0/data").exists(),
+        "round 0 is not recorded again"
+    );
+    assert!(
+        !dir.join("round-0/model").exists(),
+        "round 0 is not trained again"
+    );
+    let train = TrainConfig::load(dir.join("round-1/model/train.json")).expect("train.json");
+    assert_eq!(train.sessions, vec![data, dir.join("round-1/data")]);
+    assert_eq!(train.init_from, Some(run.join("model.bpk")));
+    assert_eq!(train.model.downsample, 8, "the BC run's network is kept");
+    let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
+    assert_eq!(rounds.lines().count(), 3, "{rounds}");
+    std::fs::remove_dir_all(&dir).ok();
+}
