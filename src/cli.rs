@@ -70,6 +70,11 @@ struct Args {
     /// DIR/<policy>__<map>__<trial>/.
     #[arg(long, value_name = "DIR")]
     dump_frames: Option<PathBuf>,
+    /// Convolution kernels of the learned policies: `kestrel` (default; a causal 3D-CNN
+    /// streams, computing only the newest frame) or `burn` (burn's own operations on the
+    /// whole clip, the reference). Outcomes do not depend on it.
+    #[arg(long, value_enum, default_value_t = crate::learn::kernels::Kernels::Kestrel)]
+    kernels: crate::learn::kernels::Kernels,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -118,6 +123,7 @@ where
         .try_get_matches_from(argv)
         .unwrap_or_else(|e| e.exit());
     let args = Args::from_arg_matches(&matches)?;
+    crate::learn::kernels::set_kernels(args.kernels);
 
     let (out, settings) = settings(&args)?;
     let scenes = settings

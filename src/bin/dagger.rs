@@ -14,7 +14,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use burn::config::Config;
 use burn::data::dataset::Dataset;
 use burn::prelude::Device;
 use clap::Parser;
@@ -86,6 +85,10 @@ struct Args {
     /// one.
     #[arg(long, value_name = "DIR", requires = "bc_data")]
     bc_model: Option<PathBuf>,
+    /// 3D-CNN: sequence training with windows of N clips (see `train --sequence`); 0 trains
+    /// on single clips.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    sequence: usize,
     /// Test maps flown after each round.
     #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
         "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
@@ -114,6 +117,9 @@ struct Settings {
     bc_data: Option<PathBuf>,
     #[serde(default)]
     bc_model: Option<PathBuf>,
+    /// Sequence training's window (0: clips); runs saved before it read as 0.
+    #[serde(default)]
+    sequence: usize,
 }
 
 impl Settings {
@@ -202,6 +208,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         maps: args.maps.clone(),
         bc_data: args.bc_data.clone(),
         bc_model: args.bc_model.clone(),
+        sequence: args.sequence,
     };
     if let Some(model) = &settings.bc_model {
         LearnedPolicy::load(model, model_kind)?;
@@ -333,23 +340,30 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
                 RendererKind::Cpu,
             )
             .with_downsample(settings.preset.downsample())
-            .with_fc_input(kestrel::learn::FcInput::All);
+            .with_fc_input(kestrel::learn::FcInput::All)
+            .with_temporal(kestrel::learn::Temporal::Causal);
             (model, settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);
             let path = previous.join("config.json");
             let model =
-                ModelConfig::load(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
             (
                 model,
                 settings.round_iterations,
                 Some(previous.join("model.bpk")),
             )
         };
+        let sequence = if model.is_causal() {
+            settings.sequence
+        } else {
+            0
+        };
         let config = TrainConfig::new(model, settings.preset, sessions, iterations)
             .with_learning_rate(settings.preset.learning_rate())
             .with_seed(settings.seed + round as u64)
-            .with_init_from(init_from);
+            .with_init_from(init_from)
+            .with_sequence(sequence);
         Trainer::create(&dir, config, device)?
     };
     let c = &trainer.config;
@@ -384,7 +398,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
 fn check_kind(settings: &Settings, dir: &Path) -> anyhow::Result<()> {
     let path = dir.join("config.json");
     let config =
-        ModelConfig::load(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     if config.kind != settings.model {
         bail!(
             "{}: this round's model is a `{}`, but the run in dagger.json trains a `{}`; \

@@ -11,8 +11,11 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use kestrel::learn::eval::CLASSES;
+use kestrel::learn::kernels::{Kernels, set_kernels};
 use kestrel::learn::train::Sampling;
-use kestrel::learn::{FcInput, ModelConfig, ModelKind, Preset, SplitMode, TrainConfig, Trainer};
+use kestrel::learn::{
+    FcInput, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig, Trainer,
+};
 use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// Train a policy network on recorded sessions.
@@ -63,6 +66,18 @@ struct Args {
     /// (`all`, default: every frame reaches the decision) or only the latest (`latest`).
     #[arg(long, value_enum, default_value_t = FcInput::All)]
     fc_input: FcInput,
+    /// 3D-CNN: `causal` (default) decides at frame t from frames t−14…t only, which allows
+    /// --sequence and streaming flight; `same` is the thesis's padded network.
+    #[arg(long, value_enum, default_value_t = Temporal::Causal)]
+    temporal: Temporal,
+    /// Sequence training (causal 3D-CNN): windows of N consecutive clips, one forward pass
+    /// each, ⌈batch/N⌉ windows per batch, class-weighted loss. 0 (default) trains on clips.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    sequence: usize,
+    /// Convolution kernels on the CPU: `kestrel` (default, fast) or `burn` (burn's own, the
+    /// reference).
+    #[arg(long, value_enum, default_value_t = Kernels::Kestrel)]
+    kernels: Kernels,
     /// Largest number of clips per side evaluated at the end (0 = all).
     #[arg(long, default_value_t = 3000)]
     eval_clips: usize,
@@ -73,6 +88,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    set_kernels(args.kernels);
     let device = Device::default();
     let trainer = if args.resume {
         Trainer::resume(&args.out, device.clone())?
@@ -85,7 +101,8 @@ fn main() -> anyhow::Result<()> {
         }
         let model = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
             .with_downsample(args.downsample.unwrap_or(args.preset.downsample()))
-            .with_fc_input(args.fc_input);
+            .with_fc_input(args.fc_input)
+            .with_temporal(args.temporal);
         let config = TrainConfig::new(
             model,
             args.preset,
@@ -98,7 +115,8 @@ fn main() -> anyhow::Result<()> {
         .with_class_weights(args.class_weights)
         .with_sampling(args.sampling)
         .with_mirror(!args.no_mirror)
-        .with_eval_clips(args.eval_clips);
+        .with_eval_clips(args.eval_clips)
+        .with_sequence(args.sequence);
         Trainer::create(&args.out, config, device.clone())?
     };
     for line in &trainer.skipped {

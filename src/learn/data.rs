@@ -303,7 +303,53 @@ impl ClipDataset {
     }
 }
 
+/// Consecutive clips of one episode as one input, for sequence training: a causal network
+/// gives every clip's decision in one pass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    /// `steps + frames_used − 1` frames, oldest first, padded with the episode's first.
+    pub frames: Vec<u8>,
+    /// The label of the clip ending at each of the last `steps` frames; `None` for a clip
+    /// that would end before the episode's first frame (it is not trained on).
+    pub labels: Vec<Option<usize>>,
+}
+
+impl Window {
+    /// The window seen in a mirror (see [`Clip::mirrored`]).
+    pub fn mirrored(&self, width: usize) -> Window {
+        let mut frames = self.frames.clone();
+        for row in frames.chunks_exact_mut(width) {
+            row.reverse();
+        }
+        Window {
+            frames,
+            labels: self.labels.iter().map(|l| l.map(mirror_label)).collect(),
+        }
+    }
+}
+
 impl ClipDataset {
+    /// The `steps` clips ending at the clip `index` ends with, as one [`Window`]: clip s
+    /// of the window is the clip ending `steps − 1 − s` frames before it.
+    pub fn window(&self, index: usize, steps: usize) -> Window {
+        let (e, end) = self.items[index];
+        let (episode, end) = (&self.recordings.episodes[e as usize], end as usize);
+        let size = self.recordings.width() * self.recordings.height();
+        let first = end as isize - steps as isize + 1;
+        let mut frames = Vec::with_capacity((steps + self.frames_used - 1) * size);
+        for k in 0..steps + self.frames_used - 1 {
+            let f = (first - self.frames_used as isize + 1 + k as isize).max(0) as usize;
+            frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
+        }
+        let labels = (0..steps as isize)
+            .map(|s| {
+                let f = first + s;
+                (f >= 0).then(|| episode.labels[f as usize] as usize)
+            })
+            .collect();
+        Window { frames, labels }
+    }
+
     /// Item indices of each class, in [`Command::ALL`] order: what class-balanced sampling
     /// draws from.
     pub fn class_indices(&self) -> [Vec<usize>; 3] {

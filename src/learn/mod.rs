@@ -6,12 +6,13 @@
 
 pub mod data;
 pub mod eval;
+pub mod kernels;
 pub mod model;
 pub mod policy;
 pub mod train;
 
-pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode};
+pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode, Window};
 pub use eval::Confusion;
-pub use model::{FcInput, ModelConfig, ModelKind, Net};
+pub use model::{CAUSAL_REACH, FcInput, ModelConfig, ModelKind, Net, Temporal};
 pub use policy::{LearnedPolicy, RunError};
 pub use train::{Preset, TrainConfig, Trainer};

@@ -3,6 +3,13 @@
 //!
 //! burn 0.22 has no 3-D max-pool, so [`max_pool_2x2x2`] builds one from a 2-D max-pool over
 //! height × width and a max over pairs of frames.
+//!
+//! The 3D-CNN comes in two forms ([`Temporal`]). The thesis's pads in time and pools with a
+//! temporal stride. The causal one ([`CausalCnn3d`]) has no temporal padding and pools in time
+//! with stride 1, dilating the later convolutions instead, so its output at frame t reads
+//! exactly frames t − 14 … t: one pass over a sequence yields the decision at every frame
+//! (sequence training), and a flying policy computes only the newest frame's slices
+//! ([`Stream`]).
 
 use burn::nn::conv::{Conv2d, Conv2dConfig, Conv3d, Conv3dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
@@ -10,6 +17,7 @@ use burn::nn::{Linear, LinearConfig, PaddingConfig2d, PaddingConfig3d, Relu};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::kernels;
 use crate::render::RendererKind;
 
 /// Which network.
@@ -54,6 +62,24 @@ pub enum FcInput {
     All,
 }
 
+/// How the 3D-CNN treats time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Temporal {
+    /// 'same' padding in time and 2×2×2 pooling with stride 2 (the thesis's network): the
+    /// newest frame's decision also sees the zero padding after it.
+    Same,
+    /// No padding in time, stride-1 temporal pooling and dilated convolutions after it: the
+    /// decision at frame t depends on frames t − 14 … t only ([`CausalCnn3d`]). The default
+    /// for new models.
+    Causal,
+}
+
+/// Frames a causal 3D-CNN's decision reads: its temporal receptive field, 1 + 2 + 2 (two
+/// 3-frame convolutions) + 1 (pool) + 4 + 4 (two convolutions dilated by 2) + 1 (the fully
+/// connected layer reads two neighbouring time steps).
+pub const CAUSAL_REACH: usize = 15;
+
 /// What a model was trained on and how it is built; saved as `config.json` beside the weights.
 #[derive(Config, Debug)]
 pub struct ModelConfig {
@@ -75,6 +101,10 @@ pub struct ModelConfig {
     /// this field existed read as `latest`.
     #[config(default = "FcInput::Latest")]
     pub fc_input: FcInput,
+    /// 3D-CNN only: how it treats time. Configs written before this field existed read as
+    /// `same`.
+    #[config(default = "Temporal::Same")]
+    pub temporal: Temporal,
 }
 
 impl ModelConfig {
@@ -110,9 +140,53 @@ impl ModelConfig {
         self.build(device)
     }
 
+    /// Reads a `config.json`, giving the fields that older files lack the values those files
+    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`).
+    pub fn read(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+        let mut value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("not a model config: {e}"))?;
+        fill_model_defaults(&mut value);
+        serde_json::from_value(value).map_err(|e| format!("not a model config: {e}"))
+    }
+
+    /// Whether this is the causal 3D-CNN (see [`Temporal`]).
+    pub fn is_causal(&self) -> bool {
+        self.kind == ModelKind::Cnn3d && self.temporal == Temporal::Causal
+    }
+
+    /// Says why this config cannot be built: a causal 3D-CNN reads exactly
+    /// [`CAUSAL_REACH`] frames.
+    pub fn check(&self) -> Result<(), String> {
+        if self.is_causal() && self.clip != CAUSAL_REACH {
+            return Err(format!(
+                "a causal 3D-CNN reads exactly {CAUSAL_REACH} frames, not a clip of {}",
+                self.clip
+            ));
+        }
+        Ok(())
+    }
+
     fn build(&self, device: &Device) -> Net {
         let (w, h) = (self.width(), self.height());
         match self.kind {
+            ModelKind::Cnn3d if self.temporal == Temporal::Causal => {
+                let conv = |i, o, dilation| {
+                    Conv3dConfig::new([i, o], [3, 3, 3])
+                        .with_padding(PaddingConfig3d::Explicit(0, 1, 1))
+                        .with_dilation([dilation, 1, 1])
+                        .init(device)
+                };
+                Net::CausalCnn3d(CausalCnn3d {
+                    conv1: conv(1, 8, 1),
+                    conv2: conv(8, 8, 1),
+                    conv3: conv(8, 16, 2),
+                    conv4: conv(16, 16, 2),
+                    pool: MaxPool2dConfig::new([2, 2]).init(),
+                    fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), 3).init(device),
+                    relu: Relu::new(),
+                })
+            }
             ModelKind::Cnn3d => {
                 let conv = |i, o| {
                     Conv3dConfig::new([i, o], [3, 3, 3])
@@ -160,6 +234,21 @@ impl ModelConfig {
     }
 }
 
+/// Adds the fields that model configs written before them lack, with the values those
+/// configs were built with.
+pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
+    if let Some(fields) = config.as_object_mut() {
+        let defaults = [
+            ("downsample", serde_json::json!(1)),
+            ("fc_input", serde_json::json!("latest")),
+            ("temporal", serde_json::json!("same")),
+        ];
+        for (name, value) in defaults {
+            fields.entry(name).or_insert(value);
+        }
+    }
+}
+
 /// burn seeds a backend's random generator for the whole process, so a seeded draw of initial
 /// weights must not interleave with another thread's draw (parallel tests, or a policy loaded
 /// while training). Every weight initialisation here holds this lock.
@@ -175,6 +264,8 @@ fn lock_weight_draws() -> std::sync::MutexGuard<'static, ()> {
 pub enum Net {
     /// See [`Cnn3d`].
     Cnn3d(Cnn3d),
+    /// See [`CausalCnn3d`].
+    CausalCnn3d(CausalCnn3d),
     /// See [`Cnn`].
     Cnn(Cnn),
     /// See [`Dnn`].
@@ -191,6 +282,11 @@ impl Net {
     pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
         match self {
             Net::Cnn3d(m) => m.forward(frames),
+            Net::CausalCnn3d(m) => {
+                let logits = m.forward_sequence(frames);
+                let [batch, steps, _] = logits.dims();
+                logits.narrow(1, steps - 1, 1).reshape([batch, 3])
+            }
             Net::Cnn(m) => m.forward(frames),
             Net::Dnn(m) => m.forward(frames),
         }
@@ -229,6 +325,103 @@ impl Cnn3d {
             x
         };
         self.fc.forward(x.reshape([batch as i32, -1]))
+    }
+}
+
+/// The causal 3D-CNN: Conv3d 3×3×3 ×8 twice, max-pool 2×2 in space and over 2 neighbouring
+/// frames in time (stride 1), Conv3d 3×3×3 ×16 twice dilated by 2 frames, max-pool 2×2 in
+/// space, one fully connected layer over the last two time steps; ReLU after every
+/// convolution; 'same' padding in space, none in time (see [`Temporal`]).
+#[derive(Module, Debug)]
+pub struct CausalCnn3d {
+    conv1: Conv3d,
+    conv2: Conv3d,
+    conv3: Conv3d,
+    conv4: Conv3d,
+    pool: MaxPool2d,
+    fc: Linear,
+    relu: Relu,
+}
+
+impl CausalCnn3d {
+    /// The decision at every frame that has [`CAUSAL_REACH`] − 1 frames before it.
+    ///
+    /// # Shapes
+    /// `[batch, frames, height, width]` (frames ≥ [`CAUSAL_REACH`], oldest first) →
+    /// `[batch, frames − 14, 3]`: entry s holds the logits for the clip of frames s … s + 14.
+    pub fn forward_sequence(&self, frames: Tensor<4>) -> Tensor<3> {
+        let x: Tensor<5> = frames.unsqueeze_dim(1);
+        let x = kernels::conv_relu(&self.conv1, x);
+        let x = kernels::conv_relu(&self.conv2, x);
+        let x = kernels::pool(&self.pool, x, 1);
+        let x = kernels::conv_relu(&self.conv3, x);
+        let x = kernels::conv_relu(&self.conv4, x);
+        self.decide(kernels::pool(&self.pool, x, 0))
+    }
+
+    /// The fully connected layer on each pair of neighbouring time steps of the last
+    /// feature map: `[batch, channels, steps, h, w]` → `[batch, steps − 1, 3]`.
+    fn decide(&self, x: Tensor<5>) -> Tensor<3> {
+        let [b, c, t, h, w] = x.dims();
+        let steps: Tensor<3> = x.permute([0, 2, 1, 3, 4]).reshape([b, t, c * h * w]);
+        let pairs = Tensor::cat(
+            vec![steps.clone().narrow(1, 0, t - 1), steps.narrow(1, 1, t - 1)],
+            2,
+        );
+        self.fc.forward(pairs)
+    }
+
+    /// A fresh [`Stream`] for one flight.
+    pub fn stream(&self) -> Stream {
+        Stream::default()
+    }
+
+    /// Feeds the newest frame, `[1, 1, height, width]`, to `stream`. Returns the logits of
+    /// the clip ending at it once [`CAUSAL_REACH`] frames have been fed, computing only the
+    /// newest time step of every layer: the same logits as [`Self::forward_sequence`] on
+    /// those 15 frames.
+    pub fn step(&self, stream: &mut Stream, frame: Tensor<4>) -> Option<[f32; 3]> {
+        let x = Stream::push(&mut stream.input, frame.unsqueeze_dim(2), 3)?;
+        let x = Stream::push(&mut stream.conv1, kernels::conv_relu(&self.conv1, x), 3)?;
+        let x = Stream::push(&mut stream.conv2, kernels::conv_relu(&self.conv2, x), 2)?;
+        let x = Stream::push(&mut stream.pool1, kernels::pool(&self.pool, x, 1), 5)?;
+        let x = Stream::push(&mut stream.conv3, kernels::conv_relu(&self.conv3, x), 5)?;
+        let x = kernels::pool(&self.pool, kernels::conv_relu(&self.conv4, x), 0);
+        let x = Stream::push(&mut stream.conv4, x, 2)?;
+        let v: Vec<f32> = self
+            .decide(x)
+            .into_data()
+            .try_to_vec()
+            .expect("logits are f32");
+        Some([v[0], v[1], v[2]])
+    }
+}
+
+/// The newest time steps of every layer of a [`CausalCnn3d`] in flight: what the next
+/// frame's decision needs, and no more.
+#[derive(Debug, Default, Clone)]
+pub struct Stream {
+    input: std::collections::VecDeque<Tensor<5>>,
+    conv1: std::collections::VecDeque<Tensor<5>>,
+    conv2: std::collections::VecDeque<Tensor<5>>,
+    pool1: std::collections::VecDeque<Tensor<5>>,
+    conv3: std::collections::VecDeque<Tensor<5>>,
+    conv4: std::collections::VecDeque<Tensor<5>>,
+}
+
+impl Stream {
+    /// Appends one time step `[1, channels, 1, h, w]` to a layer's window of `keep` steps;
+    /// the window along time once it is full.
+    fn push(
+        window: &mut std::collections::VecDeque<Tensor<5>>,
+        step: Tensor<5>,
+        keep: usize,
+    ) -> Option<Tensor<5>> {
+        if window.len() == keep {
+            window.pop_front();
+        }
+        window.push_back(step);
+        (window.len() == keep).then(|| Tensor::cat(window.iter().cloned().collect(), 2))
     }
 }
 

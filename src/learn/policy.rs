@@ -6,8 +6,10 @@ use std::path::{Path, PathBuf};
 use burn::prelude::*;
 
 use super::data::{ClipBatcher, clip_frames, shrink};
-use super::model::{ModelConfig, ModelKind, Net};
+use super::kernels::{Kernels, kernels};
+use super::model::{ModelConfig, ModelKind, Net, Stream};
 use crate::policy::{CameraSpec, Command, Observation, Policy};
+use crate::render::Frame;
 
 /// Why a run folder cannot fly.
 #[derive(Debug, thiserror::Error)]
@@ -121,6 +123,16 @@ pub struct LearnedPolicy {
     net: Net,
     device: Device,
     actor: Actor,
+    streaming: Option<Streaming>,
+}
+
+/// A causal 3D-CNN's state in flight: the index of the newest frame fed, the layers'
+/// newest time steps, and that frame's logits.
+#[derive(Debug)]
+struct Streaming {
+    newest: u64,
+    stream: Stream,
+    logits: [f32; 3],
 }
 
 impl LearnedPolicy {
@@ -133,9 +145,9 @@ impl LearnedPolicy {
                 message: "no such run folder (train one with `train --out DIR`)".into(),
             });
         }
-        let config = ModelConfig::load(&path).map_err(|e| RunError::File {
+        let config = ModelConfig::read(&path).map_err(|message| RunError::File {
             path: path.clone(),
-            message: e.to_string(),
+            message,
         })?;
         if config.kind != kind {
             return Err(RunError::Kind {
@@ -159,6 +171,7 @@ impl LearnedPolicy {
             net,
             device,
             actor: Actor::new(Act::default()),
+            streaming: None,
         })
     }
 
@@ -185,19 +198,66 @@ impl LearnedPolicy {
         let v: Vec<f32> = out.try_to_vec().expect("logits are f32");
         [v[0], v[1], v[2]]
     }
+
+    /// The logits of the clip ending at the newest of `history` (oldest first), as
+    /// [`Self::logits`] gives them. A causal 3D-CNN streams: when the newest frame follows
+    /// the last one fed, only its time step is computed; at a new episode (or a gap) the
+    /// stream restarts from the padded clip. Other networks, and `--kernels burn`, run the
+    /// whole clip.
+    pub fn flight_logits(&mut self, history: &[&Frame]) -> [f32; 3] {
+        let Net::CausalCnn3d(net) = &self.net else {
+            return self.logits(&pixels_of(history));
+        };
+        if kernels() == Kernels::Burn {
+            return self.logits(&pixels_of(history));
+        }
+        let newest = history.last().expect("a frame to decide on").index;
+        let c = &self.config;
+        let frame = |f: &Frame| {
+            let pixels = shrink(&f.pixels, c.camera_width, c.camera_height, c.downsample);
+            ClipBatcher {
+                frames_used: 1,
+                ..ClipBatcher::new(c)
+            }
+            .frames(&pixels, &self.device)
+        };
+        match &mut self.streaming {
+            Some(s) if s.newest == newest => s.logits,
+            Some(s) if s.newest + 1 == newest => {
+                let logits = net.step(&mut s.stream, frame(history[history.len() - 1]));
+                s.newest = newest;
+                s.logits = logits.expect("a full stream decides at every frame");
+                s.logits
+            }
+            _ => {
+                let mut stream = net.stream();
+                let mut logits = None;
+                for f in clip_frames(history.len() - 1, c.frames_used()) {
+                    logits = net.step(&mut stream, frame(history[f]));
+                }
+                let logits = logits.expect("a clip's worth of frames fills the stream");
+                self.streaming = Some(Streaming {
+                    newest,
+                    stream,
+                    logits,
+                });
+                logits
+            }
+        }
+    }
+}
+
+fn pixels_of<'a>(history: &[&'a Frame]) -> Vec<&'a [u8]> {
+    history.iter().map(|f| f.pixels.as_slice()).collect()
 }
 
 impl Policy for LearnedPolicy {
     fn decide(&mut self, observation: &Observation) -> Command {
-        let frames: Vec<&[u8]> = observation
-            .frames
-            .frames()
-            .map(|f| f.pixels.as_slice())
-            .collect();
-        if frames.is_empty() {
+        let history: Vec<&Frame> = observation.frames.frames().collect();
+        if history.is_empty() {
             return Command::Straight;
         }
-        let logits = self.logits(&frames);
+        let logits = self.flight_logits(&history);
         let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let e = logits.map(|l| (l - top).exp());
         let sum: f32 = e.iter().sum();

@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode};
+use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode, Window};
 use super::eval::{Confusion, evaluate};
 use super::model::{ModelConfig, Net};
 
@@ -129,6 +129,28 @@ pub struct TrainConfig {
     /// Largest number of clips per side evaluated at the end, spread evenly; 0 = all.
     #[config(default = 3000)]
     pub eval_clips: usize,
+    /// Sequence training (causal 3D-CNN only): each batch is `batch_size / sequence`
+    /// windows (rounded up) of `sequence` consecutive clips, each window one forward pass,
+    /// and the loss is class-weighted instead of balanced sampling. 0 trains on single clips.
+    #[config(default = 0)]
+    pub sequence: usize,
+}
+
+impl TrainConfig {
+    /// Reads a `train.json`, giving the fields that older files lack the values those runs
+    /// used (see [`ModelConfig::read`]; `sequence: 0`).
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = fs::read_to_string(path).map_err(|e| e.to_string())?;
+        let mut value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("not a training config: {e}"))?;
+        if let Some(fields) = value.as_object_mut() {
+            fields.entry("sequence").or_insert(serde_json::json!(0));
+            if let Some(model) = fields.get_mut("model") {
+                super::model::fill_model_defaults(model);
+            }
+        }
+        serde_json::from_value(value).map_err(|e| format!("not a training config: {e}"))
+    }
 }
 
 /// Why training could not run.
@@ -137,6 +159,9 @@ pub enum TrainError {
     /// The recordings.
     #[error(transparent)]
     Data(#[from] DataError),
+    /// Settings that cannot train together.
+    #[error("{0}")]
+    Settings(String),
     /// A run-folder file.
     #[error("{path}: {message}")]
     File {
@@ -244,11 +269,26 @@ impl Trainer {
     /// Reopens the run in `dir` to continue from its last checkpoint.
     pub fn resume(dir: &Path, device: Device) -> Result<Self, TrainError> {
         let path = dir.join("train.json");
-        let config = TrainConfig::load(&path).map_err(|e| file_error(&path)(e.to_string()))?;
+        let config = TrainConfig::read(&path).map_err(file_error(&path))?;
         Self::prepare(dir, config, device)
     }
 
     fn prepare(dir: &Path, mut config: TrainConfig, device: Device) -> Result<Self, TrainError> {
+        config.model.check().map_err(TrainError::Settings)?;
+        if config.sequence > 0 && !config.model.is_causal() {
+            return Err(TrainError::Settings(
+                "sequence training (--sequence) needs the causal 3D-CNN: --model 3dcnn \
+                 --temporal causal"
+                    .into(),
+            ));
+        }
+        if config.sequence > 0 && config.split != SplitMode::Episode {
+            return Err(TrainError::Settings(
+                "sequence training (--sequence) needs --split episode: a window would cross \
+                 the split"
+                    .into(),
+            ));
+        }
         let recordings = Recordings::load(&config.sessions, config.model.downsample)?;
         config.model.renderer = recordings.renderer;
         config.model.camera_width = recordings.camera_width;
@@ -320,23 +360,32 @@ impl Trainer {
             .with_weights(weights)
             .init(&device);
         let began = std::time::Instant::now();
+        let sequence_weights = class_weights(counts);
+        let mut samples = 0;
         for iteration in start + 1..=config.iterations {
-            let clips = draw_batch(config, iteration, &self.train, &by_class, batcher.width);
-            let batch = batcher.batch(clips, &device);
-            let logits = model.forward(batch.frames);
-            let correct = logits
-                .clone()
-                .argmax(1)
-                .squeeze_dim::<1>(1)
-                .equal(batch.targets.clone())
-                .int()
-                .sum()
-                .into_scalar::<i64>();
-            let loss = loss_fn.forward(logits, batch.targets);
+            let (loss, correct, count) = if config.sequence > 0 {
+                let windows = draw_windows(config, iteration, &self.train, batcher.width);
+                sequence_loss(&model, &windows, batcher, &sequence_weights, &device)
+            } else {
+                let clips = draw_batch(config, iteration, &self.train, &by_class, batcher.width);
+                let batch = batcher.batch(clips, &device);
+                let logits = model.forward(batch.frames);
+                let correct = logits
+                    .clone()
+                    .argmax(1)
+                    .squeeze_dim::<1>(1)
+                    .equal(batch.targets.clone())
+                    .int()
+                    .sum()
+                    .into_scalar::<i64>();
+                let loss = loss_fn.forward(logits, batch.targets);
+                (loss, correct as usize, config.batch_size)
+            };
+            samples += count;
             let row = LossRow {
                 iteration,
                 loss: loss.clone().into_scalar::<f32>(),
-                accuracy: correct as f32 / config.batch_size as f32,
+                accuracy: correct as f32 / count.max(1) as f32,
             };
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(config.learning_rate, model, grads);
@@ -374,8 +423,7 @@ impl Trainer {
                 state = Some(next);
             }
         }
-        let trained = config.iterations.saturating_sub(start);
-        let samples_per_s = (trained * config.batch_size) as f64 / began.elapsed().as_secs_f64();
+        let samples_per_s = samples as f64 / began.elapsed().as_secs_f64();
 
         let state = state.expect("the last iteration writes a checkpoint");
         let best = self
@@ -471,6 +519,75 @@ fn draw_batch(
             }
         })
         .collect()
+}
+
+/// The windows of iteration `iteration` in sequence training: ends drawn uniformly, each
+/// mirrored with probability 1/2 when `config.mirror`; a pure function of the seed and the
+/// iteration, like [`draw_batch`].
+fn draw_windows(
+    config: &TrainConfig,
+    iteration: usize,
+    data: &ClipDataset,
+    width: usize,
+) -> Vec<Window> {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    rng.set_stream(iteration as u64);
+    (0..config.batch_size.div_ceil(config.sequence))
+        .map(|_| {
+            let window = data.window(rng.random_range(0..data.len()), config.sequence);
+            if config.mirror && rng.random::<bool>() {
+                window.mirrored(width)
+            } else {
+                window
+            }
+        })
+        .collect()
+}
+
+/// The class-weighted cross-entropy of a causal network over `windows` (clips before an
+/// episode's start left out), the correct decisions and the clips counted.
+fn sequence_loss(
+    model: &Net,
+    windows: &[Window],
+    batcher: ClipBatcher,
+    weights: &[f32],
+    device: &Device,
+) -> (Tensor<1>, usize, usize) {
+    let Net::CausalCnn3d(net) = model else {
+        unreachable!("prepare() admits sequence training for the causal 3D-CNN only")
+    };
+    let steps = windows[0].labels.len();
+    let frames_used = batcher.frames_used + steps - 1;
+    let window_batcher = ClipBatcher {
+        frames_used,
+        ..batcher
+    };
+    let pixels: Vec<u8> = windows
+        .iter()
+        .flat_map(|w| w.frames.iter().copied())
+        .collect();
+    let frames = window_batcher.frames(&pixels, device);
+    let labels: Vec<Option<usize>> = windows.iter().flat_map(|w| w.labels.clone()).collect();
+    let n = labels.len();
+    let targets: Vec<i64> = labels.iter().map(|l| l.unwrap_or(1) as i64).collect();
+    let weight: Vec<f32> = labels
+        .iter()
+        .map(|l| l.map_or(0.0, |c| weights[c]))
+        .collect();
+    let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
+    let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
+    let logits = net.forward_sequence(frames).reshape([n, 3]);
+    let predicted: Vec<i64> = logits.clone().argmax(1).into_data().iter::<i64>().collect();
+    let correct = labels
+        .iter()
+        .zip(&predicted)
+        .filter(|(l, p)| l.is_some_and(|c| c as i64 == **p))
+        .count();
+    let count = labels.iter().filter(|l| l.is_some()).count();
+    let log_p = burn::tensor::activation::log_softmax(logits, 1);
+    let picked: Tensor<1> = log_p.gather(1, targets.unsqueeze_dim(1)).squeeze_dim(1);
+    let loss = -(picked * weight.clone()).sum() / weight.sum();
+    (loss, correct, count)
 }
 
 /// Inverse-frequency weights, normalised so a balanced set gets 1 for every class.

@@ -84,7 +84,8 @@ pub fn synthetic_session(
     dir.to_owned()
 }
 
-fn config(kind: ModelKind, session: &Path, iterations: usize) -> TrainConfig {
+/// A small, fast training config on `session` (1/8 size input, batch 16).
+pub fn config(kind: ModelKind, session: &Path, iterations: usize) -> TrainConfig {
     let model = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu).with_downsample(8);
     TrainConfig::new(model, Preset::Cpu, vec![session.to_owned()], iterations)
         .with_batch_size(16)

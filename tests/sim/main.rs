@@ -3,6 +3,7 @@
 mod common;
 
 mod camera;
+mod causal;
 mod cli;
 mod dataset;
 mod episode;

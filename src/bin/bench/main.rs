@@ -1,18 +1,21 @@
-//! `bench [sim|learn|policies]`: headless simulation speed, in simulated seconds per
+//! `bench [sim|learn|profile|policies]`: headless simulation speed, in simulated seconds per
 //! wall-clock second on one core (one trial at a time, single-threaded schedule), with and
 //! without the camera, and the CPU renderer's frame rate (`sim`); training samples per second
-//! and single-clip inference latency of each network and preset (`learn`); trials per hour of
-//! the bundled policies (`policies`). No argument runs `sim` and `learn`. Results go in
-//! BENCHMARKS.md.
+//! and decision latency of each network, preset and kernel (`learn`); where a 3D-CNN
+//! training step goes (`profile`); trials per hour of the bundled policies (`policies`). No
+//! argument runs `sim` and `learn`. Results go in BENCHMARKS.md.
+
+mod learn;
 
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
 use bevy::math::Vec3;
+use clap::{Parser, Subcommand};
 use kestrel::components::scene::Scene;
 use kestrel::render::cpu::CpuRenderer;
-use kestrel::render::{CameraPose, HEIGHT, HISTORY_LEN, RenderWorld, RendererKind, WIDTH};
+use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
 use kestrel::trials::{self, TrialOptions, TrialResult};
 
 /// Runs `specs` one after another; returns (simulated s, wall s).
@@ -33,36 +36,63 @@ fn report(label: &str, (sim, wall): (f64, f64)) {
     );
 }
 
+/// Speed of the simulator, the renderers, training and inference. Results go in
+/// BENCHMARKS.md; compare rows of one run, on one machine.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// What to time; none runs `sim` and `learn`.
+    #[command(subcommand)]
+    section: Option<Section>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Section {
+    /// Headless simulation speed with and without the camera, and the renderers' frame rates.
+    Sim,
+    /// Training samples/s and decision latency of every network, preset, kernel and
+    /// 3D-CNN form (clips, sequence windows, streaming).
+    Learn {
+        /// burn backends: `default`, `flex`, `ndarray` (with `--features ndarray`).
+        #[arg(default_value = "default")]
+        backends: Vec<String>,
+        /// Only the `cpu` preset (40×30); the paper size takes minutes on slow kernels.
+        #[arg(long)]
+        cpu_only: bool,
+        /// Time decisions only, no training.
+        #[arg(long)]
+        inference_only: bool,
+    },
+    /// Forward and backward time of each convolution of a causal 3D-CNN training step,
+    /// burn's kernels beside kestrel's.
+    Profile {
+        /// Only the `cpu` preset (40×30).
+        #[arg(long)]
+        cpu_only: bool,
+    },
+    /// Trials per hour of the bundled policies and the expert.
+    Policies,
+}
+
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
+    match Args::parse().section {
         None => {
             simulation()?;
-            learning(burn::prelude::Device::default(), false, false);
+            learn::learning(burn::prelude::Device::default(), false, false);
         }
-        Some("sim") => simulation()?,
-        Some("policies") => policies()?,
-        Some("learn") => {
-            // `--cpu-only` skips the paper-size input (minutes a step on slow backends).
-            let cpu_only = args.iter().any(|a| a == "--cpu-only");
-            // `--inference-only` times single-clip inference alone.
-            let inference_only = args.iter().any(|a| a == "--inference-only");
-            let mut backends: Vec<&str> = args[1..]
-                .iter()
-                .map(String::as_str)
-                .filter(|a| !a.starts_with("--"))
-                .collect();
-            if backends.is_empty() {
-                backends.push("default");
-            }
+        Some(Section::Sim) => simulation()?,
+        Some(Section::Policies) => policies()?,
+        Some(Section::Learn {
+            backends,
+            cpu_only,
+            inference_only,
+        }) => {
             for backend in backends {
-                learning(device(backend)?, cpu_only, inference_only);
+                learn::learning(device(&backend)?, cpu_only, inference_only);
             }
         }
-        Some(other) => {
-            anyhow::bail!(
-                "unknown section `{other}`: use `sim`, `learn [BACKEND…] [--cpu-only] [--inference-only]`, `policies` or nothing"
-            )
+        Some(Section::Profile { cpu_only }) => {
+            learn::profile(burn::prelude::Device::default(), cpu_only)
         }
     }
     Ok(())
@@ -105,93 +135,6 @@ fn device(name: &str) -> anyhow::Result<burn::prelude::Device> {
             "backend `{other}`: this build has `default` and `flex` (and `ndarray` with \
              `--features ndarray`)"
         ),
-    })
-}
-
-/// Training throughput and single-clip inference latency of each network and preset on
-/// burn's default device (flex on this CPU), with random clips.
-fn learning(device: burn::prelude::Device, cpu_only: bool, inference_only: bool) {
-    use burn::data::dataloader::batcher::Batcher;
-    use burn::optim::{AdamConfig, GradientsParams};
-    use burn::prelude::*;
-    use kestrel::learn::{Clip, ClipBatcher, ModelConfig, ModelKind, Preset};
-
-    println!(
-        "\nburn on {device:?}, {} rayon threads; batch 50, Adam; random 15-frame clips",
-        rayon_threads()
-    );
-    let presets: &[Preset] = if cpu_only {
-        &[Preset::Cpu]
-    } else {
-        &[Preset::Cpu, Preset::Paper]
-    };
-    for &preset in presets {
-        for kind in ModelKind::ALL {
-            let config = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
-                .with_downsample(preset.downsample());
-            let batcher = ClipBatcher::new(&config);
-            let clip = |i: usize| Clip {
-                frames: (0..config.frames_used() * config.width() * config.height())
-                    .map(|p| ((p * 31 + i * 17) % 251) as u8)
-                    .collect(),
-                label: i % 3,
-                episode: 0,
-                end: i,
-            };
-            let train = device.clone().autodiff();
-            let mut model = config.init(&train);
-            let mut optim = AdamConfig::new().init();
-            let loss = burn::nn::loss::CrossEntropyLossConfig::new().init(&train);
-            // The paper-size 3D-CNN takes tens of seconds a step here: time fewer.
-            let steps = if inference_only {
-                0
-            } else if kind == ModelKind::Cnn3d && preset == Preset::Paper {
-                2
-            } else {
-                6
-            };
-            let mut elapsed = 0.0;
-            for step in (0..=steps).take_while(|_| !inference_only) {
-                let batch = batcher.batch((0..50).map(|i| clip(i + step)).collect(), &train);
-                let start = Instant::now();
-                let l = loss.forward(model.forward(batch.frames), batch.targets);
-                let grads = GradientsParams::from_grads(l.backward(), &model);
-                model = optim.step(0.005, model, grads);
-                // Step 0 warms up allocations and is not counted.
-                if step > 0 {
-                    elapsed += start.elapsed().as_secs_f64();
-                }
-            }
-            let net = model.valid();
-            let one = batcher.batch(vec![clip(0)], &device);
-            let _ = net.forward(one.frames.clone()).into_data();
-            let runs = 10;
-            let start = Instant::now();
-            for _ in 0..runs {
-                let _ = net.forward(one.frames.clone()).into_data();
-            }
-            let latency_ms = 1e3 * start.elapsed().as_secs_f64() / runs as f64;
-            let training = if inference_only {
-                "         – samples/s training".to_owned()
-            } else {
-                format!("{:>9.1} samples/s training", (steps * 50) as f64 / elapsed)
-            };
-            println!(
-                "{:<5} {:<5} {:>3}×{:<3} {training} {latency_ms:>9.2} ms/clip inference",
-                kind.as_str(),
-                format!("{preset:?}").to_lowercase(),
-                config.width(),
-                config.height(),
-            );
-        }
-    }
-}
-
-fn rayon_threads() -> String {
-    std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| {
-        std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .to_string()
     })
 }
 
