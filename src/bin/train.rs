@@ -45,6 +45,9 @@ struct Args {
     /// Override the preset's Adam learning rate.
     #[arg(long)]
     learning_rate: Option<f64>,
+    /// Clips per batch (the thesis: 50); with --sequence, ⌈N/sequence⌉ windows.
+    #[arg(long, default_value_t = 50, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    batch_size: usize,
     /// Seed of weights, split and batch order.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -111,6 +114,7 @@ fn main() -> anyhow::Result<()> {
         )
         .with_learning_rate(args.learning_rate.unwrap_or(args.preset.learning_rate()))
         .with_seed(args.seed)
+        .with_batch_size(args.batch_size)
         .with_split(args.split)
         .with_class_weights(args.class_weights)
         .with_sampling(args.sampling)
@@ -155,6 +159,8 @@ fn main() -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", "),
         match (c.sampling, c.class_weights) {
+            _ if c.sequence > 0 =>
+                " (windows of consecutive clips, loss weighted by inverse frequency)",
             (Sampling::Balanced, _) => " (batches drawn class-balanced)",
             (Sampling::Uniform, true) => " (loss weighted by inverse frequency)",
             (Sampling::Uniform, false) => "",

@@ -138,8 +138,8 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .install(f)
 }
 
-/// `bench learn`: every row at every preset.
-pub fn learning(device: Device, cpu_only: bool, inference_only: bool) {
+/// `bench learn`: every row (of `only`'s kernels) at every preset.
+pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Option<Kernels>) {
     let threads = rayon::current_num_threads();
     println!(
         "\nburn on {device:?}, {threads} rayon threads; batch 50, Adam; random 15-frame clips"
@@ -189,6 +189,7 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool) {
             sequence: 0,
         });
     }
+    rows.retain(|row| only.is_none_or(|k| k == row.kernels));
     let presets: &[Preset] = if cpu_only {
         &[Preset::Cpu]
     } else {

@@ -62,6 +62,9 @@ enum Section {
         /// Time decisions only, no training.
         #[arg(long)]
         inference_only: bool,
+        /// Only the rows of these kernels (the CNN and DNN run on burn's).
+        #[arg(long, value_enum)]
+        kernels: Option<kestrel::learn::kernels::Kernels>,
     },
     /// Forward and backward time of each convolution of a causal 3D-CNN training step,
     /// burn's kernels beside kestrel's.
@@ -78,7 +81,7 @@ fn main() -> anyhow::Result<()> {
     match Args::parse().section {
         None => {
             simulation()?;
-            learn::learning(burn::prelude::Device::default(), false, false);
+            learn::learning(burn::prelude::Device::default(), false, false, None);
         }
         Some(Section::Sim) => simulation()?,
         Some(Section::Policies) => policies()?,
@@ -86,9 +89,10 @@ fn main() -> anyhow::Result<()> {
             backends,
             cpu_only,
             inference_only,
+            kernels,
         }) => {
             for backend in backends {
-                learn::learning(device(&backend)?, cpu_only, inference_only);
+                learn::learning(device(&backend)?, cpu_only, inference_only, kernels);
             }
         }
         Some(Section::Profile { cpu_only }) => {
