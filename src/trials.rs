@@ -283,6 +283,27 @@ pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<Pat
     Ok(path)
 }
 
+/// Every trial result of a run folder, `DIR/trials/*.json`, in file-name order. A file
+/// that does not parse is an error naming it.
+pub fn read_results(dir: &Path) -> Result<Vec<TrialResult>, String> {
+    let folder = dir.join("trials");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&folder)
+        .map_err(|e| format!("{}: {e}", folder.display()))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    paths
+        .iter()
+        .map(|path| {
+            let text =
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            serde_json::from_str(&text)
+                .map_err(|e| format!("{}: not a trial result: {e}", path.display()))
+        })
+        .collect()
+}
+
 /// One row per trial, without the trajectory: `DIR/trials.csv`.
 pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<()> {
     let mut csv = String::from(
@@ -399,6 +420,13 @@ impl Summary {
             maps,
             cells,
         }
+    }
+
+    /// The cell of `policy` on `map`, if any of its trials finished.
+    pub fn cell(&self, policy: &str, map: &str) -> Option<&Cell> {
+        let p = self.policies.iter().position(|x| x == policy)?;
+        let m = self.maps.iter().position(|x| x == map)?;
+        self.cells[p][m].as_ref()
     }
 
     /// The two tables as Markdown: success rate (Table 7) and mean farthest point (Table 8).

@@ -446,9 +446,13 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let mut frames = 0;
     for round in 0..=settings.rounds {
         let dir = round_dir(out, round);
-        let Ok(text) = std::fs::read_to_string(dir.join("trials").join("trials.csv")) else {
+        let report = dir.join("trials");
+        if !report.join("trials.csv").exists() {
             break;
-        };
+        }
+        let summary = kestrel::trials::Summary::new(
+            &kestrel::trials::read_results(&report).map_err(anyhow::Error::msg)?,
+        );
         frames += kestrel::dataset::Dataset::open(&settings.data(out, round))?
             .episodes
             .iter()
@@ -458,17 +462,10 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
         let mut rates = Vec::new();
         write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
         for map in &maps {
-            let (mut n, mut ok, mut far) = (0usize, 0usize, 0.0f64);
-            for line in text.lines().skip(1) {
-                let f: Vec<&str> = line.split(',').collect();
-                if f.len() >= 7 && f[0] == student && f[1] == map {
-                    n += 1;
-                    ok += usize::from(f[5] == "success");
-                    far += f[6].parse::<f64>().unwrap_or(0.0);
-                }
-            }
-            let rate = ok as f64 / n.max(1) as f64;
-            write!(csv, ",{rate:.3},{:.2}", far / n.max(1) as f64).expect("writing to a String");
+            let (rate, far) = summary
+                .cell(&student, map)
+                .map_or((0.0, 0.0), |c| (c.success_rate(), c.mean_farthest_x));
+            write!(csv, ",{rate:.3},{far:.2}").expect("writing to a String");
             rates.push(rate);
         }
         csv.push('\n');

@@ -1,6 +1,7 @@
 //! The causal 3D-CNN: exactly 15 frames reach each decision, one pass over a sequence gives
 //! every clip's decision, streaming flight gives the full clip's logits, kestrel's kernels give
-//! burn's results, and sequence training trains (or refuses what it cannot train).
+//! burn's results, training and flying do not depend on how threads share the work, and
+//! sequence training trains (or refuses what it cannot train).
 
 use burn::prelude::*;
 use burn::tensor::Distribution;
@@ -134,10 +135,18 @@ fn sequence_training_trains_and_its_policy_streams_the_full_clips_logits() {
     let mut settings = config(ModelKind::Cnn3d, &session, 80).with_sequence(8);
     settings.model = settings.model.with_temporal(Temporal::Causal);
     let run = root.join("run");
-    let eval = Trainer::create(&run, settings, Device::flex())
+    let eval = Trainer::create(&run, settings.clone(), Device::flex())
         .expect("trainer")
         .run(|_| {})
         .expect("training");
+    // The same settings train the same run, bit for bit, however the threads share the work.
+    let again = root.join("again");
+    Trainer::create(&again, settings, Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
+    let log = |dir: &std::path::Path| std::fs::read_to_string(dir.join("loss.csv")).expect("loss");
+    assert_eq!(log(&run), log(&again), "two runs of one seed differ");
     let rows = kestrel::learn::train::read_loss_log(&run.join("loss.csv")).expect("loss log");
     let mean = |r: &[kestrel::learn::train::LossRow]| {
         r.iter().map(|r| r.loss).sum::<f32>() / r.len() as f32
@@ -211,5 +220,35 @@ fn sequence_training_refuses_a_network_that_is_not_causal() {
     };
     let err = err.to_string();
     assert!(err.contains("15 frames") && err.contains("10"), "{err}");
+    std::fs::remove_dir_all(&root).ok();
+}
+
+#[test]
+fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two() {
+    let root = temp_dir("jobs-3dcnn");
+    let fly = |jobs: &str| {
+        let out = root.join(format!("jobs-{jobs}"));
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_trials"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "--headless",
+                "--policy",
+                "3dcnn:assets/models/3dcnn",
+                "--trials",
+                "3",
+            ])
+            .args(["--map", "scenes/test_3.ron", "--map", "scenes/test_4.ron"])
+            .args(["--jobs", jobs, "--out"])
+            .arg(&out)
+            .output()
+            .expect("trials runs");
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        std::fs::read_to_string(out.join("trials.csv")).expect("trials.csv")
+    };
+    assert_eq!(fly("1"), fly("2"), "outcomes depend on --jobs");
     std::fs::remove_dir_all(&root).ok();
 }

@@ -167,3 +167,27 @@ fn dump_frames_writes_every_frame_and_a_contact_sheet() {
     assert_eq!(&frame[1..4], b"PNG");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn every_binary_answers_help_and_bench_names_a_bad_section() {
+    for (name, exe) in [
+        ("trials", env!("CARGO_BIN_EXE_trials")),
+        ("record", env!("CARGO_BIN_EXE_record")),
+        ("train", env!("CARGO_BIN_EXE_train")),
+        ("dagger", env!("CARGO_BIN_EXE_dagger")),
+        ("bench", env!("CARGO_BIN_EXE_bench")),
+    ] {
+        let out = Command::new(exe).arg("--help").output().expect("runs");
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && help.contains("Usage"),
+            "{name} --help:\n{help}"
+        );
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .arg("frobnicate")
+        .output()
+        .expect("bench runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("frobnicate"), "{err}");
+}

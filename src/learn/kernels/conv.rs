@@ -311,19 +311,19 @@ impl Geometry {
         transposed.forward(dy, &flipped, &vec![0.0; self.ci], false)
     }
 
-    /// The weight gradient, `Σ dY · colᵀ` over every sample and chunk.
+    /// The weight gradient, `Σ dY · colᵀ` over every sample and chunk. Each sample's sum runs
+    /// in chunk order on one thread and the samples' sums are added in sample order, so the
+    /// result does not depend on how the threads share the work.
     pub(super) fn weight_grad(&self, x: &[f32], dy: &[f32]) -> Vec<f32> {
         let (hw, k) = (self.hw(), self.k());
         let sample = self.ci * self.t * hw;
         let chunks = self.chunks();
-        let tasks: Vec<(usize, Chunk)> = (0..self.b)
-            .flat_map(|b| chunks.iter().map(move |&c| (b, c)))
-            .collect();
-        let dw = tasks
-            .par_iter()
-            .fold(
-                || (vec![0.0f32; self.co * k], Vec::new()),
-                |(mut dw, mut col), &(b, c)| {
+        let per_sample: Vec<Vec<f32>> = (0..self.b)
+            .into_par_iter()
+            .map(|b| {
+                let mut dw = vec![0.0f32; self.co * k];
+                let mut col = Vec::new();
+                for &c in &chunks {
                     let cols = c.cols(self.w);
                     self.im2col(&x[b * sample..(b + 1) * sample], c, &mut col);
                     let dy = dy[(b * self.co * self.to + c.t0) * hw + c.y0 * self.w..].as_ptr();
@@ -353,17 +353,14 @@ impl Geometry {
                             gemm::Parallelism::None,
                         );
                     }
-                    (dw, col)
-                },
-            )
-            .map(|(dw, _)| dw)
-            .reduce(
-                || vec![0.0f32; self.co * k],
-                |mut a, b| {
-                    a.iter_mut().zip(&b).for_each(|(a, b)| *a += b);
-                    a
-                },
-            );
+                }
+                dw
+            })
+            .collect();
+        let mut dw = vec![0.0f32; self.co * k];
+        for part in per_sample {
+            dw.iter_mut().zip(&part).for_each(|(a, b)| *a += b);
+        }
         self.weight_in_burn_order(&dw)
     }
 
