@@ -241,6 +241,33 @@ impl SessionWriter {
         Ok(writer)
     }
 
+    /// Reopens an interrupted session to go on recording: the episodes that ended cleanly
+    /// are kept (their summaries are returned, in order) and the episode that was being
+    /// written when the recording stopped, and anything after it, is removed.
+    pub fn reopen(dir: &Path) -> Result<(Self, Vec<EpisodeSummary>), DatasetError> {
+        let mut manifest: Manifest = read_json(&dir.join("manifest.json"))?;
+        let mut done = Vec::new();
+        for name in &manifest.episodes {
+            let path = dir.join("episodes").join(name).join("episode.json");
+            if !path.exists() {
+                break;
+            }
+            done.push(read_json::<EpisodeSummary>(&path)?);
+        }
+        for name in manifest.episodes.drain(done.len()..) {
+            let folder = dir.join("episodes").join(name);
+            fs::remove_dir_all(&folder).map_err(io(&folder))?;
+        }
+        manifest.frames_written = done.iter().map(|e| e.frames).sum();
+        manifest.frames_expected = done.iter().map(|e| e.expected_frames).sum();
+        let writer = Self {
+            dir: dir.to_owned(),
+            manifest,
+        };
+        writer.save_manifest()?;
+        Ok((writer, done))
+    }
+
     /// The manifest as written so far.
     pub fn manifest(&self) -> &Manifest {
         &self.manifest

@@ -28,6 +28,9 @@ pub struct RecordPlan<'a> {
     pub seed: u64,
     /// Recovery perturbations.
     pub perturbations: Perturbations,
+    /// Go on with the interrupted session in the output folder (see
+    /// [`SessionWriter::reopen`]) instead of starting a new one.
+    pub resume: bool,
 }
 
 /// What a recording produced.
@@ -50,9 +53,14 @@ pub enum RecordError {
     /// A pilot or student could not be built.
     #[error("{0}")]
     Policy(String),
+    /// The session to resume was recorded with other settings.
+    #[error("{0}")]
+    Mismatch(String),
 }
 
-/// Records `plan` into a new session folder `out`. `pilot` builds the labelling pilot and
+/// Records `plan` into a new session folder `out` (or, with `plan.resume`, goes on with the
+/// one there: episode i always has seed `plan.seed + i`, so the result equals an
+/// uninterrupted recording). `pilot` builds the labelling pilot and
 /// `student` the student flying in its place (if any) for the episode with the given seed;
 /// `progress` is called after each episode with the running summary.
 pub fn record_session(
@@ -68,11 +76,41 @@ pub fn record_session(
         &plan.scene.name,
         plan.pilot_name,
     );
-    let mut session = SessionWriter::create(out, manifest)?;
+    let (mut session, done) = if plan.resume {
+        // Check before changing anything: a refused resume leaves the session as it was.
+        let found = crate::dataset::Dataset::open(out)?;
+        let (m, path) = (&found.manifest, out.join("manifest.json"));
+        if m.pilot != plan.pilot_name || m.scene_name != plan.scene.name {
+            return Err(RecordError::Mismatch(format!(
+                "{}: recorded by `{}` on {}, not `{}` on {}: resume with the flags it was \
+                 started with",
+                path.display(),
+                m.pilot,
+                m.scene_name,
+                plan.pilot_name,
+                plan.scene.name
+            )));
+        }
+        let first = found.episodes.first().and_then(|e| e.summary.as_ref());
+        if let Some(first) = first.filter(|e| e.seed != plan.seed) {
+            return Err(RecordError::Mismatch(format!(
+                "{}: its first episode has seed {}, not --seed {}",
+                path.display(),
+                first.seed,
+                plan.seed
+            )));
+        }
+        SessionWriter::reopen(out)?
+    } else {
+        (SessionWriter::create(out, manifest)?, Vec::new())
+    };
     let mut summary = RecordSummary {
-        episodes: 0,
-        successes: 0,
-        seconds: 0.0,
+        episodes: done.len() as u64,
+        successes: done
+            .iter()
+            .filter(|e| e.outcome == Some(Outcome::Success))
+            .count() as u64,
+        seconds: done.iter().map(|e| e.time_s).sum(),
     };
     while summary.seconds < plan.seconds {
         let seed = plan.seed + summary.episodes;

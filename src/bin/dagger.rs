@@ -270,6 +270,7 @@ fn record_round(
             },
             ..Perturbations::default()
         },
+        resume: false,
     };
     let previous = (round > 0).then(|| settings.model(out, round - 1));
     if let Some(model) = &previous {

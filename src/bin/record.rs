@@ -40,9 +40,15 @@ struct Args {
     /// Mean recovery perturbations per simulated second (0 for none).
     #[arg(long, default_value_t = 0.15)]
     perturb_rate: f32,
-    /// Dataset folder; must not exist or be empty. Default: data/expert-<unix time>.
+    /// Dataset folder; must not exist or be empty (unless --resume). Default:
+    /// data/<policy>-<unix time>.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Go on with an interrupted recording in --out, given the flags it was started with:
+    /// its complete episodes are kept and the unfinished one is recorded again, so the
+    /// session equals an uninterrupted one.
+    #[arg(long, requires = "out")]
+    resume: bool,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -67,6 +73,7 @@ fn main() -> anyhow::Result<()> {
             rate_hz: args.perturb_rate,
             ..Perturbations::default()
         },
+        resume: args.resume,
     };
     let bar = ProgressBar::new(plan.seconds.ceil() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} simulated s  {elapsed} {msg}")

@@ -212,3 +212,88 @@ fn one_hot_follows_the_documented_class_order() {
     );
     assert_eq!(kestrel::dataset::one_hot(Command::Right), [0.0, 0.0, 1.0]);
 }
+
+#[test]
+fn a_killed_recording_resumes_into_the_uninterrupted_session() {
+    let root = temp_dir("data-resume");
+    let (whole, cut) = (root.join("whole"), root.join("cut"));
+    let flags = [
+        "--policy",
+        "expert",
+        "--minutes",
+        "1.2",
+        "--perturb-rate",
+        "0.3",
+    ];
+    let run = |dir: &Path, resume: bool| {
+        let mut cmd = record();
+        cmd.args(flags).arg("--out").arg(dir);
+        if resume {
+            cmd.arg("--resume");
+        }
+        let out = cmd.output().expect("record runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    run(&whole, false);
+    let mut child = record()
+        .args(flags)
+        .arg("--out")
+        .arg(&cut)
+        .spawn()
+        .expect("record starts");
+    let start = Instant::now();
+    while std::fs::read_dir(cut.join("episodes")).map_or(0, |d| d.count()) < 2 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "recording makes progress"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let before = Dataset::open(&cut).expect("a killed recording is readable");
+    // Resuming with another pilot is refused, naming the manifest, and changes nothing.
+    let out = record()
+        .args([
+            "--policy",
+            "teacher",
+            "--minutes",
+            "1.2",
+            "--resume",
+            "--out",
+        ])
+        .arg(&cut)
+        .output()
+        .expect("record runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("manifest.json"),
+        "{err}"
+    );
+    let after = Dataset::open(&cut).expect("still readable");
+    assert_eq!(after.manifest, before.manifest);
+    assert_eq!(after.episodes.len(), before.episodes.len());
+    run(&cut, true);
+    let (a, b) = (
+        Dataset::open(&whole).expect("whole"),
+        Dataset::open(&cut).expect("resumed"),
+    );
+    assert!(b.problems.is_empty() && b.episodes.iter().all(|e| e.is_complete()));
+    assert_eq!(a.manifest.episodes, b.manifest.episodes);
+    assert_eq!(a.manifest.frames_written, b.manifest.frames_written);
+    for (x, y) in a.episodes.iter().zip(&b.episodes) {
+        assert_eq!(x.summary, y.summary, "{}", x.name);
+        assert_eq!(x.labels, y.labels, "{}", x.name);
+        assert_eq!(
+            x.frames().expect("frames"),
+            y.frames().expect("frames"),
+            "{}",
+            x.name
+        );
+    }
+    std::fs::remove_dir_all(&root).ok();
+}
