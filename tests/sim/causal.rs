@@ -224,10 +224,10 @@ fn sequence_training_refuses_a_network_that_is_not_causal() {
 }
 
 #[test]
-fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two() {
+fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two_and_with_burns_kernels() {
     let root = temp_dir("jobs-3dcnn");
-    let fly = |jobs: &str| {
-        let out = root.join(format!("jobs-{jobs}"));
+    let fly = |jobs: &str, kernels: &str| {
+        let out = root.join(format!("jobs-{jobs}-{kernels}"));
         let status = std::process::Command::new(env!("CARGO_BIN_EXE_trials"))
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .args([
@@ -238,7 +238,7 @@ fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two() {
                 "3",
             ])
             .args(["--map", "scenes/test_3.ron", "--map", "scenes/test_4.ron"])
-            .args(["--jobs", jobs, "--out"])
+            .args(["--jobs", jobs, "--kernels", kernels, "--out"])
             .arg(&out)
             .output()
             .expect("trials runs");
@@ -249,6 +249,9 @@ fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two() {
         );
         std::fs::read_to_string(out.join("trials.csv")).expect("trials.csv")
     };
-    assert_eq!(fly("1"), fly("2"), "outcomes depend on --jobs");
+    let streamed = fly("2", "kestrel");
+    assert_eq!(fly("1", "kestrel"), streamed, "outcomes depend on --jobs");
+    // burn's own kernels on whole clips: the reference the streaming flight must match.
+    assert_eq!(fly("2", "burn"), streamed, "outcomes depend on --kernels");
     std::fs::remove_dir_all(&root).ok();
 }
