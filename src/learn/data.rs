@@ -317,12 +317,8 @@ pub struct Window {
 impl Window {
     /// The window seen in a mirror (see [`Clip::mirrored`]).
     pub fn mirrored(&self, width: usize) -> Window {
-        let mut frames = self.frames.clone();
-        for row in frames.chunks_exact_mut(width) {
-            row.reverse();
-        }
         Window {
-            frames,
+            frames: mirror_frames(&self.frames, width),
             labels: self.labels.iter().map(|l| l.map(mirror_label)).collect(),
         }
     }
@@ -336,9 +332,9 @@ impl ClipDataset {
         let (episode, end) = (&self.recordings.episodes[e as usize], end as usize);
         let size = self.recordings.width() * self.recordings.height();
         let first = end as isize - steps as isize + 1;
-        let mut frames = Vec::with_capacity((steps + self.frames_used - 1) * size);
-        for k in 0..steps + self.frames_used - 1 {
-            let f = (first - self.frames_used as isize + 1 + k as isize).max(0) as usize;
+        let reach = steps + self.frames_used - 1;
+        let mut frames = Vec::with_capacity(reach * size);
+        for f in clip_frames(end, reach) {
             frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
         }
         let labels = (0..steps as isize)
@@ -390,6 +386,15 @@ impl ClipDataset {
     }
 }
 
+/// Frames of `width`-pixel rows, each row flipped left to right.
+fn mirror_frames(frames: &[u8], width: usize) -> Vec<u8> {
+    let mut out = frames.to_vec();
+    for row in out.chunks_exact_mut(width) {
+        row.reverse();
+    }
+    out
+}
+
 /// The class index of the mirror image of a command: left and right swap.
 pub fn mirror_label(label: usize) -> usize {
     2 - label
@@ -400,12 +405,8 @@ impl Clip {
     /// swapped. The scenes' geometry and the camera are symmetric across the heading, so a
     /// mirrored clip is a clip the pilot could have flown.
     pub fn mirrored(&self, width: usize) -> Clip {
-        let mut frames = self.frames.clone();
-        for row in frames.chunks_exact_mut(width) {
-            row.reverse();
-        }
         Clip {
-            frames,
+            frames: mirror_frames(&self.frames, width),
             label: mirror_label(self.label),
             episode: self.episode,
             end: self.end,

@@ -146,31 +146,17 @@ impl Geometry {
         out
     }
 
-    /// The weight `[co, ci, kt, kh, kw]` with its rows in im2col order `[co, kt, ci, kh, kw]`.
-    fn weight_in_im2col_order(&self, weight: &[f32]) -> Vec<f32> {
+    /// The weight `[co, ci, kt, kh, kw]` with its rows in im2col order `[co, kt, ci, kh, kw]`,
+    /// or, `back`, the other way round.
+    fn reorder_weight(&self, weight: &[f32], back: bool) -> Vec<f32> {
         let taps = self.kh * self.kw;
         let mut out = vec![0.0f32; weight.len()];
         for co in 0..self.co {
             for ci in 0..self.ci {
                 for kt in 0..self.kt {
-                    let from = ((co * self.ci + ci) * self.kt + kt) * taps;
-                    let to = ((co * self.kt + kt) * self.ci + ci) * taps;
-                    out[to..to + taps].copy_from_slice(&weight[from..from + taps]);
-                }
-            }
-        }
-        out
-    }
-
-    /// The inverse of [`Self::weight_in_im2col_order`].
-    fn weight_in_burn_order(&self, weight: &[f32]) -> Vec<f32> {
-        let taps = self.kh * self.kw;
-        let mut out = vec![0.0f32; weight.len()];
-        for co in 0..self.co {
-            for ci in 0..self.ci {
-                for kt in 0..self.kt {
-                    let to = ((co * self.ci + ci) * self.kt + kt) * taps;
-                    let from = ((co * self.kt + kt) * self.ci + ci) * taps;
+                    let burn = ((co * self.ci + ci) * self.kt + kt) * taps;
+                    let im2col = ((co * self.kt + kt) * self.ci + ci) * taps;
+                    let (from, to) = if back { (im2col, burn) } else { (burn, im2col) };
                     out[to..to + taps].copy_from_slice(&weight[from..from + taps]);
                 }
             }
@@ -215,7 +201,7 @@ impl Geometry {
     /// The output, through a ReLU when `relu`.
     pub(super) fn forward(&self, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
         let (hw, k) = (self.hw(), self.k());
-        let weight = self.weight_in_im2col_order(weight);
+        let weight = self.reorder_weight(weight, false);
         let mut y = vec![0.0f32; self.b * self.co * self.to * hw];
         let out = Shared(y.as_mut_ptr());
         let chunks = self.chunks();
@@ -361,7 +347,7 @@ impl Geometry {
         for part in per_sample {
             dw.iter_mut().zip(&part).for_each(|(a, b)| *a += b);
         }
-        self.weight_in_burn_order(&dw)
+        self.reorder_weight(&dw, true)
     }
 
     /// The bias gradient: the output gradient summed over everything but the channel.
@@ -387,17 +373,8 @@ mod tests {
     use burn::tensor::ops::ConvOptions;
 
     fn close(a: &Tensor<5>, b: &Tensor<5>, what: &str) {
-        let (a, b) = (
-            a.to_data().try_to_vec::<f32>().unwrap(),
-            b.to_data().try_to_vec::<f32>().unwrap(),
-        );
-        assert_eq!(a.len(), b.len(), "{what}: sizes");
         // Within 1e-4, relative to the size of sums over many terms.
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
-            .fold(0.0, f32::max);
+        let worst = largest_difference(a, b, true);
         assert!(worst <= 1e-4, "{what}: off by {worst} (relative)");
     }
 

@@ -326,3 +326,18 @@ fn values_mut(t: &mut FloatTensor<Flex>) -> &mut [f32] {
 fn tensor(values: Vec<f32>, shape: Vec<usize>) -> FloatTensor<Flex> {
     FloatTensor::<Flex>::from_data(TensorData::new(values, shape))
 }
+
+/// The largest difference between two tensors of one shape, absolute or, with `relative`,
+/// relative to the second's magnitude where that exceeds 1 (the kernels' tests).
+#[cfg(test)]
+fn largest_difference(a: &Tensor<5>, b: &Tensor<5>, relative: bool) -> f32 {
+    let (a, b) = (
+        a.to_data().try_to_vec::<f32>().expect("f32"),
+        b.to_data().try_to_vec::<f32>().expect("f32"),
+    );
+    assert_eq!(a.len(), b.len(), "sizes differ");
+    a.iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs() / if relative { y.abs().max(1.0) } else { 1.0 })
+        .fold(0.0, f32::max)
+}

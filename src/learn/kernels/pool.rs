@@ -104,16 +104,7 @@ mod tests {
     use burn::tensor::Distribution;
 
     fn close(a: Tensor<5>, b: Tensor<5>, what: &str) {
-        let (a, b) = (
-            a.to_data().try_to_vec::<f32>().unwrap(),
-            b.to_data().try_to_vec::<f32>().unwrap(),
-        );
-        assert_eq!(a.len(), b.len(), "{what}: sizes");
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max);
+        let worst = largest_difference(&a, &b, false);
         assert!(worst <= 1e-6, "{what}: off by {worst}");
     }
 
