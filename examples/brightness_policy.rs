@@ -12,8 +12,9 @@
 
 use bevy::prelude::*;
 use kestrel::components::policy::PolicyRegistry;
-use kestrel::policy::{Command, Observation, Policy};
-use kestrel::render::{HEIGHT, WIDTH};
+use kestrel::policy::{Observation, Policy};
+use kestrel::systems::learned::LearnedPoliciesPlugin;
+use kestrel::vocab::{Command, HEIGHT, WIDTH};
 
 /// Turns towards the brighter half of the band around the horizon, once the halves differ by
 /// more than `threshold` gray levels (mean).
@@ -71,7 +72,9 @@ impl Plugin for BrightnessPolicyPlugin {
 }
 
 fn main() -> anyhow::Result<()> {
+    // The shipped learned policies too, so that the default run (which flies the bundled
+    // models) still works beside the new policy.
     kestrel::cli::trials_main(&|app| {
-        app.add_plugins(BrightnessPolicyPlugin);
+        app.add_plugins((LearnedPoliciesPlugin, BrightnessPolicyPlugin));
     })
 }

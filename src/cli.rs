@@ -9,11 +9,11 @@ use clap::{CommandFactory, FromArgMatches, Parser};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::components::scene::Scene;
 use crate::policy::CameraSpec;
-use crate::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 use crate::report::{self, Failure};
+use crate::scene::Scene;
 use crate::trials::{self, AppExtension, TrialOptions, TrialResult, TrialSpec};
+use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// The models bundled in assets/models, flown when no `--policy` is given.
 pub const BUNDLED_POLICIES: [&str; 3] = [
@@ -282,7 +282,9 @@ fn renderer(arg: RendererArg, scenes: &[Arc<Scene>]) -> anyhow::Result<Option<Re
         #[cfg(feature = "render")]
         RendererArg::Gpu => {
             // Fail here, once and clearly, rather than in every trial.
-            crate::render::gpu::GpuRenderer::new(&crate::render::RenderWorld::new(&scenes[0], 0))?;
+            crate::render::gpu::GpuRenderer::new(&crate::scene::view::RenderWorld::new(
+                &scenes[0], 0,
+            ))?;
             Some(RendererKind::Gpu)
         }
         #[cfg(not(feature = "render"))]

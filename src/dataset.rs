@@ -13,9 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::components::episode::Outcome;
-use crate::policy::Command;
-use crate::render::{HEIGHT, RendererKind, WIDTH};
+use crate::vocab::{Command, HEIGHT, Outcome, RendererKind, WIDTH};
 
 /// Bytes of one frame in `frames.u8`.
 pub const FRAME_BYTES: usize = WIDTH * HEIGHT;
@@ -153,7 +151,7 @@ impl Manifest {
             format_version: FORMAT_VERSION,
             width: WIDTH,
             height: HEIGHT,
-            fps: crate::DECISION_HZ,
+            fps: crate::vocab::DECISION_HZ,
             renderer,
             scene_file: scene_file.to_owned(),
             scene_name: scene_name.to_owned(),

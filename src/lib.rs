@@ -3,6 +3,25 @@
 //! [`SimPlugin`] is the engine-side core: scenes, the drone, physics, the clearance rule and
 //! the policy loop, all in `FixedUpdate`, ordered by [`SimSystems`]. It runs on
 //! `MinimalPlugins` and never links a renderer. [`trials`] runs whole episodes headless.
+//!
+//! Modules are layered; each imports only those before it in this list (a test reads this
+//! line and every `crate::` path in `src/`):
+//!
+//! layers: vocab, scene, render, dataset, policy, plot, learn, components, systems, trials, report, record, cli
+//!
+//! - [`vocab`]: the shared words (commands, class names, frames, outcomes, renderer names).
+//! - [`scene`]: the map format, its generator, and the scene as the camera sees it.
+//! - [`render`]: the renderers and the sensor model.
+//! - [`dataset`]: recorded sessions on disk.
+//! - [`policy`]: the engine-free `Policy` trait and the scripted policies.
+//! - [`plot`]: figures from plain numbers.
+//! - [`learn`]: burn networks, training, evaluation, the learned policy.
+//! - [`components`] and [`systems`]: the ECS pair per feature; this file's [`SimPlugin`] and
+//!   [`SimSystems`] belong to the `systems` layer.
+//! - [`trials`], [`report`], [`record`], [`cli`]: runs, their reports, and the binaries' code.
+//!
+//! `vocab`, `dataset`, `policy`, `plot` and `learn` import no Bevy; components import no
+//! renderer.
 
 pub mod cli;
 pub mod components;
@@ -13,11 +32,15 @@ pub mod policy;
 pub mod record;
 pub mod render;
 pub mod report;
+pub mod scene;
 pub mod systems;
 pub mod trials;
+pub mod vocab;
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
+
+use vocab::DECISION_HZ;
 
 /// The order of one simulation step in `FixedUpdate`.
 ///
@@ -37,8 +60,10 @@ pub enum SimSystems {
     Decide,
     /// Heading dynamics turn the command into a velocity.
     Act,
-    /// Trajectory sampling at the decision rate, with the command just chosen.
-    Record,
+    /// Trajectory sampling at the decision rate, with the command just chosen (and the
+    /// end-of-episode outputs). Dataset recording is a policy wrapper and runs in
+    /// [`SimSystems::Decide`].
+    Trajectory,
 }
 
 /// `PARENT/NAME-<unix seconds>`: the default folder for a run's output, new each run.
@@ -55,9 +80,6 @@ pub struct SimPlugin {
     /// Physics steps per second; a multiple of [`DECISION_HZ`].
     pub physics_hz: u32,
 }
-
-/// Decisions, trajectory samples (and camera frames) per simulated second.
-pub const DECISION_HZ: u32 = 15;
 
 impl Default for SimPlugin {
     fn default() -> Self {
@@ -104,7 +126,7 @@ impl Plugin for SimPlugin {
                     SimSystems::Sense,
                     SimSystems::Decide,
                     SimSystems::Act,
-                    SimSystems::Record,
+                    SimSystems::Trajectory,
                 )
                     .chain(),
             )

@@ -12,8 +12,7 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf32;
 use plotters::prelude::*;
 
-use crate::learn::eval::{CLASSES, Confusion};
-use crate::learn::train::LossRow;
+use crate::vocab::{CLASSES, Confusion};
 
 /// What drawing a figure returns.
 pub type PlotResult = Result<(), Box<dyn Error>>;
@@ -50,15 +49,17 @@ fn png(
 }
 
 /// Loss and batch accuracy against iteration, with a moving average over 50 iterations.
+/// `rows` are (1-based iteration, mean cross-entropy, batch accuracy 0–1); `validation` are
+/// (iteration, balanced accuracy 0–1).
 pub fn loss_curve(
     path: &Path,
     title: &str,
-    rows: &[LossRow],
+    rows: &[(usize, f32, f32)],
     validation: &[(usize, f32)],
 ) -> PlotResult {
     png(path, (900, 500), |root| {
-        let last = rows.last().map_or(1, |r| r.iteration).max(1) as f32;
-        let top = rows.iter().map(|r| r.loss).fold(1.0f32, f32::max).min(10.0) * 1.05;
+        let last = rows.last().map_or(1, |r| r.0).max(1) as f32;
+        let top = rows.iter().map(|r| r.1).fold(1.0f32, f32::max).min(10.0) * 1.05;
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 22))
             .margin(10)
@@ -78,29 +79,29 @@ pub fn loss_curve(
             .y_desc("batch accuracy")
             .label_style((FONT, 14))
             .draw()?;
-        let smooth = |f: fn(&LossRow) -> f32| -> Vec<(f32, f32)> {
+        let smooth = |f: fn(&(usize, f32, f32)) -> f32| -> Vec<(f32, f32)> {
             rows.iter()
                 .enumerate()
                 .map(|(i, r)| {
                     let window = &rows[i.saturating_sub(49)..=i];
                     let mean = window.iter().map(f).sum::<f32>() / window.len() as f32;
-                    (r.iteration as f32, mean)
+                    (r.0 as f32, mean)
                 })
                 .collect()
         };
         chart.draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.iteration as f32, r.loss.min(top))),
+            rows.iter().map(|r| (r.0 as f32, r.1.min(top))),
             RGBColor(200, 200, 230),
         ))?;
         chart
             .draw_series(LineSeries::new(
-                smooth(|r| r.loss.min(10.0)),
+                smooth(|r| r.1.min(10.0)),
                 BLUE.stroke_width(2),
             ))?
             .label("loss (mean of 50)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
         chart
-            .draw_secondary_series(LineSeries::new(smooth(|r| r.accuracy), RED.stroke_width(2)))?
+            .draw_secondary_series(LineSeries::new(smooth(|r| r.2), RED.stroke_width(2)))?
             .label("accuracy (mean of 50)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
         if !validation.is_empty() {

@@ -6,13 +6,13 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use crate::components::camera::CameraConfig;
-use crate::components::episode::Outcome;
-use crate::components::scene::Scene;
 use crate::dataset::{DatasetError, EpisodeSummary, Manifest, SessionWriter};
 use crate::policy::Policy;
-use crate::policy::recorder::{Perturbations, Recorder, Student, Tape};
-use crate::render::RendererKind;
+use crate::policy::mixing::{Perturbations, Student};
+use crate::policy::recorder::{Recorder, Tape};
+use crate::scene::Scene;
 use crate::trials::{attach_pilot, run_episode, trial_app};
+use crate::vocab::{Outcome, RendererKind};
 
 /// What to record.
 pub struct RecordPlan<'a> {

@@ -6,11 +6,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::components::episode::Outcome;
-use crate::components::scene::Scene;
 use crate::plot::{self, Density, FloorPlan, Outline};
-use crate::render::{Footprint, RenderWorld};
+use crate::scene::Scene;
+use crate::scene::view::{Footprint, RenderWorld};
 use crate::trials::{Summary, TrialResult, file_stem};
+use crate::vocab::Outcome;
 
 /// Edge of a density cell, metres (the thesis's grid).
 pub const DENSITY_CELL_M: f32 = 0.8;

@@ -15,11 +15,11 @@ use serde::{Deserialize, Serialize};
 use crate::SimPlugin;
 use crate::components::camera::CameraConfig;
 use crate::components::drone::Drone;
-use crate::components::episode::{Episode, EpisodeSeed, Outcome, TrajectoryPoint};
+use crate::components::episode::{Episode, EpisodeSeed, TrajectoryPoint};
 use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
-use crate::components::scene::Scene;
-use crate::render::RendererKind;
+use crate::scene::Scene;
 use crate::systems::camera::CameraPlugin;
+use crate::vocab::{Outcome, RendererKind};
 
 /// Physics steps run per `App::update` in headless trials: one simulated second at 60 Hz.
 /// Steps after an episode ends are no-ops, so this only trades latency for overhead.

@@ -20,12 +20,13 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use kestrel::components::scene::Scene;
 use kestrel::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset, TrainConfig, Trainer};
-use kestrel::policy::recorder::{Perturbations, Student};
+use kestrel::policy::mixing::{Perturbations, Student};
 use kestrel::record::{RecordPlan, record_session};
-use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
-use kestrel::systems::policy::builtin_registry;
+use kestrel::scene::Scene;
+use kestrel::systems::learned::with_learned_policies;
+use kestrel::systems::policy::policy_registry;
+use kestrel::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// Train a student by DAgger: behaviour cloning, then rounds of student flights labelled by
 /// the teacher.
@@ -148,7 +149,7 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let settings = settings(&args)?;
     let scene = Scene::load(&settings.scene)?;
-    builtin_registry().create(&settings.teacher)?;
+    policy_registry(&with_learned_policies).create(&settings.teacher)?;
     for round in 0..=settings.rounds {
         let dir = round_dir(&args.out, round);
         println!(
@@ -255,7 +256,7 @@ fn record_round(
             .with_context(|| format!("removing the unfinished {}", data.display()))?;
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let registry = builtin_registry();
+    let registry = policy_registry(&with_learned_policies);
     let plan = RecordPlan {
         scene,
         scene_file: &settings.scene,
@@ -428,7 +429,7 @@ fn trials_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
         argv.extend(settings.maps.iter().map(|m| m.display().to_string()));
     }
     argv.extend(["--out".into(), dir.display().to_string()]);
-    kestrel::cli::trials_with_args(argv, &|_| {})
+    kestrel::cli::trials_with_args(argv, &with_learned_policies)
 }
 
 /// `rounds.csv` and `rounds.png` from every round with a finished report.

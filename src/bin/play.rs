@@ -12,12 +12,11 @@ use kestrel::SimPlugin;
 use kestrel::components::camera::CameraConfig;
 use kestrel::components::episode::EpisodeSeed;
 use kestrel::components::play::{Bindings, PlaySession};
-use kestrel::components::scene::Scene;
-use kestrel::policy::Command;
 use kestrel::policy::recorder::Tape;
-use kestrel::render::RendererKind;
+use kestrel::scene::Scene;
 use kestrel::systems::camera::CameraPlugin;
 use kestrel::systems::play::PlayPlugin;
+use kestrel::vocab::{Command, RendererKind};
 
 /// Fly the drone with keyboard or gamepad; R records frames with your commands.
 #[derive(Parser, Debug)]

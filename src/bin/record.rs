@@ -8,12 +8,13 @@ use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use kestrel::components::scene::Scene;
 use kestrel::dataset::{Dataset, command_name, label_runs};
-use kestrel::policy::Command;
-use kestrel::policy::recorder::Perturbations;
+use kestrel::policy::mixing::Perturbations;
 use kestrel::record::{RecordPlan, record_session};
-use kestrel::systems::policy::builtin_registry;
+use kestrel::scene::Scene;
+use kestrel::systems::learned::with_learned_policies;
+use kestrel::systems::policy::policy_registry;
+use kestrel::vocab::Command;
 
 /// Record demonstrations headless, or report on a dataset.
 #[derive(Parser, Debug)]
@@ -57,7 +58,7 @@ fn main() -> anyhow::Result<()> {
         return stats(dir);
     }
     let scene = Scene::load(&args.scene)?;
-    let registry = builtin_registry();
+    let registry = policy_registry(&with_learned_policies);
     registry.create(&args.policy)?;
     let out = args
         .out

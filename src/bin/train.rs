@@ -10,13 +10,12 @@ use burn::prelude::Device;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use kestrel::learn::eval::CLASSES;
 use kestrel::learn::kernels::{Kernels, set_kernels};
 use kestrel::learn::train::Sampling;
 use kestrel::learn::{
     FcInput, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig, Trainer,
 };
-use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+use kestrel::vocab::{CLASSES, HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// Train a policy network on recorded sessions.
 #[derive(Parser, Debug)]

@@ -2,5 +2,5 @@
 //! (see `kestrel::cli` for the flags).
 
 fn main() -> anyhow::Result<()> {
-    kestrel::cli::trials_main(&|_| {})
+    kestrel::cli::trials_main(&kestrel::systems::learned::with_learned_policies)
 }

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use bevy::prelude::*;
 
-use crate::render::{FrameHistory, RenderWorld, RendererKind};
+use crate::scene::view::RenderWorld;
+use crate::vocab::{FrameHistory, RendererKind};
 
 /// The camera entity, a child of its drone. It looks along the drone's heading, level.
 #[derive(Component, Debug, Clone)]

@@ -2,8 +2,8 @@
 
 use bevy::prelude::*;
 
-use crate::components::scene::DroneParams;
-use crate::policy::Command;
+use crate::scene::DroneParams;
+use crate::vocab::Command;
 
 /// The simulated drone. Its pose lives in `Transform` (world frame, metres); heading is the
 /// yaw about +y, 0 facing +x, positive turning left (towards −z).
@@ -43,9 +43,4 @@ pub struct HeadingCommand(pub Command);
 /// Heading of a pose, radians: yaw about +y, 0 facing +x, positive towards −z.
 pub fn heading(transform: &Transform) -> f32 {
     transform.rotation.to_euler(EulerRot::YXZ).0
-}
-
-/// Unit forward vector of a heading in the floor plane (world x, z).
-pub fn forward(heading: f32) -> Vec2 {
-    Vec2::from(crate::policy::forward(heading))
 }

@@ -3,7 +3,7 @@
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::policy::Command;
+use crate::vocab::{Command, Outcome};
 
 /// A drone closer than this to any obstacle or wall has failed, metres (the thesis's rule).
 pub const FAILURE_CLEARANCE_M: f32 = 0.05;
@@ -41,29 +41,6 @@ impl SimClock {
     /// True on the steps where policies decide and the trajectory is sampled.
     pub fn is_decision_tick(&self) -> bool {
         self.step.is_multiple_of(self.steps_per_decision as u64)
-    }
-}
-
-/// How an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    /// The drone crossed the goal line.
-    Success,
-    /// The drone came within [`FAILURE_CLEARANCE_M`] of an obstacle or wall.
-    Collision,
-    /// Neither happened within the scene's timeout.
-    Timeout,
-}
-
-impl Outcome {
-    /// Lower-case name used in files and tables.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Outcome::Success => "success",
-            Outcome::Collision => "collision",
-            Outcome::Timeout => "timeout",
-        }
     }
 }
 

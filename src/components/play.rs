@@ -8,8 +8,8 @@ use leafwing_input_manager::prelude::*;
 use serde::Deserialize;
 
 use crate::dataset::SessionWriter;
-use crate::policy::Command;
 use crate::policy::recorder::Tape;
+use crate::vocab::Command;
 
 /// What the pilot can do. No turn held means Straight.
 #[derive(Actionlike, PartialEq, Eq, Clone, Copy, Hash, Debug, Reflect)]

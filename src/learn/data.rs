@@ -19,8 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::ModelConfig;
 use crate::dataset::{self, DatasetError};
-use crate::policy::Command;
-use crate::render::RendererKind;
+use crate::vocab::{Command, RendererKind};
 
 /// One episode's frames, shrunk to the network's input size, and its labels.
 #[derive(Debug, Clone)]

@@ -6,13 +6,12 @@
 
 pub mod data;
 pub mod eval;
+pub mod flight;
 pub mod kernels;
 pub mod model;
-pub mod policy;
 pub mod train;
 
 pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode, Window};
-pub use eval::Confusion;
+pub use flight::{LearnedPolicy, RunError};
 pub use model::{CAUSAL_REACH, FcInput, ModelConfig, ModelKind, Net, Temporal};
-pub use policy::{LearnedPolicy, RunError};
 pub use train::{Preset, TrainConfig, Trainer};

@@ -24,8 +24,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode, Window};
-use super::eval::{Confusion, evaluate};
+use super::eval::evaluate;
 use super::model::{ModelConfig, Net};
+use crate::vocab::Confusion;
 
 /// Hyper-parameter sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -475,6 +476,10 @@ impl Trainer {
         let rows = read_loss_log(&self.dir.join("loss.csv"))?;
         let validation = read_validation_log(&self.dir.join("validation.csv"))?;
         let title = format!("{} training", eval.model);
+        let rows: Vec<_> = rows
+            .iter()
+            .map(|r| (r.iteration, r.loss, r.accuracy))
+            .collect();
         crate::plot::loss_curve(&self.dir.join("loss.png"), &title, &rows, &validation)
             .map_err(|e| file_error(&self.dir.join("loss.png"))(e.to_string()))?;
         crate::plot::confusion_heatmaps(

@@ -8,7 +8,8 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::{Command, Observation, Policy, forward};
+use super::{Observation, Policy};
+use crate::vocab::{Command, forward};
 
 /// Tuning of the [`Expert`]. Defaults reach the goal on every shipped test map.
 #[derive(Debug, Clone)]

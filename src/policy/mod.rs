@@ -6,45 +6,12 @@
 
 pub mod expert;
 pub mod human;
+pub mod mixing;
 pub mod recorder;
 pub mod straight;
 pub mod teacher;
 
-use serde::{Deserialize, Serialize};
-
-pub use crate::render::{Frame, FrameHistory};
-
-/// One of the three incremental heading commands of the thesis. Left and Right turn the
-/// heading at the drone's yaw rate for as long as they are held; Straight holds it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Command {
-    /// Turn left (heading increases, towards −z).
-    Left,
-    /// Hold the heading.
-    #[default]
-    Straight,
-    /// Turn right (heading decreases, towards +z).
-    Right,
-}
-
-impl Command {
-    /// All commands in label order (left, straight, right), as datasets one-hot them.
-    pub const ALL: [Command; 3] = [Command::Left, Command::Straight, Command::Right];
-
-    /// +1 for Left, 0 for Straight, −1 for Right: the sign of the yaw rate it asks for.
-    pub fn yaw_sign(self) -> f32 {
-        match self {
-            Command::Left => 1.0,
-            Command::Straight => 0.0,
-            Command::Right => -1.0,
-        }
-    }
-}
-
-/// Unit forward vector (x, z) of a heading in the floor plane.
-pub fn forward(heading: f32) -> [f32; 2] {
-    [heading.cos(), -heading.sin()]
-}
+use crate::vocab::{Command, FrameHistory, RendererKind};
 
 /// The drone's pose in the floor plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,7 +68,7 @@ pub struct Observation<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CameraSpec {
     /// The renderer making the frames; `None` when the drone has no camera.
-    pub renderer: Option<crate::render::RendererKind>,
+    pub renderer: Option<RendererKind>,
     /// Image width, pixels.
     pub width: usize,
     /// Image height, pixels.

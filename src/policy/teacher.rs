@@ -10,7 +10,8 @@
 //! it would settle on is still blocked by what is in memory, which turns the expert's
 //! one-frame pulses into whole manoeuvres.
 
-use super::{Command, Observation, Policy, forward};
+use super::{Observation, Policy};
+use crate::vocab::{Command, forward};
 
 /// Tuning of the [`Teacher`]; see BENCHMARKS.md for how the defaults were chosen (on
 /// generator seeds, never on the test maps).

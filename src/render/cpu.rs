@@ -7,7 +7,9 @@
 
 use bevy::math::{Vec2, Vec3};
 
-use super::{CameraPose, Footprint, HEIGHT, RenderWorld, WIDTH, texture_factor};
+use super::CameraPose;
+use crate::scene::view::{Footprint, RenderWorld, texture_factor};
+use crate::vocab::{HEIGHT, WIDTH};
 
 /// Where a column's horizontal ray enters and leaves one prism.
 #[derive(Debug, Clone, Copy)]

@@ -21,8 +21,10 @@ use bevy::render::render_resource::{AsBindGroup, ShaderType, TextureFormat, Text
 use bevy::shader::ShaderRef;
 use bevy::window::ExitCondition;
 
-use super::{CameraPose, Footprint, HEIGHT, RenderWorld, WIDTH};
-use crate::components::scene::Texture;
+use super::CameraPose;
+use crate::scene::Texture;
+use crate::scene::view::{Footprint, RenderWorld};
+use crate::vocab::{HEIGHT, WIDTH};
 
 /// The shading parameters of one surface, laid out as `Surface` in `gpu.wgsl`.
 #[derive(ShaderType, Debug, Clone, Copy, Default)]
@@ -172,7 +174,7 @@ impl GpuRenderer {
 
     /// Points the camera.
     fn show(&mut self, pose: CameraPose) {
-        let f = crate::policy::forward(pose.heading);
+        let f = crate::vocab::forward(pose.heading);
         let transform = Transform::from_translation(pose.position)
             .looking_to(Vec3::new(f[0], 0.0, f[1]), Vec3::Y);
         *self

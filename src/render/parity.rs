@@ -1,9 +1,11 @@
 //! CPU ↔ GPU parity (feature `render`): both renderers draw the same poses and the images
 //! are compared, as mean absolute gray-level difference and as silhouette agreement.
 
+use super::CameraPose;
 use super::cpu::CpuRenderer;
 use super::gpu::{GpuError, GpuRenderer};
-use super::{CameraPose, HEIGHT, RenderWorld, WIDTH};
+use crate::scene::view::RenderWorld;
+use crate::vocab::{HEIGHT, WIDTH};
 
 /// How far the two renderers' images of one scene are apart.
 #[derive(Debug, Clone, Copy, PartialEq)]

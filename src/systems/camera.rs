@@ -7,9 +7,12 @@ use crate::SimSystems;
 use crate::components::camera::{CameraConfig, DroneCamera, Frames, View};
 use crate::components::drone::{Drone, heading};
 use crate::components::episode::{EpisodeSeed, SimClock};
-use crate::components::scene::Scene;
+use crate::render::CameraPose;
 use crate::render::cpu::CpuRenderer;
-use crate::render::{CameraPose, Frame, HEIGHT, RenderWorld, RendererKind, WIDTH, apply_sensor};
+use crate::render::sensor::apply_sensor;
+use crate::scene::Scene;
+use crate::scene::view::RenderWorld;
+use crate::vocab::{Frame, HEIGHT, RendererKind, WIDTH};
 
 /// Adds a [`DroneCamera`] to every drone and captures its frames.
 pub struct CameraPlugin;
@@ -32,7 +35,7 @@ impl Plugin for CameraPlugin {
                         .in_set(SimSystems::Sense)
                         .run_if(crate::systems::episode::running),
                     write_contact_sheet
-                        .in_set(SimSystems::Record)
+                        .in_set(SimSystems::Trajectory)
                         .run_if(not(crate::systems::episode::running)),
                 ),
             );
@@ -83,9 +86,9 @@ impl GpuFrames {
 /// Where a camera on a drone with this transform looks from.
 pub fn camera_pose(drone: &Transform, offset: f32) -> CameraPose {
     let h = heading(drone);
-    let f = crate::components::drone::forward(h);
+    let [fx, fz] = crate::vocab::forward(h);
     CameraPose {
-        position: drone.translation + Vec3::new(f.x, 0.0, f.y) * offset,
+        position: drone.translation + Vec3::new(fx, 0.0, fz) * offset,
         heading: h,
     }
 }
@@ -153,7 +156,7 @@ pub fn dump_frames(
         if let Err(e) = save_gray(&path, WIDTH, HEIGHT, &frame.pixels) {
             eprintln!("{}: cannot write frame: {e}", path.display());
         }
-        if frame.index.is_multiple_of(crate::DECISION_HZ as u64) {
+        if frame.index.is_multiple_of(crate::vocab::DECISION_HZ as u64) {
             sheet.tiles.push(frame.pixels.clone());
         }
     }

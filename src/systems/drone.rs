@@ -30,8 +30,8 @@ pub fn apply_heading_command(
             1.0
         };
         drone.yaw_rate += (target - drone.yaw_rate) * blend;
-        let f = crate::components::drone::forward(heading(transform));
-        velocity.linear = Vec3::new(f.x, 0.0, f.y) * drone.speed;
+        let [fx, fz] = crate::vocab::forward(heading(transform));
+        velocity.linear = Vec3::new(fx, 0.0, fz) * drone.speed;
         velocity.angular = Vec3::new(0.0, drone.yaw_rate, 0.0);
     }
 }

@@ -6,17 +6,17 @@ use bevy_rapier3d::prelude::*;
 
 use crate::SimSystems;
 use crate::components::drone::{Drone, HeadingCommand, heading};
-use crate::components::episode::{
-    Episode, FAILURE_CLEARANCE_M, Outcome, SimClock, TrajectoryPoint,
-};
-use crate::components::scene::Scene;
+use crate::components::episode::{Episode, FAILURE_CLEARANCE_M, SimClock, TrajectoryPoint};
+use crate::policy::FreeSpace;
+use crate::scene::Scene;
+use crate::vocab::Outcome;
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<Episode>().add_systems(
         FixedUpdate,
         (
             judge_episode.in_set(SimSystems::Judge).run_if(running),
-            record_trajectory.in_set(SimSystems::Record),
+            record_trajectory.in_set(SimSystems::Trajectory),
         ),
     );
 }
@@ -96,5 +96,26 @@ pub fn record_trajectory(
             command: command.0,
         };
         episode.trajectory.push(point);
+    }
+}
+
+/// The true geometry as seen by rapier scene queries, at flight altitude.
+pub(crate) struct RapierFreeSpace<'a, 'w> {
+    pub(crate) context: &'a RapierContext<'w>,
+    pub(crate) altitude: f32,
+}
+
+impl FreeSpace for RapierFreeSpace<'_, '_> {
+    fn clearance(&self, at: [f32; 2]) -> f32 {
+        let point = Vec3::new(at[0], self.altitude, at[1]);
+        clearance(self.context, point, 0.0).max(0.0)
+    }
+
+    fn ray(&self, from: [f32; 2], dir: [f32; 2], max: f32) -> Option<f32> {
+        let origin = Vec3::new(from[0], self.altitude, from[1]);
+        let dir = Vec3::new(dir[0], 0.0, dir[1]);
+        self.context
+            .cast_ray(origin, dir, max, true, QueryFilter::only_fixed())
+            .map(|(_, s)| s)
     }
 }

@@ -7,8 +7,14 @@
 use bevy::prelude::*;
 
 use crate::components::policy::PolicyRegistry;
-use crate::learn::policy::Act;
+use crate::learn::flight::Act;
 use crate::learn::{LearnedPolicy, ModelKind};
+
+/// Adds [`LearnedPoliciesPlugin`] to a trial app: the extension the shipped binaries pass
+/// (`trials_main(&with_learned_policies)`); the core [`crate::SimPlugin`] does not add it.
+pub fn with_learned_policies(app: &mut App) {
+    app.add_plugins(LearnedPoliciesPlugin);
+}
 
 /// Registers one policy per network kind; the argument is the run folder.
 pub struct LearnedPoliciesPlugin;

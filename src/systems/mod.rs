@@ -8,3 +8,4 @@ pub mod learned;
 pub mod play;
 pub mod policy;
 pub mod scene;
+pub mod scripted;

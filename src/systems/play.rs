@@ -10,17 +10,18 @@ use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use leafwing_input_manager::prelude::*;
 
 use crate::components::camera::{CameraConfig, DroneCamera, Frames, View};
-use crate::components::drone::{Drone, HeadingCommand, forward, heading};
+use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::{Episode, EpisodeSeed, SimClock};
 use crate::components::play::{ChaseCamera, FrameView, Hud, PlayAction, PlaySession};
 use crate::components::policy::Pilot;
-use crate::components::scene::{ObstacleIndex, Scene, Wall};
+use crate::components::scene::{ObstacleIndex, Wall};
 use crate::dataset::{EpisodeSummary, Manifest, SessionWriter};
-use crate::policy::Command;
 use crate::policy::human::Human;
-use crate::policy::recorder::{Perturbations, Recorder};
+use crate::policy::mixing::Perturbations;
+use crate::policy::recorder::Recorder;
 use crate::render::gpu::{Surface, SurfaceMaterialPlugin, spawn_surfaces};
-use crate::render::{HEIGHT, WIDTH};
+use crate::scene::Scene;
+use crate::vocab::{Command, HEIGHT, WIDTH, forward};
 
 /// The windowed play mode on top of `SimPlugin` and `CameraPlugin`.
 pub struct PlayPlugin;
@@ -316,8 +317,8 @@ pub fn follow_drone(
     let (Ok(drone), Ok(mut camera)) = (drones.single(), cameras.single_mut()) else {
         return;
     };
-    let f = forward(heading(drone));
-    let ahead = Vec3::new(f.x, 0.0, f.y);
+    let [fx, fz] = forward(heading(drone));
+    let ahead = Vec3::new(fx, 0.0, fz);
     let eye = drone.translation - ahead * 3.5 + Vec3::Y * 1.8;
     *camera = Transform::from_translation(eye).looking_at(drone.translation + ahead * 2.0, Vec3::Y);
 }

@@ -6,10 +6,11 @@ use bevy_rapier3d::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::components::drone::{Drone, forward};
+use crate::components::drone::Drone;
 use crate::components::episode::EpisodeSeed;
-use crate::components::scene::{Obstacle, ObstacleIndex, Scene, Wall};
-use crate::render;
+use crate::components::scene::{ObstacleIndex, Wall};
+use crate::scene::{Obstacle, Scene};
+use crate::vocab::forward;
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<EpisodeSeed>()
@@ -36,10 +37,10 @@ pub fn start_pose(scene: &Scene, seed: u64) -> (f32, f32, f32) {
 
 /// Spawns walls, obstacles and the drone of the scene resource.
 pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeSeed>) {
-    let wall_height = render::wall_height(scene.altitude);
+    let wall_height = crate::scene::view::wall_height(scene.altitude);
     for (name, (x, z, hx, hz)) in ["wall_left", "wall_right"]
         .into_iter()
-        .zip(render::walls(&scene))
+        .zip(crate::scene::view::walls(&scene))
     {
         commands.spawn((
             Name::new(name),
@@ -87,12 +88,12 @@ pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeS
     }
     let (x, z, yaw) = start_pose(&scene, seed.0);
     let drone = Drone::new(&scene.drone);
-    let f = forward(yaw);
+    let [fx, fz] = forward(yaw);
     commands.spawn((
         Name::new("drone"),
         RigidBody::KinematicVelocityBased,
         Collider::ball(drone.radius),
-        Velocity::linear(Vec3::new(f.x, 0.0, f.y) * drone.speed),
+        Velocity::linear(Vec3::new(fx, 0.0, fz) * drone.speed),
         Transform::from_xyz(x, scene.altitude, z).with_rotation(Quat::from_rotation_y(yaw)),
         drone,
     ));

@@ -5,11 +5,12 @@ use std::sync::{Arc, Mutex};
 
 use bevy::math::Vec3;
 use kestrel::components::camera::CameraConfig;
-use kestrel::components::episode::Outcome;
-use kestrel::policy::{Command, Observation, Policy};
+use kestrel::policy::{Observation, Policy};
+use kestrel::render::CameraPose;
 use kestrel::render::cpu::{CpuRenderer, focal_px};
-use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
+use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
+use kestrel::vocab::{Command, HEIGHT, Outcome, RendererKind, WIDTH};
 
 use crate::common::{corridor, scene, shipped};
 
@@ -44,7 +45,7 @@ impl Policy for Watcher {
     }
 }
 
-fn watch(scene: &kestrel::components::scene::Scene, seed: u64) -> Seen {
+fn watch(scene: &kestrel::scene::Scene, seed: u64) -> Seen {
     let seen = Arc::new(Mutex::new(Vec::new()));
     let mut app = trial_app(scene, seed, Some(CameraConfig::default()), &|_| {});
     attach_pilot(&mut app, Box::new(Watcher(seen.clone())));
@@ -86,7 +87,7 @@ fn the_same_episode_gives_the_same_frames() {
 }
 
 /// A flat-shaded world: black obstacles, white sky, mid-gray floor and walls.
-fn flat(obstacles: &str) -> kestrel::components::scene::Scene {
+fn flat(obstacles: &str) -> kestrel::scene::Scene {
     scene(&format!(
         "(name: \"flat\", width: 40.0, start: (jitter_z: 0.0, jitter_yaw_deg: 0.0),
           lighting: (sun_intensity: 0.0, ambient: 1.0),
@@ -96,7 +97,7 @@ fn flat(obstacles: &str) -> kestrel::components::scene::Scene {
 }
 
 /// Columns of the middle image row that show a black obstacle.
-fn dark_columns(scene: &kestrel::components::scene::Scene, pose: CameraPose) -> Vec<usize> {
+fn dark_columns(scene: &kestrel::scene::Scene, pose: CameraPose) -> Vec<usize> {
     let mut pixels = vec![0; WIDTH * HEIGHT];
     CpuRenderer::default().render(&RenderWorld::new(scene, 0), pose, &mut pixels);
     let row = HEIGHT / 2;
@@ -167,14 +168,14 @@ fn the_horizon_is_the_middle_row_and_the_same_pose_gives_the_same_bytes() {
 
 #[test]
 fn randomization_is_off_by_default_and_seeded_when_on() {
-    let render = |scene: &kestrel::components::scene::Scene, seed| {
+    let render = |scene: &kestrel::scene::Scene, seed| {
         let mut pixels = vec![0; WIDTH * HEIGHT];
         let pose = CameraPose {
             position: Vec3::new(2.0, 1.0, 0.0),
             heading: 0.1,
         };
         CpuRenderer::default().render(&RenderWorld::new(scene, seed), pose, &mut pixels);
-        kestrel::render::apply_sensor(&RenderWorld::new(scene, seed), seed, 0, &mut pixels);
+        kestrel::render::sensor::apply_sensor(&RenderWorld::new(scene, seed), seed, 0, &mut pixels);
         pixels
     };
     let plain = shipped("test_1.ron");
@@ -184,7 +185,7 @@ fn randomization_is_off_by_default_and_seeded_when_on() {
         "shipped test maps are not randomized"
     );
     let mut wild = plain.clone();
-    wild.randomization = kestrel::components::scene::Randomization {
+    wild.randomization = kestrel::scene::Randomization {
         sun_azimuth_deg: 90.0,
         sun_intensity: 0.3,
         shade: 0.2,

@@ -8,7 +8,7 @@ use burn::tensor::Distribution;
 use kestrel::learn::kernels::{Kernels, with_kernels};
 use kestrel::learn::model::CausalCnn3d;
 use kestrel::learn::{CAUSAL_REACH, LearnedPolicy, ModelConfig, ModelKind, Net, Temporal, Trainer};
-use kestrel::render::{Frame, HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Frame, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
 use crate::learn::{config, synthetic_session};

@@ -4,9 +4,10 @@ use std::path::Path;
 
 use bevy::prelude::*;
 use kestrel::components::episode::Episode;
-use kestrel::components::scene::Scene;
-use kestrel::policy::{Command, Observation, Policy};
+use kestrel::policy::{Observation, Policy};
+use kestrel::scene::Scene;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
+use kestrel::vocab::Command;
 
 /// A scene from RON text, panicking with the parse error.
 pub fn scene(text: &str) -> Scene {

@@ -6,8 +6,7 @@ use std::process::Command as Process;
 use std::time::{Duration, Instant};
 
 use kestrel::dataset::{Dataset, DatasetError, FRAME_BYTES};
-use kestrel::policy::Command;
-use kestrel::render::RendererKind;
+use kestrel::vocab::{Command, RendererKind};
 
 use crate::common::temp_dir;
 

@@ -1,10 +1,9 @@
 //! Episode rules: the 0.05 m clearance, the goal line, the timeout, exact 15 Hz sampling
 //! and bit-identical replays.
 
-use kestrel::components::episode::Outcome;
-use kestrel::policy::Command;
 use kestrel::policy::expert::Expert;
 use kestrel::trials::{self, TrialOptions, TrialSpec};
+use kestrel::vocab::{Command, Outcome};
 use std::sync::Arc;
 
 use crate::common::{Hold, corridor, fly, shipped};

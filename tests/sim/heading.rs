@@ -3,8 +3,8 @@
 
 use std::sync::{Arc, Mutex};
 
-use kestrel::components::episode::Outcome;
-use kestrel::policy::{Command, Observation, Policy};
+use kestrel::policy::{Observation, Policy};
+use kestrel::vocab::{Command, Outcome};
 
 use crate::common::{corridor, fly};
 

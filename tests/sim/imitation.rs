@@ -15,8 +15,7 @@ use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
     ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode, TrainConfig,
 };
-use kestrel::policy::Command;
-use kestrel::render::{HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
 use crate::learn::tiny_run;

@@ -11,8 +11,7 @@ use kestrel::learn::{
     FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, TrainConfig,
     Trainer,
 };
-use kestrel::policy::Command;
-use kestrel::render::{HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
 

@@ -9,6 +9,7 @@ mod dataset;
 mod episode;
 mod heading;
 mod imitation;
+mod layering;
 mod learn;
 #[cfg(feature = "render")]
 mod parity;

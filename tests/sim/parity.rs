@@ -8,23 +8,25 @@ use std::sync::{Arc, Mutex};
 use bevy::math::Vec3;
 use kestrel::components::camera::CameraConfig;
 use kestrel::policy::expert::Expert;
-use kestrel::policy::{Command, Observation, Policy};
+use kestrel::policy::{Observation, Policy};
+use kestrel::render::CameraPose;
 use kestrel::render::cpu::CpuRenderer;
 use kestrel::render::parity::{compare, mean_abs_diff};
-use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
+use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
+use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::{fly, shipped};
 
 /// Camera poses along an expert flight: one per simulated second.
-fn poses_along(scene: &kestrel::components::scene::Scene) -> Vec<CameraPose> {
+fn poses_along(scene: &kestrel::scene::Scene) -> Vec<CameraPose> {
     let episode = fly(scene, 0, Box::new(Expert::default()));
     episode
         .trajectory
         .iter()
         .step_by(15)
         .map(|p| {
-            let f = kestrel::policy::forward(p.heading);
+            let f = kestrel::vocab::forward(p.heading);
             CameraPose {
                 position: Vec3::new(p.x + 0.2 * f[0], scene.altitude, p.z + 0.2 * f[1]),
                 heading: p.heading,
@@ -63,7 +65,7 @@ impl Policy for Keeper {
             .frames
             .latest()
             .expect("a frame precedes every decision");
-        let f = kestrel::policy::forward(obs.pose.heading);
+        let f = kestrel::vocab::forward(obs.pose.heading);
         let pose = CameraPose {
             position: Vec3::new(
                 obs.pose.x + obs.radius * f[0],

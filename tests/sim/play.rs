@@ -159,7 +159,7 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
     assert!(
         labels
             .iter()
-            .any(|l| l.label == kestrel::policy::Command::Left),
+            .any(|l| l.label == kestrel::vocab::Command::Left),
         "holding Left is recorded as left"
     );
     assert_eq!(data.manifest.frames_written, data.manifest.frames_expected);

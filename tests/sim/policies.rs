@@ -4,10 +4,10 @@
 use std::sync::{Arc, Mutex};
 
 use bevy::prelude::*;
-use kestrel::components::episode::Outcome;
 use kestrel::components::policy::PolicyRegistry;
-use kestrel::policy::{Command, Observation, Policy};
+use kestrel::policy::{Observation, Policy};
 use kestrel::trials::{self, TrialOptions, TrialSpec};
+use kestrel::vocab::{Command, Outcome};
 
 use crate::common::{corridor, fly, shipped};
 
@@ -119,4 +119,33 @@ fn flying_straight_fails_on_the_test_maps() {
         Some(Outcome::Collision),
         "test maps block the straight line"
     );
+}
+
+#[test]
+fn the_core_registers_only_the_scripted_policies_and_binaries_add_the_learned_ones() {
+    use kestrel::systems::learned::with_learned_policies;
+    use kestrel::systems::policy::policy_registry;
+    let names = |extend: &dyn Fn(&mut App)| -> Vec<String> {
+        policy_registry(extend)
+            .entries()
+            .map(|(name, _)| name.to_owned())
+            .collect()
+    };
+    assert_eq!(names(&|_| {}), ["expert", "straight", "teacher"]);
+    assert_eq!(
+        names(&with_learned_policies),
+        ["3dcnn", "cnn", "dnn", "expert", "straight", "teacher"]
+    );
+    // A trial app of the core alone refuses a learned policy by name, listing what it has.
+    let spec = TrialSpec {
+        scene: Arc::new(corridor(4.0, "")),
+        trial: 0,
+        seed: 0,
+        policy: "cnn:assets/models/cnn".to_owned(),
+    };
+    let result = trials::run_trial(&spec, &TrialOptions::default(), &|_| {});
+    let error = result
+        .expect_err("no learned policies in the core")
+        .to_string();
+    assert!(error.contains("unknown policy `cnn`"), "{error}");
 }

@@ -8,9 +8,9 @@ use std::sync::Arc;
 use bevy::prelude::*;
 use kestrel::components::policy::PolicyRegistry;
 use kestrel::learn::ModelKind;
-use kestrel::policy::{Command, Observation, Policy};
-use kestrel::render::RendererKind;
+use kestrel::policy::{Observation, Policy};
 use kestrel::trials::{self, TrialError, TrialOptions};
+use kestrel::vocab::{Command, RendererKind};
 
 use crate::common::{shipped, temp_dir};
 use crate::learn::tiny_run;

@@ -4,9 +4,9 @@ use std::path::Path;
 
 use bevy::prelude::*;
 use kestrel::components::drone::Drone;
-use kestrel::components::episode::Outcome;
-use kestrel::components::scene::{ObstacleIndex, Scene, SceneError, Wall};
-use kestrel::policy::Command;
+use kestrel::components::scene::{ObstacleIndex, Wall};
+use kestrel::scene::{Scene, SceneError};
+use kestrel::vocab::{Command, Outcome};
 
 use crate::common::{Hold, corridor, fly, scene, shipped, test_app};
 

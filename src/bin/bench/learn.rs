@@ -10,7 +10,7 @@ use burn::prelude::*;
 use burn::tensor::Distribution;
 use kestrel::learn::kernels::{self, Kernels, set_kernels};
 use kestrel::learn::{Clip, ClipBatcher, ModelConfig, ModelKind, Net, Preset, Temporal};
-use kestrel::render::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+use kestrel::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// What one row of `bench learn` measures.
 #[derive(Debug, Clone, Copy)]

@@ -13,10 +13,12 @@ use std::time::Instant;
 
 use bevy::math::Vec3;
 use clap::{Parser, Subcommand};
-use kestrel::components::scene::Scene;
+use kestrel::render::CameraPose;
 use kestrel::render::cpu::CpuRenderer;
-use kestrel::render::{CameraPose, HEIGHT, RenderWorld, RendererKind, WIDTH};
+use kestrel::scene::Scene;
+use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{self, TrialOptions, TrialResult};
+use kestrel::vocab::{HEIGHT, RendererKind, WIDTH};
 
 /// Runs `specs` one after another; returns (simulated s, wall s).
 fn time_trials(specs: &[trials::TrialSpec], options: &TrialOptions) -> (f64, f64) {

@@ -8,8 +8,8 @@ use burn::prelude::*;
 use super::data::{ClipBatcher, clip_frames, shrink};
 use super::kernels::{Kernels, kernels};
 use super::model::{ModelConfig, ModelKind, Net, Stream};
-use crate::policy::{CameraSpec, Command, Observation, Policy};
-use crate::render::Frame;
+use crate::policy::{CameraSpec, Observation, Policy};
+use crate::vocab::{Command, Frame};
 
 /// Why a run folder cannot fly.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,280 @@
+//! The scene as the camera sees it for one episode: vertical prisms on a floor under a sky,
+//! with the episode's randomization applied, and the one shading model (Lambert sun +
+//! ambient, procedural textures) every renderer implements.
+
+use bevy::math::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{Obstacle, Scene, Surface, Texture};
+
+/// The footprint of a prism in the floor plane (x, z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Footprint {
+    /// A circle.
+    Circle {
+        /// Centre, metres.
+        centre: Vec2,
+        /// Radius, metres.
+        radius: f32,
+    },
+    /// A rectangle turned about the vertical.
+    Rect {
+        /// Centre, metres.
+        centre: Vec2,
+        /// Half extents along its own x and z axes, metres.
+        half: Vec2,
+        /// Its own x axis in world (x, z): (cos yaw, −sin yaw).
+        axis: Vec2,
+    },
+}
+
+/// A vertical prism standing on the floor: an obstacle or a wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prism {
+    /// True for obstacles, false for the side walls.
+    pub obstacle: bool,
+    /// Its footprint.
+    pub footprint: Footprint,
+    /// Height of its top above the floor, metres.
+    pub height: f32,
+    /// Base gray level, 0–1.
+    pub shade: f32,
+    /// Pattern on its faces.
+    pub texture: Texture,
+}
+
+/// The scene as the camera sees it for one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderWorld {
+    /// Obstacles, then the two side walls.
+    pub prisms: Vec<Prism>,
+    /// The floor plane y = 0.
+    pub floor: Surface,
+    /// Gray level of the sky, 0–1.
+    pub sky: f32,
+    /// Unit vector towards the sun (world frame).
+    pub sun: Vec3,
+    /// Directional light strength, 0–1.
+    pub sun_intensity: f32,
+    /// Ambient light strength, 0–1.
+    pub ambient: f32,
+    /// Horizontal field of view, radians.
+    pub hfov: f32,
+    /// Per-frame brightness jitter half-width (gain around 1).
+    pub brightness: f32,
+    /// Per-pixel sensor noise standard deviation, gray levels.
+    pub noise: f32,
+}
+
+/// Height of the side walls for a flight altitude, metres (also their collider height).
+pub fn wall_height(altitude: f32) -> f32 {
+    2.0 * altitude + 1.0
+}
+
+/// Wall thickness, metres; walls are solid, so only their inner faces matter.
+pub const WALL_THICKNESS: f32 = 0.2;
+/// Walls start this far behind the start line and end this far past the goal, metres.
+pub const WALL_OVERHANG: f32 = 3.0;
+
+/// The two side walls of a scene as (centre x, centre z, half length, half thickness).
+pub fn walls(scene: &Scene) -> [(f32, f32, f32, f32); 2] {
+    let x0 = scene.start.x.min(0.0) - WALL_OVERHANG;
+    let x1 = scene.length + WALL_OVERHANG;
+    let z = 0.5 * scene.width + 0.5 * WALL_THICKNESS;
+    let (cx, hx, hz) = (0.5 * (x0 + x1), 0.5 * (x1 - x0), 0.5 * WALL_THICKNESS);
+    [(cx, -z, hx, hz), (cx, z, hx, hz)]
+}
+
+impl RenderWorld {
+    /// The scene's appearance for the episode with `seed`: randomization knobs drawn once.
+    pub fn new(scene: &Scene, seed: u64) -> Self {
+        // A stream of its own, so that turning randomization on does not move the start.
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CA3E_0000_0001);
+        let r = &scene.randomization;
+        let mut jitter = |value: f32, half: f32| {
+            if half > 0.0 {
+                value + rng.random_range(-half..=half)
+            } else {
+                value
+            }
+        };
+        let l = &scene.lighting;
+        let azimuth = jitter(l.sun_azimuth_deg, r.sun_azimuth_deg).to_radians();
+        let elevation = jitter(l.sun_elevation_deg, r.sun_elevation_deg).to_radians();
+        let sun = Vec3::new(
+            elevation.cos() * azimuth.cos(),
+            elevation.sin(),
+            -elevation.cos() * azimuth.sin(),
+        );
+        let sun_intensity = jitter(l.sun_intensity, r.sun_intensity).clamp(0.0, 1.0);
+        let ambient = jitter(l.ambient, r.ambient).clamp(0.0, 1.0);
+        let mut shade = |s: f32| jitter(s, r.shade).clamp(0.0, 1.0);
+        let surfaces = &scene.surfaces;
+        let floor_shade = shade(surfaces.floor.shade);
+        let wall_shade = shade(surfaces.walls.shade);
+        let sky = shade(surfaces.sky);
+        let obstacle_shades: Vec<f32> = scene
+            .layout
+            .iter()
+            .map(|o| match *o {
+                Obstacle::Cylinder { shade: s, .. } | Obstacle::Box { shade: s, .. } => shade(s),
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CA3E_0000_0002);
+        let mut texture = |t: &Texture| scale_texture(t, r.texture, &mut rng);
+        let floor = Surface {
+            shade: floor_shade,
+            texture: texture(&surfaces.floor.texture),
+        };
+        let wall_texture = texture(&surfaces.walls.texture);
+        let obstacle_texture = texture(&surfaces.obstacles);
+        let mut prisms: Vec<Prism> = scene
+            .layout
+            .iter()
+            .zip(obstacle_shades)
+            .map(|(o, shade)| match *o {
+                Obstacle::Cylinder {
+                    x,
+                    z,
+                    radius,
+                    height,
+                    ..
+                } => Prism {
+                    obstacle: true,
+                    footprint: Footprint::Circle {
+                        centre: Vec2::new(x, z),
+                        radius,
+                    },
+                    height,
+                    shade,
+                    texture: obstacle_texture.clone(),
+                },
+                Obstacle::Box {
+                    x,
+                    z,
+                    size_x,
+                    size_z,
+                    yaw_deg,
+                    height,
+                    ..
+                } => {
+                    let yaw = yaw_deg.to_radians();
+                    Prism {
+                        obstacle: true,
+                        footprint: Footprint::Rect {
+                            centre: Vec2::new(x, z),
+                            half: Vec2::new(0.5 * size_x, 0.5 * size_z),
+                            axis: Vec2::new(yaw.cos(), -yaw.sin()),
+                        },
+                        height,
+                        shade,
+                        texture: obstacle_texture.clone(),
+                    }
+                }
+            })
+            .collect();
+        for (cx, cz, hx, hz) in walls(scene) {
+            prisms.push(Prism {
+                obstacle: false,
+                footprint: Footprint::Rect {
+                    centre: Vec2::new(cx, cz),
+                    half: Vec2::new(hx, hz),
+                    axis: Vec2::X,
+                },
+                height: wall_height(scene.altitude),
+                shade: wall_shade,
+                texture: wall_texture.clone(),
+            });
+        }
+        Self {
+            prisms,
+            floor,
+            sky,
+            sun,
+            sun_intensity,
+            ambient,
+            hfov: scene.camera.hfov_deg.to_radians(),
+            brightness: r.brightness,
+            noise: r.noise,
+        }
+    }
+
+    /// The same geometry drawn as silhouettes: obstacles black, everything else white, no
+    /// texture, no sun. Renderers agree on silhouettes when they agree on these images.
+    pub fn silhouette(&self) -> Self {
+        let mut world = self.clone();
+        for prism in &mut world.prisms {
+            prism.shade = if prism.obstacle { 0.0 } else { 1.0 };
+            prism.texture = Texture::Flat;
+        }
+        world.floor = Surface {
+            shade: 1.0,
+            texture: Texture::Flat,
+        };
+        world.sky = 1.0;
+        world.sun_intensity = 0.0;
+        world.ambient = 1.0;
+        world.brightness = 0.0;
+        world.noise = 0.0;
+        world
+    }
+
+    /// Gray level 0–1 of a lit surface point with albedo `albedo` and unit normal `normal`.
+    pub fn lit(&self, albedo: f32, normal: Vec3) -> f32 {
+        albedo * (self.ambient + self.sun_intensity * normal.dot(self.sun).max(0.0))
+    }
+}
+
+fn scale_texture(t: &Texture, half: f32, rng: &mut ChaCha8Rng) -> Texture {
+    if half <= 0.0 {
+        return t.clone();
+    }
+    let mut f = || 1.0 + rng.random_range(-half..=half);
+    match *t {
+        Texture::Flat => Texture::Flat,
+        Texture::Checker { size, contrast } => Texture::Checker {
+            size: size * f(),
+            contrast: (contrast * f()).clamp(0.0, 1.0),
+        },
+        Texture::Noise { scale, contrast } => Texture::Noise {
+            scale: scale * f(),
+            contrast: (contrast * f()).clamp(0.0, 1.0),
+        },
+    }
+}
+
+/// Brightness factor of a texture at surface coordinates (u, v), metres: 1 ± contrast / 2.
+pub fn texture_factor(texture: &Texture, u: f32, v: f32) -> f32 {
+    match *texture {
+        Texture::Flat => 1.0,
+        Texture::Checker { size, contrast } => {
+            let parity = ((u / size).floor() as i64 + (v / size).floor() as i64).rem_euclid(2);
+            1.0 + contrast * (parity as f32 - 0.5)
+        }
+        Texture::Noise { scale, contrast } => {
+            1.0 + contrast * (value_noise(u / scale, v / scale) - 0.5)
+        }
+    }
+}
+
+/// Smooth value noise in 0–1 on an integer lattice.
+fn value_noise(u: f32, v: f32) -> f32 {
+    let (iu, iv) = (u.floor(), v.floor());
+    let (fu, fv) = (u - iu, v - iv);
+    let (su, sv) = (fu * fu * (3.0 - 2.0 * fu), fv * fv * (3.0 - 2.0 * fv));
+    let (a, b) = (iu as i32, iv as i32);
+    let h = |x: i32, y: i32| lattice_hash(x, y);
+    let top = h(a, b) + (h(a + 1, b) - h(a, b)) * su;
+    let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * su;
+    top + (bottom - top) * sv
+}
+
+/// A fixed pseudo-random value in 0–1 per lattice point (integer hash, no state).
+fn lattice_hash(x: i32, y: i32) -> f32 {
+    let mut h = (x as u32).wrapping_mul(0x8DA6_B343) ^ (y as u32).wrapping_mul(0xD816_3841);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x2C1B_3C6D);
+    h ^= h >> 12;
+    (h & 0xFFFF) as f32 / 65535.0
+}

@@ -1,0 +1,229 @@
+//! The shared vocabulary, the bottom of the crate: commands and their class names, the
+//! confusion matrix over them, outcomes, renderer names and frames. Used by every layer
+//! above; imports nothing of the crate.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+/// Decisions, trajectory samples (and camera frames) per simulated second.
+pub const DECISION_HZ: u32 = 15;
+
+/// One of the three incremental heading commands of the thesis. Left and Right turn the
+/// heading at the drone's yaw rate for as long as they are held; Straight holds it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Command {
+    /// Turn left (heading increases, towards −z).
+    Left,
+    /// Hold the heading.
+    #[default]
+    Straight,
+    /// Turn right (heading decreases, towards +z).
+    Right,
+}
+
+/// Class names in label order (left, straight, right), as datasets and reports write them.
+pub const CLASSES: [&str; 3] = ["left", "straight", "right"];
+
+impl Command {
+    /// All commands in label order (left, straight, right), as datasets one-hot them.
+    pub const ALL: [Command; 3] = [Command::Left, Command::Straight, Command::Right];
+
+    /// +1 for Left, 0 for Straight, −1 for Right: the sign of the yaw rate it asks for.
+    pub fn yaw_sign(self) -> f32 {
+        match self {
+            Command::Left => 1.0,
+            Command::Straight => 0.0,
+            Command::Right => -1.0,
+        }
+    }
+}
+
+/// Unit forward vector (x, z) of a heading in the floor plane; heading in radians, 0 facing
+/// +x, positive towards −z.
+pub fn forward(heading: f32) -> [f32; 2] {
+    [heading.cos(), -heading.sin()]
+}
+
+/// A 3 × 3 confusion matrix: `counts[true][predicted]`, classes in label order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Confusion {
+    /// Clip counts, rows = true class, columns = predicted class.
+    pub counts: [[usize; 3]; 3],
+}
+
+impl Confusion {
+    /// Counts one prediction.
+    pub fn add(&mut self, truth: usize, predicted: usize) {
+        self.counts[truth][predicted] += 1;
+    }
+
+    /// Clips counted.
+    pub fn total(&self) -> usize {
+        self.counts.iter().flatten().sum()
+    }
+
+    /// Share on the diagonal; 0 when empty.
+    pub fn accuracy(&self) -> f64 {
+        let right: usize = (0..3).map(|i| self.counts[i][i]).sum();
+        right as f64 / self.total().max(1) as f64
+    }
+
+    /// Share of the clips of class `truth` predicted as that class (its recall); 0 when the
+    /// class has no clips.
+    pub fn recall(&self, truth: usize) -> f64 {
+        self.row_shares(truth)[truth]
+    }
+
+    /// Mean recall over the classes present: the accuracy a class-balanced test set would
+    /// give. Always-straight scores 1/3 on it whenever turns are present.
+    pub fn balanced_accuracy(&self) -> f64 {
+        let present: Vec<usize> = (0..3)
+            .filter(|&t| self.counts[t].iter().sum::<usize>() > 0)
+            .collect();
+        present.iter().map(|&t| self.recall(t)).sum::<f64>() / present.len().max(1) as f64
+    }
+
+    /// Accuracy of always predicting `straight` on the same clips.
+    pub fn straight_baseline(&self) -> f64 {
+        self.counts[1].iter().sum::<usize>() as f64 / self.total().max(1) as f64
+    }
+
+    /// Row `truth` as shares of its clips (the thesis's tables are row-normalised).
+    pub fn row_shares(&self, truth: usize) -> [f64; 3] {
+        let n = self.counts[truth].iter().sum::<usize>().max(1) as f64;
+        self.counts[truth].map(|c| c as f64 / n)
+    }
+
+    /// `true\predicted,left,straight,right` then one row per true class, counts.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("true\\predicted,left,straight,right\n");
+        for (name, row) in CLASSES.iter().zip(&self.counts) {
+            s.push_str(&format!("{name},{},{},{}\n", row[0], row[1], row[2]));
+        }
+        s
+    }
+
+    /// A Markdown table, counts with row shares in parentheses.
+    pub fn to_markdown(&self) -> String {
+        let mut s =
+            String::from("| true \\ predicted | left | straight | right |\n|---|---|---|---|\n");
+        for (t, name) in CLASSES.iter().enumerate() {
+            let shares = self.row_shares(t);
+            s.push_str(&format!("| {name} |"));
+            for (count, share) in self.counts[t].iter().zip(shares) {
+                s.push_str(&format!(" {count} ({:.1}%) |", 100.0 * share));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The drone crossed the goal line.
+    Success,
+    /// The drone came within the failure clearance (0.05 m) of an obstacle or wall.
+    Collision,
+    /// Neither happened within the scene's timeout.
+    Timeout,
+}
+
+impl Outcome {
+    /// Lower-case name used in files and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Collision => "collision",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Image width, pixels (the thesis's 160×120).
+pub const WIDTH: usize = 160;
+/// Image height, pixels.
+pub const HEIGHT: usize = 120;
+
+/// Which renderer made a frame; recorded with every frame so that datasets and trials can
+/// tell frames of different renderers apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RendererKind {
+    /// The ray caster of scene primitives in `render::cpu`.
+    Cpu,
+    /// Bevy's GPU renderer, read back from a render target.
+    Gpu,
+}
+
+impl RendererKind {
+    /// Lower-case name for files and flags.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RendererKind::Cpu => "cpu",
+            RendererKind::Gpu => "gpu",
+        }
+    }
+}
+
+/// One captured camera image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// 0 for the first frame of the episode, then 1, 2, ….
+    pub index: u64,
+    /// Simulated time the frame shows, seconds.
+    pub time_s: f64,
+    /// Gray levels, row-major, top row first, [`WIDTH`] × [`HEIGHT`].
+    pub pixels: Vec<u8>,
+    /// Which renderer made it.
+    pub renderer: RendererKind,
+}
+
+/// How many frames a [`FrameHistory`] keeps: the thesis's 15-frame clips.
+pub const HISTORY_LEN: usize = 15;
+
+/// The last [`HISTORY_LEN`] frames of a camera, oldest first.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameHistory {
+    frames: VecDeque<Frame>,
+}
+
+impl FrameHistory {
+    /// An empty history.
+    pub const fn new() -> Self {
+        Self {
+            frames: VecDeque::new(),
+        }
+    }
+
+    /// Adds the newest frame, dropping the oldest beyond [`HISTORY_LEN`].
+    pub fn push(&mut self, frame: Frame) {
+        if self.frames.len() == HISTORY_LEN {
+            self.frames.pop_front();
+        }
+        self.frames.push_back(frame);
+    }
+
+    /// Frames held, oldest first.
+    pub fn frames(&self) -> impl ExactSizeIterator<Item = &Frame> {
+        self.frames.iter()
+    }
+
+    /// The most recent frame.
+    pub fn latest(&self) -> Option<&Frame> {
+        self.frames.back()
+    }
+
+    /// Number of frames held (≤ [`HISTORY_LEN`]).
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// True before the first capture.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+}
