@@ -87,12 +87,21 @@ enum RendererArg {
 
 /// What a run folder's `run.json` keeps, so `--resume` flies the same suite.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct RunSettings {
+pub struct RunSettings {
     maps: Vec<PathBuf>,
     trials: u32,
     seed: u64,
     policies: Vec<String>,
     renderer: RendererArg,
+}
+
+/// Reads a run folder's `run.json` (the `--resume` reader); errors name the file.
+pub fn read_run_settings(out: &Path) -> anyhow::Result<RunSettings> {
+    let path = out.join("run.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: not a trials run to resume", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a trials run file", path.display()))
 }
 
 fn default_jobs() -> usize {
@@ -239,11 +248,7 @@ fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
         let Some(out) = args.out.clone() else {
             bail!("--resume needs --out DIR: the folder of the run to finish");
         };
-        let path = out.join("run.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("{}: not a trials run to resume", path.display()))?;
-        let settings = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a trials run file", path.display()))?;
+        let settings = read_run_settings(&out)?;
         return Ok((out, settings));
     }
     let out = args

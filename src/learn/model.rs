@@ -147,7 +147,10 @@ impl ModelConfig {
         let mut value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("not a model config: {e}"))?;
         fill_model_defaults(&mut value);
-        serde_json::from_value(value).map_err(|e| format!("not a model config: {e}"))
+        let config: Self =
+            serde_json::from_value(value).map_err(|e| format!("not a model config: {e}"))?;
+        config.check()?;
+        Ok(config)
     }
 
     /// Whether this is the causal 3D-CNN (see [`Temporal`]).
@@ -155,9 +158,29 @@ impl ModelConfig {
         self.kind == ModelKind::Cnn3d && self.temporal == Temporal::Causal
     }
 
-    /// Says why this config cannot be built: a causal 3D-CNN reads exactly
-    /// [`CAUSAL_REACH`] frames.
+    /// Says why this config cannot be built: a downsample other than 1, 2, 4 or 8, an image
+    /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
+    /// more than 64 frames, or a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames.
     pub fn check(&self) -> Result<(), String> {
+        if ![1, 2, 4, 8].contains(&self.downsample) {
+            return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
+        }
+        let (w, h, d) = (self.camera_width, self.camera_height, self.downsample);
+        if !(1..=4096).contains(&w) || !(1..=4096).contains(&h) || w % d != 0 || h % d != 0 {
+            return Err(format!(
+                "camera_width × camera_height: {w} × {h} is not an image of at most 4096 × 4096 that downsample {d} divides"
+            ));
+        }
+        if w / d < 8 || h / d < 8 {
+            return Err(format!(
+                "the input {} × {} is smaller than the networks' 8 × 8",
+                w / d,
+                h / d
+            ));
+        }
+        if !(1..=64).contains(&self.clip) {
+            return Err(format!("clip: 1 to 64 frames, not {}", self.clip));
+        }
         if self.is_causal() && self.clip != CAUSAL_REACH {
             return Err(format!(
                 "a causal 3D-CNN reads exactly {CAUSAL_REACH} frames, not a clip of {}",

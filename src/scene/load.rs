@@ -4,7 +4,11 @@ use std::path::Path;
 
 use bevy::math::Vec2;
 
-use super::{Scene, SceneError};
+use super::{Obstacle, Scene, SceneError};
+
+/// The most obstacles a generator may place (the test maps have at most 40); more would take
+/// the rejection sampler minutes.
+pub const MAX_GENERATED: usize = 300;
 
 impl Scene {
     /// Reads, validates and expands a scene file.
@@ -47,6 +51,7 @@ impl Scene {
 
     /// Checks what serde cannot: relations between fields.
     fn validate(&self) -> Result<(), String> {
+        self.all_finite()?;
         let half = 0.5 * self.width;
         let r = self.drone.radius;
         if self.start.z.abs() + self.start.jitter_z + r >= half {
@@ -90,6 +95,12 @@ impl Scene {
                     ));
                 }
             }
+            let most = g.count_range.map_or(g.count, |(_, hi)| hi.max(g.count));
+            if most > MAX_GENERATED {
+                return Err(format!(
+                    "generator: at most {MAX_GENERATED} obstacles are generated, {most} asked for (count / count_range)"
+                ));
+            }
             if let Some((lo, hi)) = g.count_range
                 && lo > hi
             {
@@ -112,5 +123,46 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// The numbers the serde checks leave unbounded must be finite: `1e39` reads as an f32
+    /// infinity, which no position, angle or random range survives.
+    fn all_finite(&self) -> Result<(), String> {
+        let s = &self.start;
+        let l = &self.lighting;
+        let mut numbers = vec![
+            ("start.x".to_owned(), s.x),
+            ("start.z".to_owned(), s.z),
+            ("start.yaw_deg".to_owned(), s.yaw_deg),
+            ("lighting.sun_azimuth_deg".to_owned(), l.sun_azimuth_deg),
+            ("lighting.sun_elevation_deg".to_owned(), l.sun_elevation_deg),
+        ];
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let (Obstacle::Cylinder { x, z, .. } | Obstacle::Box { x, z, .. }) = *o;
+            numbers.push((format!("obstacles[{i}].x"), x));
+            numbers.push((format!("obstacles[{i}].z"), z));
+            if let Obstacle::Box { yaw_deg, .. } = *o {
+                numbers.push((format!("obstacles[{i}].yaw_deg"), yaw_deg));
+            }
+        }
+        if let Some(g) = &self.generator {
+            let ranges = [
+                ("x_range", Some(g.x_range)),
+                ("radius_range", Some(g.radius_range)),
+                ("box_size_range", Some(g.box_size_range)),
+                ("shade_range", Some(g.shade_range)),
+                ("min_gap_range", g.min_gap_range),
+            ];
+            for (field, range) in ranges {
+                if let Some((lo, hi)) = range {
+                    numbers.push((format!("generator.{field}"), lo));
+                    numbers.push((format!("generator.{field}"), hi));
+                }
+            }
+        }
+        match numbers.into_iter().find(|(_, v)| !v.is_finite()) {
+            Some((field, v)) => Err(format!("{field}: {v} is not a finite number")),
+            None => Ok(()),
+        }
     }
 }

@@ -334,6 +334,18 @@ fn bad_datasets_and_model_files_give_clear_errors() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("model.bpk"), "{e}");
+    // Found by `fuzz model`: a downsample of 0 divided by zero while building the network.
+    let text = std::fs::read_to_string(other.join("config.json")).unwrap();
+    let zero = text.replace("\"downsample\": 8", "\"downsample\": 0");
+    assert_ne!(zero, text, "the config names its downsample");
+    std::fs::write(other.join("config.json"), zero).unwrap();
+    let e = LearnedPolicy::load(&other, ModelKind::Dnn)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("config.json") && e.contains("downsample: 1, 2, 4 or 8, not 0"),
+        "{e}"
+    );
     // A run folder that is not there.
     let e = LearnedPolicy::load(&dir.join("no-run"), ModelKind::Cnn)
         .unwrap_err()

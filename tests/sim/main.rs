@@ -7,6 +7,7 @@ mod causal;
 mod cli;
 mod dataset;
 mod episode;
+mod faults;
 mod heading;
 mod imitation;
 mod layering;

@@ -148,3 +148,39 @@ fn generator_layouts_depend_on_the_seed_only() {
         b.with_generator_seed(10).layout
     );
 }
+
+/// Found by `fuzz scene`: a huge generator count overflowed the layout's allocation (a
+/// panic), and a merely large one would have run the rejection sampler for minutes.
+#[test]
+fn a_generator_asking_for_too_many_obstacles_is_refused_not_a_crash() {
+    for generator in [
+        "(seed: 1, count: 12, count_range: Some((12, 18446744073709551615)))",
+        "(seed: 1, count: 1000000)",
+    ] {
+        let err = error_of(&format!(r#"(name: "g", generator: Some({generator}))"#));
+        assert!(
+            err.starts_with("scenes/bad.ron: generator: at most 300 obstacles"),
+            "{err}"
+        );
+    }
+    let fine = r#"(name: "g", generator: Some((seed: 1, count: 300, min_gap: 0.1)))"#;
+    assert!(Scene::parse(fine, Path::new("ok.ron")).is_ok());
+}
+
+/// Found by `fuzz scene`: `1e39` reads as an f32 infinity, and a generator range of it
+/// panicked in the random sampler.
+#[test]
+fn numbers_too_large_for_f32_are_refused_naming_the_field() {
+    let err = error_of(
+        r#"(name: "g", generator: Some((seed: 1, count: 5, radius_range: (0.2, 1.1e39))))"#,
+    );
+    assert_eq!(
+        err,
+        "scenes/bad.ron: generator.radius_range: inf is not a finite number"
+    );
+    let err = error_of(r#"(name: "s", start: (x: 0.0, z: 0.0, yaw_deg: -1e40))"#);
+    assert!(
+        err.contains("start.yaw_deg: -inf is not a finite number"),
+        "{err}"
+    );
+}
