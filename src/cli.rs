@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::policy::CameraSpec;
 use crate::report::{self, Failure};
 use crate::scene::Scene;
-use crate::trials::{self, AppExtension, TrialOptions, TrialResult, TrialSpec};
+use crate::trials::{self, AppExtension, Shard, TrialOptions, TrialResult, TrialSpec};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// The models bundled in assets/models, flown when no `--policy` is given.
@@ -75,6 +75,23 @@ struct Args {
     /// whole clip, the reference). Outcomes do not depend on it.
     #[arg(long, value_enum, default_value_t = crate::learn::kernels::Kernels::Kestrel)]
     kernels: crate::learn::kernels::Kernels,
+    /// Fly only part INDEX of COUNT disjoint parts of the run (INDEX from 0: trial k of the
+    /// suite when k mod COUNT = INDEX), e.g. `--shard $SLURM_ARRAY_TASK_ID/8`; `trials merge`
+    /// builds the one report from the parts' folders.
+    #[arg(long, value_name = "INDEX/COUNT")]
+    shard: Option<Shard>,
+}
+
+/// `trials merge`: one report from the folders of a sharded run's parts.
+#[derive(Parser, Debug)]
+#[command(name = "trials merge", bin_name = "trials merge", version)]
+struct MergeArgs {
+    /// Folder for the merged report; must not exist or be empty.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// The parts' folders (`trials --shard I/N --out PART`), all N of them, in any order.
+    #[arg(value_name = "PART", required = true, num_args = 1..)]
+    parts: Vec<PathBuf>,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,6 +110,42 @@ pub struct RunSettings {
     seed: u64,
     policies: Vec<String>,
     renderer: RendererArg,
+    /// The code that flew it ([`trials::code_version`]); empty in runs from before sharding.
+    #[serde(default)]
+    version: String,
+    /// The part of the run this folder holds; absent for a whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    shard: Option<Shard>,
+}
+
+impl RunSettings {
+    /// The first setting in which `other` differs from this run (the shard aside), named.
+    fn difference(&self, other: &RunSettings) -> Option<String> {
+        let fields = [
+            ("code version", self.version.clone(), other.version.clone()),
+            (
+                "maps",
+                format!("{:?}", self.maps),
+                format!("{:?}", other.maps),
+            ),
+            ("trials", self.trials.to_string(), other.trials.to_string()),
+            ("seed", self.seed.to_string(), other.seed.to_string()),
+            (
+                "policies",
+                format!("{:?}", self.policies),
+                format!("{:?}", other.policies),
+            ),
+            (
+                "renderer",
+                format!("{:?}", self.renderer),
+                format!("{:?}", other.renderer),
+            ),
+        ];
+        fields
+            .into_iter()
+            .find(|(_, a, b)| a != b)
+            .map(|(name, a, b)| format!("{name}: {a} vs {b}"))
+    }
 }
 
 /// Reads a run folder's `run.json` (the `--resume` reader); errors name the file.
@@ -121,12 +174,16 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
+    let argv: Vec<std::ffi::OsString> = argv.into_iter().map(Into::into).collect();
+    if argv.get(1).is_some_and(|a| a == "merge") {
+        return merge(MergeArgs::parse_from(&argv[1..]));
+    }
     let registry = crate::systems::policy::policy_registry(extend);
     let mut listing = String::from("Policies:\n");
     for (name, description) in registry.entries() {
         listing.push_str(&format!("  {name:<10} {description}\n"));
     }
-    listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts).");
+    listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts).\n\nSharded runs: `trials --shard I/N --out PART` flies part I of N; `trials merge --out DIR PART...`\nbuilds the one report (see `trials merge --help`).");
     let matches = Args::command()
         .after_help(listing)
         .try_get_matches_from(argv)
@@ -160,18 +217,20 @@ where
             }
         }
     }
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(
-        out.join("run.json"),
-        serde_json::to_string_pretty(&settings).expect("settings serialize"),
-    )
-    .with_context(|| format!("writing {}", out.join("run.json").display()))?;
+    write_run_settings(&out, &settings)?;
 
     let options = TrialOptions {
         renderer,
         dump_frames: args.dump_frames.clone(),
     };
-    let specs = trials::suite(&scenes, &settings.policies, settings.trials, settings.seed);
+    let shard = settings.shard.unwrap_or(Shard::WHOLE);
+    let specs: Vec<TrialSpec> =
+        trials::suite(&scenes, &settings.policies, settings.trials, settings.seed)
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| shard.takes(*k))
+            .map(|(_, spec)| spec)
+            .collect();
     let mut finished: Vec<Option<TrialResult>> =
         specs.iter().map(|s| read_finished(&out, s)).collect();
     let todo: Vec<TrialSpec> = specs
@@ -226,11 +285,7 @@ where
         *slot = fresh.next().and_then(Result::ok);
     }
     let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
-    trials::write_trials_csv(&out, &done)?;
-    let summary = report::write_report(&out, &scenes, &settings.policies, &done, &failures)
-        .map_err(|e| anyhow::anyhow!("writing the report in {}: {e}", out.display()))?;
-    println!("{summary}");
-    println!("Report: {}", out.join("index.html").display());
+    write_tables(&out, &scenes, &settings, &done, &failures)?;
     if done.len() < specs.len() {
         bail!(
             "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
@@ -240,6 +295,123 @@ where
         );
     }
     Ok(())
+}
+
+/// Writes `trials.csv` and the report of `done` into `out`, and prints the summary.
+fn write_tables(
+    out: &Path,
+    scenes: &[Arc<Scene>],
+    settings: &RunSettings,
+    done: &[TrialResult],
+    failures: &[Failure],
+) -> anyhow::Result<()> {
+    trials::write_trials_csv(out, done)
+        .with_context(|| format!("writing {}", out.join("trials.csv").display()))?;
+    let summary = report::write_report(out, scenes, &settings.policies, done, failures)
+        .map_err(|e| anyhow::anyhow!("writing the report in {}: {e}", out.display()))?;
+    println!("{summary}");
+    println!("Report: {}", out.join("index.html").display());
+    Ok(())
+}
+
+fn write_run_settings(out: &Path, settings: &RunSettings) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let path = out.join("run.json");
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(settings).expect("settings serialize"),
+    )
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+fn ensure_empty(out: &Path) -> anyhow::Result<()> {
+    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
+        bail!(
+            "{}: results folder is not empty; choose another --out, or --resume to finish it",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// `trials merge`: checks that the parts are all N parts of one run, made by one code
+/// version with one set of settings, then writes the report the unsharded run would have.
+fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let parts: Vec<(PathBuf, RunSettings)> = args
+        .parts
+        .iter()
+        .map(|dir| read_run_settings(dir).map(|s| (dir.clone(), s)))
+        .collect::<Result<_, _>>()?;
+    let (first_dir, first) = &parts[0];
+    for (dir, settings) in &parts[1..] {
+        if let Some(what) = first.difference(settings) {
+            bail!(
+                "{} and {} are not parts of one run ({what})",
+                first_dir.join("run.json").display(),
+                dir.join("run.json").display()
+            );
+        }
+    }
+    let count = first.shard.map_or(1, |s| s.count);
+    let mut by_index: Vec<Option<&PathBuf>> = vec![None; count as usize];
+    for (dir, settings) in &parts {
+        let shard = settings.shard.unwrap_or(Shard::WHOLE);
+        if shard.count != count {
+            bail!(
+                "{} is part {shard} but {} is part {} of another split",
+                dir.join("run.json").display(),
+                first_dir.join("run.json").display(),
+                first.shard.unwrap_or(Shard::WHOLE)
+            );
+        }
+        if let Some(other) = by_index[shard.index as usize].replace(dir) {
+            bail!(
+                "{} and {} are both part {shard}",
+                other.display(),
+                dir.display()
+            );
+        }
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|&i| by_index[i as usize].is_none())
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "parts missing: {} (fly them with --shard)",
+            missing.join(", ")
+        );
+    }
+    ensure_empty(&args.out)?;
+    let scenes = first
+        .maps
+        .iter()
+        .map(|p| Scene::load(p).map(Arc::new))
+        .collect::<Result<Vec<_>, _>>()?;
+    let specs = trials::suite(&scenes, &first.policies, first.trials, first.seed);
+    let mut done = Vec::with_capacity(specs.len());
+    for (k, spec) in specs.iter().enumerate() {
+        let dir = by_index[k % count as usize].expect("every part is there");
+        let result = read_finished(dir, spec).with_context(|| {
+            format!(
+                "{} lacks trial {}; finish it with `trials --resume --out {}`",
+                dir.display(),
+                spec.stem(),
+                dir.display()
+            )
+        })?;
+        done.push(result);
+    }
+    let settings = RunSettings {
+        shard: None,
+        ..first.clone()
+    };
+    write_run_settings(&args.out, &settings)?;
+    for result in &done {
+        trials::write_trial_json(&args.out, result)
+            .with_context(|| format!("writing trial results to {}", args.out.display()))?;
+    }
+    write_tables(&args.out, &scenes, &settings, &done, &[])
 }
 
 /// The results folder and the suite to fly: from the flags, or from `run.json` on resume.
@@ -255,12 +427,7 @@ fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
         .out
         .clone()
         .unwrap_or_else(|| crate::timestamped_dir("results", "run"));
-    if out.exists() && std::fs::read_dir(&out)?.next().is_some() {
-        bail!(
-            "{}: results folder is not empty; choose another --out, or --resume to finish it",
-            out.display()
-        );
-    }
+    ensure_empty(&out)?;
     let mut policies = args.policies.clone();
     if policies.is_empty() {
         policies.extend(BUNDLED_POLICIES.map(String::from));
@@ -276,6 +443,8 @@ fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
             seed: args.seed,
             policies,
             renderer: args.renderer,
+            version: trials::code_version(),
+            shard: args.shard,
         },
     ))
 }

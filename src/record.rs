@@ -11,7 +11,7 @@ use crate::policy::Policy;
 use crate::policy::mixing::{Perturbations, Student};
 use crate::policy::recorder::{Recorder, Tape};
 use crate::scene::Scene;
-use crate::trials::{attach_pilot, run_episode, trial_app};
+use crate::trials::{Shard, attach_pilot, run_episode, trial_app};
 use crate::vocab::{Outcome, RendererKind};
 
 /// What to record.
@@ -24,13 +24,23 @@ pub struct RecordPlan<'a> {
     pub pilot_name: &'a str,
     /// Simulated seconds to record; the episode that crosses the mark is finished.
     pub seconds: f64,
-    /// Episode i uses layout seed and start seed `seed + i`.
+    /// Episode i uses layout seed and start seed `seed + i` (of a whole run; see `shard`).
     pub seed: u64,
+    /// The part of a sharded recording this is: its episode i has seed
+    /// `seed + i · count + index`, so the parts' layouts and starts are disjoint.
+    pub shard: Shard,
     /// Recovery perturbations.
     pub perturbations: Perturbations,
     /// Go on with the interrupted session in the output folder (see
     /// [`SessionWriter::reopen`]) instead of starting a new one.
     pub resume: bool,
+}
+
+impl RecordPlan<'_> {
+    /// The layout and start seed of this part's episode `i`.
+    pub fn episode_seed(&self, i: u64) -> u64 {
+        self.seed + i * self.shard.count as u64 + self.shard.index as u64
+    }
 }
 
 /// What a recording produced.
@@ -92,12 +102,14 @@ pub fn record_session(
             )));
         }
         let first = found.episodes.first().and_then(|e| e.summary.as_ref());
-        if let Some(first) = first.filter(|e| e.seed != plan.seed) {
+        if let Some(first) = first.filter(|e| e.seed != plan.episode_seed(0)) {
             return Err(RecordError::Mismatch(format!(
-                "{}: its first episode has seed {}, not --seed {}",
+                "{}: its first episode has seed {}, not {} (--seed {}, --shard {})",
                 path.display(),
                 first.seed,
-                plan.seed
+                plan.episode_seed(0),
+                plan.seed,
+                plan.shard
             )));
         }
         SessionWriter::reopen(out)?
@@ -113,7 +125,7 @@ pub fn record_session(
         seconds: done.iter().map(|e| e.time_s).sum(),
     };
     while summary.seconds < plan.seconds {
-        let seed = plan.seed + summary.episodes;
+        let seed = plan.episode_seed(summary.episodes);
         let layout = plan.scene.with_generator_seed(seed);
         let tape = Arc::new(Mutex::new(Tape {
             writer: Some(session.begin_episode()?),

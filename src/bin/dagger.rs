@@ -26,6 +26,7 @@ use kestrel::record::{RecordPlan, record_session};
 use kestrel::scene::Scene;
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
+use kestrel::trials::Shard;
 use kestrel::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// Train a student by DAgger: behaviour cloning, then rounds of student flights labelled by
@@ -263,6 +264,7 @@ fn record_round(
         pilot_name: &settings.teacher,
         seconds: settings.minutes * 60.0,
         seed: settings.seed + 100_000 * round as u64,
+        shard: Shard::WHOLE,
         perturbations: Perturbations {
             rate_hz: if round == 0 {
                 settings.perturb_rate

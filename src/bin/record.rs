@@ -14,6 +14,7 @@ use kestrel::record::{RecordPlan, record_session};
 use kestrel::scene::Scene;
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
+use kestrel::trials::Shard;
 use kestrel::vocab::Command;
 
 /// Record demonstrations headless, or report on a dataset.
@@ -50,6 +51,11 @@ struct Args {
     /// session equals an uninterrupted one.
     #[arg(long, requires = "out")]
     resume: bool,
+    /// Record part INDEX of COUNT (INDEX from 0) of a recording spread over machines: episode
+    /// i of this part has seed SEED + i·COUNT + INDEX, so the parts' layouts and starts are
+    /// disjoint; each part records --minutes. `train --data PART...` pools them.
+    #[arg(long, value_name = "INDEX/COUNT", default_value = "0/1")]
+    shard: Shard,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -70,6 +76,7 @@ fn main() -> anyhow::Result<()> {
         pilot_name: &args.policy,
         seconds: args.minutes * 60.0,
         seed: args.seed,
+        shard: args.shard,
         perturbations: Perturbations {
             rate_hz: args.perturb_rate,
             ..Perturbations::default()

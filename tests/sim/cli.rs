@@ -176,6 +176,7 @@ fn every_binary_answers_help_and_bench_names_a_bad_section() {
         ("train", env!("CARGO_BIN_EXE_train")),
         ("dagger", env!("CARGO_BIN_EXE_dagger")),
         ("bench", env!("CARGO_BIN_EXE_bench")),
+        ("fuzz", env!("CARGO_BIN_EXE_fuzz")),
     ] {
         let out = Command::new(exe).arg("--help").output().expect("runs");
         let help = String::from_utf8_lossy(&out.stdout);
@@ -184,6 +185,15 @@ fn every_binary_answers_help_and_bench_names_a_bad_section() {
             "{name} --help:\n{help}"
         );
     }
+    let out = Command::new(env!("CARGO_BIN_EXE_trials"))
+        .args(["merge", "--help"])
+        .output()
+        .expect("trials runs");
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        help.contains("Usage: trials merge --out <DIR> <PART>..."),
+        "{help}"
+    );
     let out = Command::new(env!("CARGO_BIN_EXE_bench"))
         .arg("frobnicate")
         .output()

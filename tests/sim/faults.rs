@@ -4,28 +4,19 @@
 //! resumed in `dataset.rs`.)
 
 use std::path::Path;
-use std::process::{Command as Process, Output};
+use std::process::Command as Process;
 use std::time::{Duration, Instant, SystemTime};
 
 use kestrel::dataset::Dataset;
 use kestrel::vocab::RendererKind;
 
-use crate::common::temp_dir;
+use crate::common::{ok, temp_dir};
 use crate::learn::synthetic_session;
 
 fn binary(path: &str) -> Process {
     let mut cmd = Process::new(path);
     cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
     cmd
-}
-
-fn ok(out: Output) -> Output {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 /// A delay in `0..limit`, different in every run (the property must hold at any point); it

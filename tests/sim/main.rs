@@ -19,3 +19,4 @@ mod play;
 mod policies;
 mod report;
 mod scene;
+mod shards;
