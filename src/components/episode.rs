@@ -71,6 +71,10 @@ pub struct Episode {
     /// Smallest clearance between the drone's body and any obstacle or wall so far, metres
     /// (negative means interpenetration).
     pub min_clearance: f32,
+    /// Clearance between the drone's body and the nearest obstacle or wall after the latest
+    /// physics step, metres.
+    #[serde(default = "unmeasured")]
+    pub clearance: f32,
     /// Where the drone was at every decision tick.
     pub trajectory: Vec<TrajectoryPoint>,
 }
@@ -82,9 +86,14 @@ impl Default for Episode {
             time_s: 0.0,
             farthest_x: f32::NEG_INFINITY,
             min_clearance: f32::INFINITY,
+            clearance: f32::INFINITY,
             trajectory: Vec::new(),
         }
     }
+}
+
+fn unmeasured() -> f32 {
+    f32::INFINITY
 }
 
 impl Episode {

@@ -52,6 +52,7 @@ pub fn judge_episode(
     for (drone, transform, mut velocity) in &mut drones {
         let position = transform.translation;
         let gap = clearance(&context, position, drone.radius);
+        episode.clearance = gap;
         episode.min_clearance = episode.min_clearance.min(gap);
         episode.farthest_x = episode.farthest_x.max(position.x);
         let outcome = if gap < FAILURE_CLEARANCE_M {

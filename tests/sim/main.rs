@@ -6,6 +6,7 @@ mod camera;
 mod causal;
 mod cli;
 mod dataset;
+mod env;
 mod episode;
 mod faults;
 mod heading;

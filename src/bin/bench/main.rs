@@ -2,7 +2,8 @@
 //! wall-clock second on one core (one trial at a time, single-threaded schedule), with and
 //! without the camera, and the CPU renderer's frame rate (`sim`); training samples per second
 //! and decision latency of each network, preset and kernel (`learn`); where a 3D-CNN
-//! training step goes (`profile`); trials per hour of the bundled policies (`policies`). No
+//! training step goes (`profile`); trials per hour of the bundled policies (`policies`); the
+//! Gymnasium-style step loop of `kestrel::env`, for the Python bindings to match (`env`). No
 //! argument runs `sim` and `learn`. Results go in BENCHMARKS.md.
 
 mod learn;
@@ -13,12 +14,13 @@ use std::time::Instant;
 
 use bevy::math::Vec3;
 use clap::{Parser, Subcommand};
+use kestrel::env::Env;
 use kestrel::render::CameraPose;
 use kestrel::render::cpu::CpuRenderer;
 use kestrel::scene::Scene;
 use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{self, TrialOptions, TrialResult};
-use kestrel::vocab::{HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
 /// Runs `specs` one after another; returns (simulated s, wall s).
 fn time_trials(specs: &[trials::TrialSpec], options: &TrialOptions) -> (f64, f64) {
@@ -77,6 +79,13 @@ enum Section {
     },
     /// Trials per hour of the bundled policies and the expert.
     Policies,
+    /// Steps per second of `kestrel::env` with the CPU camera on test_1, one environment and
+    /// a batch of 2 stepped together: the loop `bench/python_env.py` runs from Python.
+    Env {
+        /// Steps per environment to time.
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -87,6 +96,11 @@ fn main() -> anyhow::Result<()> {
         }
         Some(Section::Sim) => simulation()?,
         Some(Section::Policies) => policies()?,
+        Some(Section::Env { steps }) => {
+            for n in [1, 2] {
+                env_steps(n, steps)?;
+            }
+        }
         Some(Section::Learn {
             backends,
             cpu_only,
@@ -126,6 +140,71 @@ fn policies() -> anyhow::Result<()> {
             suite.len() as f64 * 3600.0 / wall
         );
     }
+    Ok(())
+}
+
+/// The actions both step loops fly, by step within the episode: mostly straight, with turns.
+const PATTERN: [Command; 12] = {
+    use Command::{Left, Right, Straight};
+    [
+        Straight, Straight, Straight, Straight, Straight, Straight, Straight, Straight, Left, Left,
+        Right, Right,
+    ]
+};
+
+/// `n` environments on test_1 stepped together for `steps` steps each, seeds 0, 1, 2, … in
+/// order of episodes begun. One environment is reset as soon as its episode ends (Gymnasium's
+/// `Env` loop); in a batch, an ended environment is reset in place of its next step
+/// (`VectorEnv`'s next-step autoreset).
+fn env_steps(n: usize, steps: usize) -> anyhow::Result<()> {
+    let scene = Scene::load("scenes/test_1.ron")?;
+    let mut envs: Vec<Env> = (0..n)
+        .map(|_| Env::new(scene.clone(), Some(RendererKind::Cpu)))
+        .collect();
+    let start = Instant::now();
+    kestrel::env::reset_all(&mut envs, &(0..n as u64).collect::<Vec<_>>())
+        .into_iter()
+        .collect::<Result<Vec<()>, _>>()?;
+    let mut next_seed = n as u64;
+    let mut in_episode = vec![0; n];
+    let mut ended = vec![false; n];
+    for _ in 0..steps {
+        let mut commands = Vec::with_capacity(n);
+        for i in 0..n {
+            if ended[i] {
+                envs[i].reset(next_seed)?;
+                next_seed += 1;
+                (ended[i], in_episode[i]) = (false, 0);
+                commands.push(None);
+            } else {
+                commands.push(Some(PATTERN[in_episode[i] % PATTERN.len()]));
+            }
+        }
+        for (i, step) in kestrel::env::step_all(&mut envs, &commands)
+            .into_iter()
+            .enumerate()
+        {
+            let Some(step) = step.transpose()? else {
+                continue;
+            };
+            in_episode[i] += 1;
+            if step.terminated || step.truncated {
+                if n == 1 {
+                    envs[i].reset(next_seed)?;
+                    next_seed += 1;
+                    in_episode[i] = 0;
+                } else {
+                    ended[i] = true;
+                }
+            }
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    println!(
+        "{:<48} {:>8.0} steps/s ({next_seed} episodes begun)",
+        format!("kestrel::env, CPU camera, test_1, {n} env(s)"),
+        (n * steps) as f64 / wall,
+    );
     Ok(())
 }
 

@@ -1,0 +1,354 @@
+"""kestrel from Python: the drone obstacle-avoidance simulator as a Gymnasium environment.
+
+- ``DroneEnv(scene=..., renderer="cpu", seed=...)``: one drone, one 15 Hz decision per step.
+- ``DroneVectorEnv(scenes, ...)``: N environments stepped together on N Rust threads.
+- ``policy("expert")``: a kestrel policy (scripted or learned) that acts in an environment.
+- ``read_dataset(path)``: a recorded session as numpy arrays.
+- ``trial(scene, policy, seed)``: one Rust trial, for comparison.
+
+The simulation, the camera and the policies are the Rust crate's own code (``kestrel._native``);
+an episode here flies exactly the trajectory a Rust trial flies for the same seed and commands.
+"""
+
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional, Sequence, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _native
+from ._native import DatasetFileError, SceneFileError
+
+__all__ = [
+    "ACTIONS",
+    "COLLISION_PENALTY",
+    "DatasetFileError",
+    "DroneEnv",
+    "DroneVectorEnv",
+    "Policy",
+    "Recording",
+    "SceneFileError",
+    "policies",
+    "policy",
+    "read_dataset",
+    "trial",
+]
+
+#: Action index -> command name (the dataset's label order).
+ACTIONS = ("left", "straight", "right")
+#: Reward lost on a collision, on top of the progress reward.
+COLLISION_PENALTY = 10.0
+HEIGHT, WIDTH, HISTORY = 120, 160, 15
+
+PathLike = Union[str, Path]
+
+
+def _observation_space(scene: dict, camera: bool, stack: bool) -> spaces.Dict:
+    # The drone cannot fly farther than its speed allows before the timeout.
+    reach = scene["speed"] * scene["timeout_s"]
+    half = scene["width"] / 2
+    pose = spaces.Box(
+        np.array([-reach, -half, -np.pi], dtype=np.float32),
+        np.array([scene["length"] + reach, half, np.pi], dtype=np.float32),
+        dtype=np.float32,
+    )
+    if not camera:
+        return spaces.Dict({"pose": pose})
+    shape = (HISTORY, HEIGHT, WIDTH) if stack else (HEIGHT, WIDTH)
+    return spaces.Dict({"frame": spaces.Box(0, 255, shape=shape, dtype=np.uint8), "pose": pose})
+
+
+def _info(tick: dict) -> dict:
+    return {
+        "outcome": tick["outcome"],
+        "time_s": tick["time_s"],
+        "clearance": tick["clearance"],
+        "min_clearance": tick["min_clearance"],
+        "farthest_x": tick["farthest_x"],
+    }
+
+
+class _Native:
+    """Observation building shared by the single and the vector environment."""
+
+    _envs: Any
+    _camera: bool
+    _stack: bool
+
+    def _observation(self, tick: dict, i: int) -> dict:
+        obs = {"pose": np.array([tick["x"], tick["z"], tick["heading"]], dtype=np.float32)}
+        if self._camera:
+            if self._stack:
+                buf = self._envs.frame_stack(i)
+                obs["frame"] = np.frombuffer(buf, dtype=np.uint8).reshape(HISTORY, HEIGHT, WIDTH)
+            else:
+                obs["frame"] = np.frombuffer(tick["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
+        return obs
+
+
+class DroneEnv(_Native, gym.Env):
+    """One drone flying one map, one step per 15 Hz decision.
+
+    Observation: a dict with ``"frame"``, the 120x160 uint8 camera image (with ``stack=True``
+    the last 15, oldest first, shape 15x120x160, padded with the oldest early on; absent with
+    ``renderer=None``), and ``"pose"``, float32 ``[x, z, heading]`` in metres and radians
+    (x along the map towards the goal, heading 0 facing the goal, positive to the left).
+
+    Action: ``Discrete(3)``, 0 = left, 1 = straight, 2 = right, each an incremental heading
+    change held until the next step (1/15 s of simulated time).
+
+    Reward: the progress along x since the previous step in metres, minus
+    ``COLLISION_PENALTY`` (10) on a collision. Flying the whole map earns about its length.
+
+    ``terminated`` on a collision (within 0.05 m of an obstacle or wall) or on crossing the
+    goal line; ``truncated`` when the scene's timeout runs out. ``info`` holds ``outcome``
+    (``None`` while flying, then ``"success"``, ``"collision"`` or ``"timeout"``),
+    ``time_s``, ``clearance`` (metres between the body and the nearest surface now),
+    ``min_clearance`` and ``farthest_x`` (the thesis's farthest point, metres).
+
+    ``reset(seed=s)`` starts the episode a Rust trial with seed ``s`` flies: the same start
+    jitter and, on a generator scene with ``fresh_layouts=True``, the layout ``record`` draws
+    for seed ``s`` (``fresh_layouts=False`` keeps the file's layout, as trials do).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
+
+    def __init__(
+        self,
+        scene: PathLike,
+        renderer: Optional[str] = "cpu",
+        seed: Optional[int] = None,
+        stack: bool = False,
+        fresh_layouts: bool = True,
+        render_mode: Optional[str] = None,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        if render_mode is not None and renderer is None:
+            raise ValueError("render_mode='rgb_array' needs a camera: renderer='cpu'")
+        self._envs = _native.Envs([str(scene)], renderer, fresh_layouts)
+        self._camera = renderer is not None
+        self._stack = stack
+        self._seed = seed
+        self._tick: Optional[dict] = None
+        self.render_mode = render_mode
+        self.scene = self._envs.scene(0)
+        self.action_space = spaces.Discrete(3)
+        self.observation_space = _observation_space(self.scene, self._camera, stack)
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        if seed is None and self._seed is not None:
+            seed, self._seed = self._seed, None
+        super().reset(seed=seed)
+        episode_seed = seed if seed is not None else int(self.np_random.integers(2**63))
+        self._tick = self._envs.reset_one(0, episode_seed)
+        return self._observation(self._tick, 0), _info(self._tick)
+
+    def step(self, action):
+        try:
+            a = operator.index(action)
+        except TypeError:
+            a = int(action) if self.action_space.contains(action) else -1
+        if not 0 <= a < 3:
+            raise ValueError(f"action must be 0 (left), 1 (straight) or 2 (right), not {action!r}")
+        ((tick, reward, terminated, truncated),) = self._envs.step([a])
+        self._tick = tick
+        return self._observation(tick, 0), float(reward), terminated, truncated, _info(tick)
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self._tick is None:
+            return None
+        gray = np.frombuffer(self._tick["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
+        return np.repeat(gray[:, :, None], 3, axis=2)
+
+
+class DroneVectorEnv(_Native, VectorEnv):
+    """N drones, each on its own map and simulation thread, stepped together.
+
+    Spaces, rewards and infos are ``DroneEnv``'s, batched. An environment whose episode ended
+    is reset by the next ``step`` (Gymnasium's next-step autoreset), with a seed drawn from
+    the vector environment's generator; its action in that step is ignored.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        scenes: Sequence[PathLike],
+        renderer: Optional[str] = "cpu",
+        stack: bool = False,
+        fresh_layouts: bool = True,
+    ):
+        self._envs = _native.Envs([str(s) for s in scenes], renderer, fresh_layouts)
+        self._camera = renderer is not None
+        self._stack = stack
+        self.num_envs = len(scenes)
+        self.single_action_space = spaces.Discrete(3)
+        self.scenes = [self._envs.scene(i) for i in range(self.num_envs)]
+        # One space for all: the widest map's bounds.
+        widest = {k: max(s[k] for s in self.scenes) for k in ("speed", "timeout_s", "width", "length")}
+        self.single_observation_space = _observation_space(widest, self._camera, stack)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._ended = [False] * self.num_envs
+
+    def _batch(self, ticks: Sequence[dict]):
+        n = self.num_envs
+        obs = {"pose": np.array([[t["x"], t["z"], t["heading"]] for t in ticks], dtype=np.float32)}
+        if self._camera:
+            if self._stack:
+                frames = np.empty((n, HISTORY, HEIGHT, WIDTH), dtype=np.uint8)
+                for i in range(n):
+                    frames[i] = np.frombuffer(self._envs.frame_stack(i), dtype=np.uint8).reshape(
+                        HISTORY, HEIGHT, WIDTH
+                    )
+            else:
+                frames = np.empty((n, HEIGHT, WIDTH), dtype=np.uint8)
+                for i, t in enumerate(ticks):
+                    frames[i] = np.frombuffer(t["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
+            obs["frame"] = frames
+        present = np.ones(n, dtype=bool)
+        infos: dict = {"outcome": np.array([t["outcome"] for t in ticks], dtype=object)}
+        for key in ("time_s", "clearance", "min_clearance", "farthest_x"):
+            infos[key] = np.array([t[key] for t in ticks], dtype=np.float64)
+        for key in list(infos):
+            infos["_" + key] = present.copy()
+        return obs, infos
+
+    def _draw_seed(self) -> int:
+        return int(self.np_random.integers(2**63))
+
+    def reset(self, *, seed: Union[int, Sequence[int], None] = None, options: Optional[dict] = None):
+        if isinstance(seed, int):
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
+            seeds = [seed + i for i in range(self.num_envs)]
+        elif seed is not None:
+            seeds = [int(s) for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
+        else:
+            seeds = [self._draw_seed() for _ in range(self.num_envs)]
+        self._ended = [False] * self.num_envs
+        self._ticks = self._envs.reset(seeds)
+        return self._batch(self._ticks)
+
+    def step(self, actions):
+        n = self.num_envs
+        flying = np.asarray(actions).tolist()
+        for i in range(n):
+            if self._ended[i]:
+                self._ticks[i] = self._envs.reset_one(i, self._draw_seed())
+                flying[i] = None
+        rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
+        for i, result in enumerate(self._envs.step(flying)):
+            if result is not None:
+                self._ticks[i], rewards[i], terminated[i], truncated[i] = result
+        self._ended = [a or b for a, b in zip(terminated, truncated)]
+        obs, infos = self._batch(self._ticks)
+        return obs, np.array(rewards), np.array(terminated), np.array(truncated), infos
+
+
+class Policy:
+    """A kestrel policy (``expert``, ``teacher``, ``straight``, ``3dcnn:RUN``, ...).
+
+    ``act(env)`` returns the action it chooses for the environment's current observation: the
+    same observation a Rust trial gives it, privileged geometry included for the scripted
+    experts. It keeps state between decisions (the teacher's memory, a network's frame
+    stream), so use one instance per environment, ask it once per step, and ``reset()`` it
+    when its environment resets.
+    """
+
+    def __init__(self, spec: str):
+        self._native = _native.Policy(spec)
+
+    @property
+    def spec(self) -> str:
+        return self._native.spec
+
+    def act(self, env: Union[DroneEnv, DroneVectorEnv], index: int = 0) -> int:
+        native = env.unwrapped if isinstance(env, gym.Env) else env
+        return native._envs.ask(index, self._native)
+
+    def reset(self) -> None:
+        self._native.reset()
+
+    def __repr__(self) -> str:
+        return f"kestrel.Policy({self.spec!r})"
+
+
+def policy(spec: str) -> Policy:
+    """The registered policy ``spec`` names (``NAME`` or ``NAME:ARG``, as ``--policy`` takes)."""
+    return Policy(spec)
+
+
+def policies() -> dict:
+    """Every registered policy name with its description."""
+    return dict(_native.policies())
+
+
+def trial(scene: PathLike, policy: str, seed: int, renderer: Optional[str] = "cpu") -> dict:
+    """One Rust trial (the ``trials`` binary's code): outcome, farthest_x, time_s, min_clearance."""
+    return _native.trial(str(scene), policy, seed, renderer)
+
+
+@dataclass
+class Recording:
+    """A recorded session, one row per frame over all readable episodes in recording order."""
+
+    frames: np.ndarray  #: (N, 120, 160) uint8 gray levels
+    labels: np.ndarray  #: (N,) int64, the pilot's command (0 left, 1 straight, 2 right)
+    executed: np.ndarray  #: (N,) int64, the command flown (differs during perturbations)
+    episode: np.ndarray  #: (N,) int64, index into ``episodes``
+    t: np.ndarray  #: (N,) float64 seconds since the episode began
+    x: np.ndarray  #: (N,) float32 metres along the map
+    z: np.ndarray  #: (N,) float32 metres across the map
+    heading: np.ndarray  #: (N,) float32 radians
+    flown_by: list  #: per frame: "pilot", "perturbation", "student", "takeover" or None
+    episodes: list  #: episode folder names
+    complete: np.ndarray  #: (episodes,) bool: the episode ended cleanly
+    problems: list  #: one message per episode that could not be read
+    scene: str
+    pilot: str
+    renderer: str
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+
+def read_dataset(path: PathLike) -> Recording:
+    """Reads a session folder written by ``record`` (DATASET.md) as numpy arrays."""
+    raw = _native.read_dataset(str(path))
+    eps = raw["episodes"]
+
+    def cat(key, dtype):
+        parts = [np.asarray(e[key], dtype=dtype) for e in eps]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
+    frames = [np.frombuffer(e["frames"], dtype=np.uint8).reshape(-1, HEIGHT, WIDTH) for e in eps]
+    return Recording(
+        frames=np.concatenate(frames) if frames else np.zeros((0, HEIGHT, WIDTH), np.uint8),
+        labels=cat("label", np.int64),
+        executed=cat("executed", np.int64),
+        episode=np.concatenate([np.full(len(e["label"]), i) for i, e in enumerate(eps)])
+        if eps
+        else np.zeros(0, np.int64),
+        t=cat("t", np.float64),
+        x=cat("x", np.float32),
+        z=cat("z", np.float32),
+        heading=cat("heading", np.float32),
+        flown_by=[f for e in eps for f in e["flown_by"]],
+        episodes=[e["name"] for e in eps],
+        complete=np.array([e["complete"] for e in eps], dtype=bool),
+        problems=list(raw["problems"]),
+        scene=raw["scene"],
+        pilot=raw["pilot"],
+        renderer=raw["renderer"],
+    )

@@ -1,0 +1,425 @@
+//! `kestrel._native`: the Rust half of the Python package. It wraps [`kestrel::env`] (episodes
+//! stepped one decision at a time, each on its own thread), the policy registry, the trial
+//! runner and the dataset reader; `kestrel/__init__.py` builds the Gymnasium classes on it.
+//!
+//! Every failure on user input becomes a Python exception whose message names the file and
+//! place (scene `file:line:column`); a panic on a simulation thread becomes a `RuntimeError`.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::intern;
+use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyDict};
+
+use kestrel::components::policy::PolicyRegistry;
+use kestrel::dataset::{Dataset, DatasetError, command_name};
+use kestrel::env::{Env, EnvError, Step, Tick};
+use kestrel::scene::{Scene, SceneError};
+use kestrel::systems::learned::with_learned_policies;
+use kestrel::systems::policy::policy_registry;
+use kestrel::trials::{TrialOptions, TrialSpec, run_trial};
+use kestrel::vocab::{Command, RendererKind};
+
+pyo3::create_exception!(
+    _native,
+    SceneFileError,
+    PyValueError,
+    "A scene file that does not parse or describes an impossible map; the message names file:line:column."
+);
+pyo3::create_exception!(
+    _native,
+    DatasetFileError,
+    PyValueError,
+    "A dataset folder that cannot be read; the message names the file and record."
+);
+
+fn scene_error(e: SceneError) -> PyErr {
+    match e {
+        SceneError::Io { .. } => PyFileNotFoundError::new_err(e.to_string()),
+        _ => SceneFileError::new_err(e.to_string()),
+    }
+}
+
+fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::Camera(_) => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+fn load_scene(path: &str) -> PyResult<Scene> {
+    Scene::load(path).map_err(scene_error)
+}
+
+fn renderer(name: Option<&str>) -> PyResult<Option<RendererKind>> {
+    match name {
+        None | Some("none") => Ok(None),
+        Some("cpu") => Ok(Some(RendererKind::Cpu)),
+        Some(other) => Err(PyValueError::new_err(format!(
+            "renderer must be \"cpu\" or None, not {other:?} (the GPU renderer needs the play build)"
+        ))),
+    }
+}
+
+fn command(action: i64) -> PyResult<Command> {
+    usize::try_from(action)
+        .ok()
+        .and_then(|i| Command::ALL.get(i).copied())
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "action must be 0 (left), 1 (straight) or 2 (right), not {action}"
+            ))
+        })
+}
+
+fn action(command: Command) -> usize {
+    Command::ALL
+        .iter()
+        .position(|c| *c == command)
+        .expect("ALL holds every command")
+}
+
+fn registry() -> PolicyRegistry {
+    policy_registry(&with_learned_policies)
+}
+
+fn tick_dict<'py>(py: Python<'py>, tick: &Tick) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item(intern!(py, "time_s"), tick.time_s)?;
+    d.set_item(intern!(py, "x"), tick.pose.x)?;
+    d.set_item(intern!(py, "z"), tick.pose.z)?;
+    d.set_item(intern!(py, "heading"), tick.pose.heading)?;
+    d.set_item(intern!(py, "yaw_rate"), tick.yaw_rate)?;
+    d.set_item(intern!(py, "frame"), PyByteArray::new(py, &tick.frame))?;
+    d.set_item(intern!(py, "clearance"), tick.clearance)?;
+    d.set_item(intern!(py, "min_clearance"), tick.min_clearance)?;
+    d.set_item(intern!(py, "farthest_x"), tick.farthest_x)?;
+    d.set_item(intern!(py, "outcome"), tick.outcome.map(|o| o.as_str()))?;
+    Ok(d)
+}
+
+/// N environments on one map each, stepped together on N simulation threads.
+#[pyclass(module = "kestrel._native")]
+struct Envs {
+    envs: Mutex<Vec<Env>>,
+}
+
+impl Envs {
+    fn with<T>(&self, f: impl FnOnce(&mut Vec<Env>) -> T) -> T {
+        f(&mut self.envs.lock().expect("no panic while locked"))
+    }
+
+    fn tick<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        self.with(|envs| {
+            let env = envs.get(i).ok_or_else(|| index_error(i, envs.len()))?;
+            tick_dict(py, env.tick().ok_or_else(|| env_error(EnvError::NotReset))?)
+        })
+    }
+}
+
+fn index_error(i: usize, n: usize) -> PyErr {
+    pyo3::exceptions::PyIndexError::new_err(format!("environment {i} of {n}"))
+}
+
+#[pymethods]
+impl Envs {
+    /// One environment per scene file; `renderer` is "cpu" or None (no camera);
+    /// `fresh_layouts` draws a new layout from a generator scene's seed at every reset.
+    #[new]
+    #[pyo3(signature = (scenes, renderer=Some("cpu"), fresh_layouts=true))]
+    fn new(scenes: Vec<String>, renderer: Option<&str>, fresh_layouts: bool) -> PyResult<Self> {
+        let kind = self::renderer(renderer)?;
+        let envs = scenes
+            .iter()
+            .map(|path| {
+                load_scene(path)
+                    .map(|scene| Env::new(scene, kind).with_fresh_layouts(fresh_layouts))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok(Self {
+            envs: Mutex::new(envs),
+        })
+    }
+
+    /// Number of environments.
+    fn __len__(&self) -> usize {
+        self.with(|envs| envs.len())
+    }
+
+    /// Name, length (m), width (m), timeout (s) and the drone's speed (m/s) of environment
+    /// i's map.
+    fn scene<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        self.with(|envs| {
+            let scene = envs
+                .get(i)
+                .ok_or_else(|| index_error(i, envs.len()))?
+                .scene();
+            let d = PyDict::new(py);
+            d.set_item("name", &scene.name)?;
+            d.set_item("length", scene.length)?;
+            d.set_item("width", scene.width)?;
+            d.set_item("timeout_s", scene.timeout_s)?;
+            d.set_item("speed", scene.drone.speed)?;
+            Ok(d)
+        })
+    }
+
+    /// Starts environment i's episode with `seed` (the trials' start-jitter seed) and returns
+    /// its first tick.
+    fn reset_one<'py>(&self, py: Python<'py>, i: usize, seed: u64) -> PyResult<Bound<'py, PyDict>> {
+        py.detach(|| {
+            self.with(|envs| {
+                let n = envs.len();
+                let env = envs.get_mut(i).ok_or_else(|| index_error(i, n))?;
+                env.reset(seed).map(|_| ()).map_err(env_error)
+            })
+        })?;
+        self.tick(py, i)
+    }
+
+    /// Resets every environment, environment i with `seeds[i]`, all at once.
+    fn reset<'py>(&self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let n = self.__len__();
+        if seeds.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} seeds for {n} environments",
+                seeds.len()
+            )));
+        }
+        py.detach(|| {
+            self.with(|envs| kestrel::env::reset_all(envs, &seeds))
+                .into_iter()
+                .collect::<Result<Vec<()>, _>>()
+                .map_err(env_error)
+        })?;
+        (0..n).map(|i| self.tick(py, i)).collect()
+    }
+
+    /// Flies `actions[i]` in environment i until its next decision tick, all at once; per
+    /// environment (tick, reward, terminated, truncated), or None where the action was None.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: Vec<Option<i64>>,
+    ) -> PyResult<Vec<Option<(Bound<'py, PyDict>, f32, bool, bool)>>> {
+        let n = self.__len__();
+        if actions.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} actions for {n} environments",
+                actions.len()
+            )));
+        }
+        let commands = actions
+            .into_iter()
+            .map(|a| a.map(command).transpose())
+            .collect::<PyResult<Vec<_>>>()?;
+        let steps = py.detach(|| {
+            self.with(|envs| kestrel::env::step_all(envs, &commands))
+                .into_iter()
+                .map(Option::transpose)
+                .collect::<Result<Vec<Option<Step>>, _>>()
+                .map_err(env_error)
+        })?;
+        steps
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.map(|s| Ok((self.tick(py, i)?, s.reward, s.terminated, s.truncated)))
+                    .transpose()
+            })
+            .collect()
+    }
+
+    /// Environment i's last 15 frames, oldest first, padded with the oldest early on:
+    /// 15 × 120 × 160 gray levels.
+    fn frame_stack<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyByteArray>> {
+        self.with(|envs| {
+            let env = envs.get(i).ok_or_else(|| index_error(i, envs.len()))?;
+            Ok(PyByteArray::new(py, &env.frame_stack()))
+        })
+    }
+
+    /// What `policy` would fly now in environment i, on the observation a trial gives it.
+    fn ask(&self, py: Python<'_>, i: usize, policy: &Policy) -> PyResult<usize> {
+        let mut slot = policy.policy.lock().expect("no panic while locked");
+        let taken = slot
+            .take()
+            .ok_or_else(|| PyRuntimeError::new_err("the policy is in use"))?;
+        let asked = py.detach(|| {
+            self.with(|envs| {
+                let n = envs.len();
+                let env = envs.get_mut(i).ok_or_else(|| index_error(i, n))?;
+                env.ask(taken).map_err(env_error)
+            })
+        });
+        match asked {
+            Ok((command, back)) => {
+                *slot = Some(back);
+                Ok(action(command))
+            }
+            Err(e) => {
+                *slot = Some(policy.build()?);
+                Err(e)
+            }
+        }
+    }
+}
+
+/// A policy from the registry (`expert`, `teacher`, `straight`, `3dcnn:RUN`, …), with the
+/// state it keeps between the decisions of one episode.
+#[pyclass(module = "kestrel._native")]
+struct Policy {
+    spec: String,
+    policy: Mutex<Option<Box<dyn kestrel::policy::Policy>>>,
+}
+
+impl Policy {
+    fn build(&self) -> PyResult<Box<dyn kestrel::policy::Policy>> {
+        registry()
+            .create(&self.spec)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+#[pymethods]
+impl Policy {
+    /// The policy `spec` names, as `--policy` takes it.
+    #[new]
+    fn new(spec: String) -> PyResult<Self> {
+        let policy = Self {
+            spec,
+            policy: Mutex::new(None),
+        };
+        *policy.policy.lock().expect("fresh") = Some(policy.build()?);
+        Ok(policy)
+    }
+
+    /// A fresh instance, for a new episode.
+    fn reset(&self) -> PyResult<()> {
+        *self.policy.lock().expect("no panic while locked") = Some(self.build()?);
+        Ok(())
+    }
+
+    /// `NAME[:ARG]` as given.
+    #[getter]
+    fn spec(&self) -> &str {
+        &self.spec
+    }
+}
+
+/// Every registered policy name with its description.
+#[pyfunction]
+fn policies() -> Vec<(String, String)> {
+    registry()
+        .entries()
+        .map(|(n, d)| (n.to_owned(), d.to_owned()))
+        .collect()
+}
+
+/// Runs one Rust trial: `policy` flies `scene` with start-jitter `seed`; its outcome,
+/// farthest point (m), duration (s), smallest clearance (m) and decisions taken.
+#[pyfunction]
+#[pyo3(signature = (scene, policy, seed, renderer=Some("cpu")))]
+fn trial<'py>(
+    py: Python<'py>,
+    scene: &str,
+    policy: &str,
+    seed: u64,
+    renderer: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let spec = TrialSpec {
+        scene: Arc::new(load_scene(scene)?),
+        trial: 0,
+        seed,
+        policy: policy.to_owned(),
+    };
+    let options = TrialOptions {
+        renderer: self::renderer(renderer)?,
+        dump_frames: None,
+    };
+    let result = py
+        .detach(|| run_trial(&spec, &options, &with_learned_policies))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    d.set_item("outcome", result.outcome.as_str())?;
+    d.set_item("farthest_x", result.farthest_x)?;
+    d.set_item("time_s", result.time_s)?;
+    d.set_item("min_clearance", result.min_clearance)?;
+    d.set_item("decisions", result.trajectory.len().saturating_sub(1))?;
+    Ok(d)
+}
+
+/// Reads a recorded session folder with the reader DATASET.md describes. Per readable
+/// episode: its name, whether it ended cleanly, its frames (bytes, 120 × 160 each) and one
+/// list per `labels.csv` column; and one message per unreadable episode.
+#[pyfunction]
+fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>> {
+    let dataset_error = |e: DatasetError| DatasetFileError::new_err(e.to_string());
+    let dataset = py
+        .detach(|| Dataset::open(Path::new(path)))
+        .map_err(dataset_error)?;
+    let d = PyDict::new(py);
+    let manifest = &dataset.manifest;
+    d.set_item("scene", &manifest.scene_name)?;
+    d.set_item("pilot", &manifest.pilot)?;
+    d.set_item("renderer", manifest.renderer.as_str())?;
+    let mut episodes = Vec::new();
+    for e in &dataset.episodes {
+        let frames = py.detach(|| e.frames()).map_err(dataset_error)?;
+        let ep = PyDict::new(py);
+        ep.set_item("name", &e.name)?;
+        ep.set_item("complete", e.is_complete())?;
+        ep.set_item("frames", PyByteArray::new(py, &frames))?;
+        let column = |f: &dyn Fn(&kestrel::dataset::Label) -> f64| -> Vec<f64> {
+            e.labels.iter().map(f).collect()
+        };
+        ep.set_item(
+            "index",
+            e.labels.iter().map(|l| l.index).collect::<Vec<_>>(),
+        )?;
+        ep.set_item("t", column(&|l| l.t))?;
+        ep.set_item(
+            "label",
+            e.labels.iter().map(|l| action(l.label)).collect::<Vec<_>>(),
+        )?;
+        ep.set_item(
+            "executed",
+            e.labels
+                .iter()
+                .map(|l| action(l.executed))
+                .collect::<Vec<_>>(),
+        )?;
+        ep.set_item("x", column(&|l| l.x as f64))?;
+        ep.set_item("z", column(&|l| l.z as f64))?;
+        ep.set_item("heading", column(&|l| l.heading as f64))?;
+        ep.set_item(
+            "flown_by",
+            e.labels
+                .iter()
+                .map(|l| l.flown_by.map(|f| f.as_str()))
+                .collect::<Vec<_>>(),
+        )?;
+        episodes.push(ep);
+    }
+    d.set_item("episodes", episodes)?;
+    d.set_item(
+        "problems",
+        dataset
+            .problems
+            .iter()
+            .map(|p| p.to_string())
+            .collect::<Vec<_>>(),
+    )?;
+    d.set_item("classes", Command::ALL.map(command_name).to_vec())?;
+    Ok(d)
+}
+
+/// The module.
+#[pymodule]
+mod _native {
+    #[pymodule_export]
+    use super::{DatasetFileError, Envs, Policy, SceneFileError, policies, read_dataset, trial};
+}

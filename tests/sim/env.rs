@@ -1,0 +1,134 @@
+//! `kestrel::env`, the loop the Python bindings drive: stepping from outside flies what a
+//! trial flies, batches equal single environments, and abandoned episodes let go.
+
+use std::sync::Arc;
+
+use kestrel::env::{Env, EnvError, step_all};
+use kestrel::policy::expert::Expert;
+use kestrel::trials::{TrialOptions, TrialSpec, run_trial};
+use kestrel::vocab::{Command, RendererKind};
+
+use crate::common::shipped;
+
+fn env(map: &str, renderer: Option<RendererKind>) -> Env {
+    Env::new(shipped(map), renderer)
+}
+
+#[test]
+fn the_expert_asked_each_step_flies_the_trial() {
+    for (map, seed) in [("test_2.ron", 3), ("test_4.ron", 8)] {
+        let mut env = env(map, Some(RendererKind::Cpu));
+        env.reset(seed).unwrap();
+        let mut expert: Box<dyn kestrel::policy::Policy> = Box::new(Expert::default());
+        let mut steps = 0;
+        loop {
+            let (command, back) = env.ask(expert).unwrap();
+            expert = back;
+            let step = env.step(command).unwrap();
+            steps += 1;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        let spec = TrialSpec {
+            scene: Arc::new(shipped(map)),
+            trial: 0,
+            seed,
+            policy: "expert".into(),
+        };
+        let options = TrialOptions {
+            renderer: Some(RendererKind::Cpu),
+            dump_frames: None,
+        };
+        let trial = run_trial(&spec, &options, &|_| {}).unwrap();
+        let end = env.tick().unwrap();
+        assert_eq!(end.outcome, Some(trial.outcome), "{map} seed {seed}");
+        assert_eq!(end.farthest_x, trial.farthest_x);
+        assert_eq!(end.time_s, trial.time_s);
+        assert_eq!(end.min_clearance, trial.min_clearance);
+        assert_eq!(steps, trial.trajectory.len() - 1, "one step per decision");
+        let last = trial.trajectory.last().unwrap();
+        assert_eq!((end.pose.x, end.pose.z), (last.x, last.z));
+        assert!(matches!(
+            env.step(Command::Straight),
+            Err(EnvError::Ended("success"))
+        ));
+    }
+}
+
+#[test]
+fn a_batch_steps_as_single_environments_do() {
+    let commands = [
+        Command::Straight,
+        Command::Left,
+        Command::Straight,
+        Command::Right,
+    ];
+    let mut batch = [
+        env("test_1.ron", Some(RendererKind::Cpu)),
+        env("test_3.ron", None),
+    ];
+    let mut single = [
+        env("test_1.ron", Some(RendererKind::Cpu)),
+        env("test_3.ron", None),
+    ];
+    for (i, e) in batch.iter_mut().enumerate() {
+        e.reset(i as u64 + 5).unwrap();
+    }
+    for (i, e) in single.iter_mut().enumerate() {
+        e.reset(i as u64 + 5).unwrap();
+    }
+    assert!(!batch[0].tick().unwrap().frame.is_empty());
+    assert!(
+        batch[1].tick().unwrap().frame.is_empty(),
+        "no camera, no frame"
+    );
+    let mut flying = [true, true];
+    for k in 0..2000 {
+        let wanted: Vec<Option<Command>> = flying
+            .iter()
+            .map(|&f| f.then_some(commands[k % commands.len()]))
+            .collect();
+        let steps = step_all(&mut batch, &wanted);
+        for i in 0..2 {
+            let Some(step) = &steps[i] else {
+                continue;
+            };
+            let step = step.as_ref().unwrap();
+            let alone = single[i].step(commands[k % commands.len()]).unwrap();
+            assert_eq!(*step, alone);
+            assert_eq!(batch[i].tick(), single[i].tick());
+            assert_eq!(batch[i].frame_stack(), single[i].frame_stack());
+            flying[i] = !(step.terminated || step.truncated);
+        }
+        if flying == [false, false] {
+            break;
+        }
+    }
+    assert_eq!(flying, [false, false], "both episodes ended");
+}
+
+#[test]
+fn resetting_or_dropping_mid_episode_lets_the_episode_go() {
+    let mut env = env("test_1.ron", Some(RendererKind::Cpu));
+    let first = env.reset(2).unwrap().clone();
+    for _ in 0..20 {
+        env.step(Command::Straight).unwrap();
+    }
+    // A reset abandons the running episode and starts the same one again.
+    assert_eq!(*env.reset(2).unwrap(), first);
+    let stack = env.frame_stack();
+    assert_eq!(stack.len(), 15 * 120 * 160);
+    assert_eq!(
+        &stack[..120 * 160],
+        &stack[14 * 120 * 160..],
+        "padded with the oldest frame"
+    );
+    env.step(Command::Straight).unwrap();
+    drop(env); // joins the simulation thread; a hang here fails the test by timeout
+    let mut fresh = Env::new(shipped("test_1.ron"), None);
+    assert!(matches!(
+        fresh.step(Command::Straight),
+        Err(EnvError::NotReset)
+    ));
+}
