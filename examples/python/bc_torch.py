@@ -1,7 +1,7 @@
 """Behaviour cloning in PyTorch on a kestrel dataset, flown in kestrel's DroneEnv.
 
 Trains the thesis's 3D-CNN (two 3x3x3 convolutions of 8, a 2x2x2 max-pool, two of 16, a
-2x2x2 max-pool, a linear layer on the latest time step; Adam, lr 0.005, batch 50,
+2x2x2 max-pool, a linear layer on the latest time step; Adam, batch 50, class-balanced
 cross-entropy) on 15-frame clips of a recorded session, then flies it on test_1..4 and prints
 the success rate and the mean farthest point per map in the format of the Rust report
 (`trials` writes the same tables to summary.md; trial i uses start seed i, as there).
@@ -11,7 +11,11 @@ the success rate and the mean farthest point per map in the format of the Rust r
     python examples/python/bc_torch.py --data data/teacher
 
 Frames are shrunk by --downsample (default 4: 40x30, as the Rust `cpu` preset; 1 is the
-thesis's 160x120, about 20x slower to train). Run from the repository root.
+thesis's 160x120, about 20x slower to train). The defaults are the `cpu` preset's: 1500
+iterations at lr 0.001 (at the thesis's 0.005 the loss stayed at chance, 1.10, over the first
+200 iterations on 40x30 frames, as burn's did; --lr 0.005 --downsample 1 --iterations 5000
+is the thesis's Table 2).
+Run from the repository root.
 """
 
 import argparse
@@ -141,7 +145,7 @@ def main():
     parser.add_argument("--data", required=True, help="a session folder written by `record`")
     parser.add_argument("--iterations", type=int, default=1500)
     parser.add_argument("--batch", type=int, default=50)
-    parser.add_argument("--lr", type=float, default=0.005)
+    parser.add_argument("--lr", type=float, default=0.001)
     parser.add_argument("--downsample", type=int, default=4, choices=[1, 2, 4, 8])
     parser.add_argument("--trials", type=int, default=10, help="trials per test map")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's choice)")
