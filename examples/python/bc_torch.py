@@ -19,7 +19,6 @@ Run from the repository root.
 """
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -94,13 +93,11 @@ def train(args) -> Thesis3d:
 
 
 def fly(model: Thesis3d, args) -> list:
-    """Per map: (map name, outcomes, farthest points) over --trials trials."""
+    """(policy, map, outcome, farthest point) of --trials trials on each test map."""
     model.eval()
-    rows = []
+    results = []
     for i in range(1, 5):
-        scene = Path("scenes") / f"test_{i}.ron"
-        env = kestrel.DroneEnv(scene, renderer="cpu", stack=True)
-        outcomes, farthest = [], []
+        env = kestrel.DroneEnv(Path("scenes") / f"test_{i}.ron", renderer="cpu", stack=True)
         for trial in range(args.trials):
             obs, info = env.reset(seed=trial)
             while True:
@@ -110,34 +107,8 @@ def fly(model: Thesis3d, args) -> list:
                 obs, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
                     break
-            outcomes.append(info["outcome"])
-            farthest.append(info["farthest_x"])
-        rows.append((env.scene["name"], outcomes, farthest))
-    return rows
-
-
-def wilson(successes: int, n: int):
-    z, p = 1.959964, successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(centre - half, 0.0), min(centre + half, 1.0)
-
-
-def report(label: str, rows: list) -> str:
-    maps = [name for name, _, _ in rows]
-    head = f"| policy | {' | '.join(maps)} |\n|---|{'---:|' * len(maps)}\n"
-    cells = []
-    for _, outcomes, _ in rows:
-        s, n = outcomes.count("success"), len(outcomes)
-        lo, hi = wilson(s, n)
-        cells.append(f"{100 * s / n:.0f}% ({s}/{n}) [{100 * lo:.0f}–{100 * hi:.0f}]")
-    far = [f"{np.mean(f):.2f}" for _, _, f in rows]
-    return (
-        "Success rate (thesis Table 7): successes / trials [95% Wilson interval]\n\n"
-        + head + f"| {label} | {' | '.join(cells)} |\n\n"
-        + "Mean farthest point along x, m (thesis Table 8)\n\n"
-        + head + f"| {label} | {' | '.join(far)} |\n"
-    )
+            results.append(("3dcnn (PyTorch)", env.scene["name"], info["outcome"], info["farthest_x"]))
+    return results
 
 
 def main():
@@ -156,7 +127,7 @@ def main():
         torch.set_num_threads(args.threads)
     model = train(args)
     print()
-    print(report("3dcnn (PyTorch)", fly(model, args)))
+    print(kestrel.summary(fly(model, args)))
 
 
 if __name__ == "__main__":

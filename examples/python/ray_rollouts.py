@@ -10,7 +10,6 @@ model folders at the same path. Run from the repository root.
 """
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -39,13 +38,6 @@ class Pilot:
                 return {"map": env.scene["name"], "seed": seed, "steps": steps, **info}
 
 
-def wilson(successes: int, n: int):
-    z, p = 1.959964, successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(centre - half, 0.0), min(centre + half, 1.0)
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", default="expert", help="NAME[:ARG], as trials --policy")
@@ -63,19 +55,7 @@ def main():
     futures = [pilots[k % len(pilots)].fly.remote(m, s) for k, (m, s) in enumerate(jobs)]
     results = ray.get(futures)
     wall = time.perf_counter() - start
-    maps = list(dict.fromkeys(r["map"] for r in results))
-    cells, far = [], []
-    for m in maps:
-        rs = [r for r in results if r["map"] == m]
-        s = sum(r["outcome"] == "success" for r in rs)
-        lo, hi = wilson(s, len(rs))
-        cells.append(f"{100 * s / len(rs):.0f}% ({s}/{len(rs)}) [{100 * lo:.0f}–{100 * hi:.0f}]")
-        far.append(f"{sum(r['farthest_x'] for r in rs) / len(rs):.2f}")
-    head = f"| policy | {' | '.join(maps)} |\n|---|{'---:|' * len(maps)}"
-    print("Success rate (thesis Table 7): successes / trials [95% Wilson interval]\n")
-    print(f"{head}\n| {args.policy} | {' | '.join(cells)} |\n")
-    print("Mean farthest point along x, m (thesis Table 8)\n")
-    print(f"{head}\n| {args.policy} | {' | '.join(far)} |\n")
+    print(kestrel.summary([(args.policy, r["map"], r["outcome"], r["farthest_x"]) for r in results]))
     steps = sum(r["steps"] for r in results)
     print(f"{len(results)} episodes, {steps} steps in {wall:.1f} s on {args.workers} workers "
           f"({steps / wall:.0f} steps/s)")

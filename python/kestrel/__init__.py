@@ -4,7 +4,8 @@
 - ``DroneVectorEnv(scenes, ...)``: N environments stepped together on N Rust threads.
 - ``policy("expert")``: a kestrel policy (scripted or learned) that acts in an environment.
 - ``read_dataset(path)``: a recorded session as numpy arrays.
-- ``trial(scene, policy, seed)``: one Rust trial, for comparison.
+- ``trial(scene, policy, seed)``: one Rust trial, for comparison; ``summary(results)``: the
+  Rust report's tables.
 
 The simulation, the camera and the policies are the Rust crate's own code (``kestrel._native``);
 an episode here flies exactly the trajectory a Rust trial flies for the same seed and commands.
@@ -38,6 +39,7 @@ __all__ = [
     "policies",
     "policy",
     "read_dataset",
+    "summary",
     "trial",
 ]
 
@@ -297,6 +299,12 @@ def policies() -> dict:
 def trial(scene: PathLike, policy: str, seed: int, renderer: Optional[str] = "cpu") -> dict:
     """One Rust trial (the ``trials`` binary's code): outcome, farthest_x, time_s, min_clearance."""
     return _native.trial(str(scene), policy, seed, renderer)
+
+
+def summary(results: Sequence[tuple]) -> str:
+    """The Rust report's tables (thesis Tables 7 and 8, as in summary.md) for finished
+    episodes, each ``(policy, map, outcome, farthest_x)``."""
+    return _native.summary([(str(p), str(m), str(o), float(f)) for p, m, o, f in results])
 
 
 @dataclass

@@ -19,8 +19,8 @@ use kestrel::env::{Env, EnvError, Step, Tick};
 use kestrel::scene::{Scene, SceneError};
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
-use kestrel::trials::{TrialOptions, TrialSpec, run_trial};
-use kestrel::vocab::{Command, RendererKind};
+use kestrel::trials::{Summary, TrialOptions, TrialResult, TrialSpec, run_trial};
+use kestrel::vocab::{Command, Outcome, RendererKind};
 
 pyo3::create_exception!(
     _native,
@@ -352,6 +352,38 @@ fn trial<'py>(
     Ok(d)
 }
 
+/// The Rust report's success and farthest-point tables (summary.md) for finished episodes,
+/// each `(policy, map, outcome, farthest_x)`, rows and columns in first-seen order.
+#[pyfunction]
+fn summary(results: Vec<(String, String, String, f32)>) -> PyResult<String> {
+    let results = results
+        .into_iter()
+        .map(|(policy, map, outcome, farthest_x)| {
+            let outcome = [Outcome::Success, Outcome::Collision, Outcome::Timeout]
+                .into_iter()
+                .find(|o| o.as_str() == outcome)
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "outcome must be success, collision or timeout, not {outcome:?}"
+                    ))
+                })?;
+            Ok(TrialResult {
+                map,
+                trial: 0,
+                seed: 0,
+                policy,
+                renderer: None,
+                outcome,
+                farthest_x,
+                time_s: 0.0,
+                min_clearance: 0.0,
+                trajectory: Vec::new(),
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(Summary::new(&results).to_markdown())
+}
+
 /// Reads a recorded session folder with the reader DATASET.md describes. Per readable
 /// episode: its name, whether it ended cleanly, its frames (bytes, 120 × 160 each) and one
 /// list per `labels.csv` column; and one message per unreadable episode.
@@ -421,5 +453,7 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
 #[pymodule]
 mod _native {
     #[pymodule_export]
-    use super::{DatasetFileError, Envs, Policy, SceneFileError, policies, read_dataset, trial};
+    use super::{
+        DatasetFileError, Envs, Policy, SceneFileError, policies, read_dataset, summary, trial,
+    };
 }

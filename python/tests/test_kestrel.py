@@ -219,3 +219,15 @@ def test_gymnasium_registration_free_use():
     for _ in range(5):
         *_, truncated, _ = env.step(1)
     assert truncated
+
+
+def test_summary_prints_the_rust_report_tables():
+    text = kestrel.summary(
+        [("net", "test_1", "success", 24.0), ("net", "test_1", "collision", 10.0),
+         ("net", "test_2", "timeout", 5.5)]
+    )
+    assert text.startswith("Success rate (thesis Table 7)")
+    assert "| net | 50% (1/2) [9–91] | 0% (0/1) [0–79] |" in text
+    assert "| net | 17.00 | 5.50 |" in text
+    with pytest.raises(ValueError, match="outcome"):
+        kestrel.summary([("net", "test_1", "crashed", 1.0)])
