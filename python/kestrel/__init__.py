@@ -1,6 +1,7 @@
 """kestrel from Python: the drone obstacle-avoidance simulator as a Gymnasium environment.
 
-- ``DroneEnv(scene=..., renderer="cpu", seed=...)``: one drone, one 15 Hz decision per step.
+- ``DroneEnv(scene=..., renderer="cpu", seed=...)``: one drone, one 15 Hz decision per step;
+  also ``gymnasium.make("kestrel/Drone-v0", scene=...)``.
 - ``DroneVectorEnv(scenes, ...)``: N environments stepped together on N Rust threads.
 - ``policy("expert")``: a kestrel policy (scripted or learned) that acts in an environment.
 - ``read_dataset(path)``: a recorded session as numpy arrays.
@@ -284,6 +285,10 @@ class Policy:
 
     def __repr__(self) -> str:
         return f"kestrel.Policy({self.spec!r})"
+
+
+# `gymnasium.make("kestrel/Drone-v0", scene=...)` builds a DroneEnv (with Gymnasium's wrappers).
+gym.register(id="kestrel/Drone-v0", entry_point="kestrel:DroneEnv")
 
 
 def policy(spec: str) -> Policy:

@@ -38,10 +38,12 @@ def fly(env, seed, actions):
 
 
 def test_check_env_passes():
-    env = kestrel.DroneEnv(TEST_1, renderer="cpu")
-    check_env(env, skip_render_check=True)
+    env = kestrel.DroneEnv(TEST_1, renderer="cpu", render_mode="rgb_array")
+    check_env(env)
+    env.reset(seed=0)
+    assert env.render().shape == (120, 160, 3)
     stacked = kestrel.DroneEnv(TEST_1, renderer="cpu", stack=True)
-    check_env(stacked, skip_render_check=True)
+    check_env(stacked)
     obs, _ = stacked.reset(seed=3)
     assert obs["frame"].shape == (15, 120, 160)
     # Early in an episode the stack repeats its oldest (the only) frame.
@@ -213,12 +215,16 @@ def test_bad_scenes_raise_python_exceptions_naming_file_and_line(tmp_path):
     assert isinstance(env.step(1)[1], float)
 
 
-def test_gymnasium_registration_free_use():
-    env = gym.wrappers.TimeLimit(kestrel.DroneEnv(TEST_1, renderer=None), max_episode_steps=5)
+def test_gymnasium_make_builds_the_env_with_its_wrappers():
+    env = gym.make("kestrel/Drone-v0", scene=str(TEST_1), renderer=None, max_episode_steps=5)
+    assert isinstance(env.unwrapped, kestrel.DroneEnv)
     env.reset(seed=0)
     for _ in range(5):
         *_, truncated, _ = env.step(1)
     assert truncated
+    expert = kestrel.policy("expert")
+    env.reset(seed=0)
+    assert expert.act(env) in (0, 1, 2), "policies act through wrappers"
 
 
 def test_summary_prints_the_rust_report_tables():

@@ -132,3 +132,25 @@ fn resetting_or_dropping_mid_episode_lets_the_episode_go() {
         Err(EnvError::NotReset)
     ));
 }
+
+#[test]
+fn a_panic_in_the_simulation_is_an_error_not_a_crash() {
+    use bevy::prelude::*;
+    use kestrel::components::episode::SimClock;
+    fn fail_at_one_second(clock: Res<SimClock>) {
+        assert!(clock.step < 60, "a user system failed at one second");
+    }
+    let mut env = env("test_1.ron", None).with_extension(Arc::new(|app: &mut App| {
+        app.add_systems(FixedUpdate, fail_at_one_second);
+    }));
+    env.reset(0).unwrap();
+    let error = (0..30)
+        .find_map(|_| env.step(Command::Straight).err())
+        .expect("the system panics within 30 decisions");
+    assert!(
+        matches!(&error, EnvError::Panicked(m) if m.contains("failed at one second")),
+        "{error}"
+    );
+    // The environment stays usable: a reset starts over (and meets the panic again later).
+    assert!(env.reset(0).is_ok());
+}
