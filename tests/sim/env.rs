@@ -135,7 +135,7 @@ fn resetting_or_dropping_mid_episode_lets_the_episode_go() {
 
 #[test]
 fn a_panic_in_the_simulation_is_an_error_not_a_crash() {
-    use bevy::prelude::*;
+    use bevy::prelude::{App, FixedUpdate, Res};
     use kestrel::components::episode::SimClock;
     fn fail_at_one_second(clock: Res<SimClock>) {
         assert!(clock.step < 60, "a user system failed at one second");
