@@ -38,11 +38,12 @@ def fly(env, seed, actions):
 
 
 def test_check_env_passes():
-    env = kestrel.DroneEnv(TEST_1, renderer="cpu", render_mode="rgb_array")
+    # Made through the registry, so that check_env can also try every render mode.
+    env = gym.make("kestrel/Drone-v0", scene=str(TEST_1), render_mode="rgb_array").unwrapped
     check_env(env)
     env.reset(seed=0)
     assert env.render().shape == (120, 160, 3)
-    stacked = kestrel.DroneEnv(TEST_1, renderer="cpu", stack=True)
+    stacked = gym.make("kestrel/Drone-v0", scene=str(TEST_1), stack=True).unwrapped
     check_env(stacked)
     obs, _ = stacked.reset(seed=3)
     assert obs["frame"].shape == (15, 120, 160)
