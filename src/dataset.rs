@@ -467,10 +467,7 @@ impl Dataset {
     pub fn class_counts(&self) -> [usize; 3] {
         let mut counts = [0; 3];
         for label in self.episodes.iter().flat_map(|e| &e.labels) {
-            counts[Command::ALL
-                .iter()
-                .position(|c| *c == label.label)
-                .expect("ALL holds every command")] += 1;
+            counts[label.label.index()] += 1;
         }
         counts
     }
@@ -482,10 +479,7 @@ pub fn label_runs(episodes: &[EpisodeData]) -> [Vec<usize>; 3] {
     let mut runs: [Vec<usize>; 3] = Default::default();
     for episode in episodes {
         for run in episode.labels.chunk_by(|a, b| a.label == b.label) {
-            let class = Command::ALL
-                .iter()
-                .position(|c| *c == run[0].label)
-                .expect("ALL holds every command");
+            let class = run[0].label.index();
             runs[class].push(run.len());
         }
     }
@@ -495,10 +489,7 @@ pub fn label_runs(episodes: &[EpisodeData]) -> [Vec<usize>; 3] {
 /// One-hot vector of a label, in [`Command::ALL`] order.
 pub fn one_hot(command: Command) -> [f32; 3] {
     let mut v = [0.0; 3];
-    v[Command::ALL
-        .iter()
-        .position(|c| *c == command)
-        .expect("ALL holds every command")] = 1.0;
+    v[command.index()] = 1.0;
     v
 }
 

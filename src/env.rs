@@ -7,21 +7,24 @@
 //! trajectory it flies when a Rust policy chooses it. [`step_all`] steps many environments at
 //! once, each on its own thread.
 
-use std::collections::VecDeque;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
+use bevy::ecs::system::RunSystemOnce;
 use bevy::prelude::*;
 
 use crate::SimSystems;
 use crate::components::camera::{CameraConfig, DroneCamera, Frames};
 use crate::components::drone::{Drone, heading};
-use crate::components::episode::Episode;
+use crate::components::episode::{Episode, SimClock};
+use crate::learn::data::clip_frames;
 use crate::policy::{CameraSpec, Observation, Policy, Pose};
 use crate::scene::Scene;
 use crate::trials::{AppExtension, attach_pilot, trial_app};
-use crate::vocab::{Command, HEIGHT, HISTORY_LEN, Outcome, RendererKind, WIDTH};
+use crate::vocab::{
+    Command, Frame, FrameHistory, HEIGHT, HISTORY_LEN, Outcome, RendererKind, WIDTH,
+};
 
 /// Reward lost on a collision, on top of the progress reward (metres-equivalent).
 pub const COLLISION_PENALTY: f32 = 10.0;
@@ -35,9 +38,9 @@ pub struct Tick {
     pub pose: Pose,
     /// Yaw rate, radians per second (positive = turning left).
     pub yaw_rate: f32,
-    /// The camera's latest frame, [`WIDTH`] × [`HEIGHT`] gray levels row-major, top row
-    /// first; empty when the drone has no camera. At the end of an episode: the last frame.
-    pub frame: Vec<u8>,
+    /// The camera's latest frame; `None` when the drone has no camera. At the end of an
+    /// episode: the last frame.
+    pub frame: Option<Frame>,
     /// Distance between the drone's body and the nearest obstacle or wall now, metres.
     pub clearance: f32,
     /// Smallest clearance so far, metres.
@@ -85,7 +88,7 @@ pub struct Env {
     fresh_layouts: bool,
     sim: Option<Sim>,
     tick: Option<Tick>,
-    frames: VecDeque<Vec<u8>>,
+    frames: FrameHistory,
 }
 
 impl Env {
@@ -98,7 +101,7 @@ impl Env {
             fresh_layouts: false,
             sim: None,
             tick: None,
-            frames: VecDeque::new(),
+            frames: FrameHistory::new(),
         }
     }
 
@@ -155,18 +158,13 @@ impl Env {
     /// `HISTORY_LEN × HEIGHT × WIDTH` gray levels; early in an episode the oldest frame is
     /// repeated in front, as the learned policies pad their clips. Empty without a camera.
     pub fn frame_stack(&self) -> Vec<u8> {
-        let Some(oldest) = self.frames.front() else {
+        let held: Vec<&Frame> = self.frames.frames().collect();
+        if held.is_empty() {
             return Vec::new();
-        };
-        let pad = HISTORY_LEN - self.frames.len();
-        let mut stack = Vec::with_capacity(HISTORY_LEN * oldest.len());
-        for _ in 0..pad {
-            stack.extend_from_slice(oldest);
         }
-        for frame in &self.frames {
-            stack.extend_from_slice(frame);
-        }
-        stack
+        clip_frames(held.len() - 1, HISTORY_LEN)
+            .flat_map(|i| held[i].pixels.iter().copied())
+            .collect()
     }
 
     /// Asks `policy` what it would fly now, on the very observation a trial would give it
@@ -186,7 +184,7 @@ impl Env {
     fn begin_reset(&mut self, seed: u64) {
         self.sim = None;
         self.tick = None;
-        self.frames.clear();
+        self.frames = FrameHistory::new();
         let scene = if self.fresh_layouts && self.scene.generator.is_some() {
             Arc::new(self.scene.with_generator_seed(seed))
         } else {
@@ -230,11 +228,8 @@ impl Env {
             terminated: matches!(tick.outcome, Some(Outcome::Collision | Outcome::Success)),
             truncated: tick.outcome == Some(Outcome::Timeout),
         };
-        if !tick.frame.is_empty() && tick.outcome.is_none() {
-            if self.frames.len() == HISTORY_LEN {
-                self.frames.pop_front();
-            }
-            self.frames.push_back(tick.frame.clone());
+        if let Some(frame) = tick.frame.as_ref().filter(|_| tick.outcome.is_none()) {
+            self.frames.push(frame.clone());
         }
         if tick.outcome.is_some() {
             self.sim = None;
@@ -378,50 +373,56 @@ fn fly(
         app.update();
     }
     if !running(&app) {
-        let world = app.world_mut();
-        let tick = snapshot(world).expect("a trial app has one drone");
+        let tick = app
+            .world_mut()
+            .run_system_once(
+                |episode: Res<Episode>, scene: Res<Scene>, drones: Drones, cameras: Cameras| {
+                    snapshot(&episode, &scene, &drones, &cameras)
+                },
+            )
+            .expect("the snapshot's resources exist")
+            .expect("a trial app has one drone");
         let _ = replies.send(Reply::Tick(tick));
     }
 }
 
+/// The drones and their cameras, as [`snapshot`] reads them.
+type Drones<'w, 's> = Query<'w, 's, (Entity, &'static Drone, &'static Transform)>;
+type Cameras<'w, 's> = Query<'w, 's, (&'static ChildOf, &'static Frames), With<DroneCamera>>;
+
 /// On decision ticks, after the camera: the tick the pilot hands over.
-fn take_tick(world: &mut World) {
-    if !world
-        .resource::<crate::components::episode::SimClock>()
-        .is_decision_tick()
-    {
-        return;
+fn take_tick(
+    clock: Res<SimClock>,
+    pending: Res<Pending>,
+    episode: Res<Episode>,
+    scene: Res<Scene>,
+    drones: Drones,
+    cameras: Cameras,
+) {
+    if clock.is_decision_tick() {
+        *pending.0.lock().expect("not poisoned") = snapshot(&episode, &scene, &drones, &cameras);
     }
-    let tick = snapshot(world);
-    *world.resource::<Pending>().0.lock().expect("not poisoned") = tick;
 }
 
-fn snapshot(world: &mut World) -> Option<Tick> {
-    let (entity, yaw_rate, transform) = world
-        .query::<(Entity, &Drone, &Transform)>()
-        .iter(world)
-        .next()
-        .map(|(e, d, t)| (e, d.yaw_rate, *t))?;
-    let frame = world
-        .query_filtered::<(&ChildOf, &Frames), With<DroneCamera>>()
-        .iter(world)
+/// The episode's state now; `None` without a drone.
+fn snapshot(episode: &Episode, scene: &Scene, drones: &Drones, cameras: &Cameras) -> Option<Tick> {
+    let (entity, drone, transform) = drones.iter().next()?;
+    let frame = cameras
+        .iter()
         .find(|(parent, _)| parent.parent() == entity)
-        .and_then(|(_, frames)| frames.latest().map(|f| f.pixels.clone()))
-        .unwrap_or_default();
-    let episode = world.resource::<Episode>();
-    let length = world.resource::<Scene>().length;
+        .and_then(|(_, frames)| frames.latest().cloned());
     Some(Tick {
         time_s: episode.time_s,
         pose: Pose {
             x: transform.translation.x,
             z: transform.translation.z,
-            heading: heading(&transform),
+            heading: heading(transform),
         },
-        yaw_rate,
+        yaw_rate: drone.yaw_rate,
         frame,
         clearance: episode.clearance,
         min_clearance: episode.min_clearance,
-        farthest_x: episode.farthest_x.clamp(0.0, length),
+        farthest_x: episode.farthest_x.clamp(0.0, scene.length),
         outcome: episode.outcome,
     })
 }

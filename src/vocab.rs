@@ -29,6 +29,15 @@ impl Command {
     /// All commands in label order (left, straight, right), as datasets one-hot them.
     pub const ALL: [Command; 3] = [Command::Left, Command::Straight, Command::Right];
 
+    /// Its class index: its position in [`Command::ALL`] (0 left, 1 straight, 2 right).
+    pub fn index(self) -> usize {
+        match self {
+            Command::Left => 0,
+            Command::Straight => 1,
+            Command::Right => 2,
+        }
+    }
+
     /// +1 for Left, 0 for Straight, −1 for Right: the sign of the yaw rate it asks for.
     pub fn yaw_sign(self) -> f32 {
         match self {
@@ -225,5 +234,17 @@ impl FrameHistory {
     /// True before the first capture.
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_commands_index_is_its_place_in_all() {
+        for (i, command) in Command::ALL.into_iter().enumerate() {
+            assert_eq!(command.index(), i, "{command:?}");
+        }
     }
 }

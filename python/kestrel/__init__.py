@@ -68,14 +68,12 @@ def _observation_space(scene: dict, camera: bool, stack: bool) -> spaces.Dict:
     return spaces.Dict({"frame": spaces.Box(0, 255, shape=shape, dtype=np.uint8), "pose": pose})
 
 
+#: What ``info`` holds, per step.
+_INFO_KEYS = ("outcome", "time_s", "clearance", "min_clearance", "farthest_x")
+
+
 def _info(tick: dict) -> dict:
-    return {
-        "outcome": tick["outcome"],
-        "time_s": tick["time_s"],
-        "clearance": tick["clearance"],
-        "min_clearance": tick["min_clearance"],
-        "farthest_x": tick["farthest_x"],
-    }
+    return {key: tick[key] for key in _INFO_KEYS}
 
 
 class _Native:
@@ -218,10 +216,10 @@ class DroneVectorEnv(_Native, VectorEnv):
                     frames[i] = np.frombuffer(t["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
             obs["frame"] = frames
         present = np.ones(n, dtype=bool)
-        infos: dict = {"outcome": np.array([t["outcome"] for t in ticks], dtype=object)}
-        for key in ("time_s", "clearance", "min_clearance", "farthest_x"):
-            infos[key] = np.array([t[key] for t in ticks], dtype=np.float64)
-        for key in list(infos):
+        infos: dict = {}
+        for key in _INFO_KEYS:
+            dtype = object if key == "outcome" else np.float64
+            infos[key] = np.array([t[key] for t in ticks], dtype=dtype)
             infos["_" + key] = present.copy()
         return obs, infos
 

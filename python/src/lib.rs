@@ -74,13 +74,6 @@ fn command(action: i64) -> PyResult<Command> {
         })
 }
 
-fn action(command: Command) -> usize {
-    Command::ALL
-        .iter()
-        .position(|c| *c == command)
-        .expect("ALL holds every command")
-}
-
 fn registry() -> PolicyRegistry {
     policy_registry(&with_learned_policies)
 }
@@ -92,7 +85,10 @@ fn tick_dict<'py>(py: Python<'py>, tick: &Tick) -> PyResult<Bound<'py, PyDict>> 
     d.set_item(intern!(py, "z"), tick.pose.z)?;
     d.set_item(intern!(py, "heading"), tick.pose.heading)?;
     d.set_item(intern!(py, "yaw_rate"), tick.yaw_rate)?;
-    d.set_item(intern!(py, "frame"), PyByteArray::new(py, &tick.frame))?;
+    d.set_item(
+        intern!(py, "frame"),
+        PyByteArray::new(py, tick.frame.as_ref().map_or(&[][..], |f| &f.pixels)),
+    )?;
     d.set_item(intern!(py, "clearance"), tick.clearance)?;
     d.set_item(intern!(py, "min_clearance"), tick.min_clearance)?;
     d.set_item(intern!(py, "farthest_x"), tick.farthest_x)?;
@@ -258,7 +254,7 @@ impl Envs {
         match asked {
             Ok((command, back)) => {
                 *slot = Some(back);
-                Ok(action(command))
+                Ok(command.index())
             }
             Err(e) => {
                 *slot = Some(policy.build()?);
@@ -415,13 +411,13 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
         ep.set_item("t", column(&|l| l.t))?;
         ep.set_item(
             "label",
-            e.labels.iter().map(|l| action(l.label)).collect::<Vec<_>>(),
+            e.labels.iter().map(|l| l.label.index()).collect::<Vec<_>>(),
         )?;
         ep.set_item(
             "executed",
             e.labels
                 .iter()
-                .map(|l| action(l.executed))
+                .map(|l| l.executed.index())
                 .collect::<Vec<_>>(),
         )?;
         ep.set_item("x", column(&|l| l.x as f64))?;

@@ -19,14 +19,14 @@ use serde::{Deserialize, Serialize};
 
 use super::model::ModelConfig;
 use crate::dataset::{self, DatasetError};
-use crate::vocab::{Command, RendererKind};
+use crate::vocab::RendererKind;
 
 /// One episode's frames, shrunk to the network's input size, and its labels.
 #[derive(Debug, Clone)]
 pub struct EpisodeFrames {
     /// Gray levels, `labels.len()` frames of `width × height`, row-major.
     pub frames: Vec<u8>,
-    /// Class index per frame, in [`Command::ALL`] order.
+    /// Class index per frame, in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub labels: Vec<u8>,
 }
 
@@ -119,7 +119,11 @@ impl Recordings {
                 };
                 rec.episodes.push(EpisodeFrames {
                     frames: shrink(&frames, m.width, m.height, downsample),
-                    labels: episode.labels.iter().map(|l| class_of(l.label)).collect(),
+                    labels: episode
+                        .labels
+                        .iter()
+                        .map(|l| l.label.index() as u8)
+                        .collect(),
                 });
             }
         }
@@ -205,13 +209,6 @@ pub enum SplitMode {
     Frame,
 }
 
-fn class_of(command: Command) -> u8 {
-    Command::ALL
-        .iter()
-        .position(|c| *c == command)
-        .expect("ALL holds every command") as u8
-}
-
 /// Box-average `frames` (whole frames of `width × height`) by an integer factor.
 pub fn shrink(frames: &[u8], width: usize, height: usize, factor: usize) -> Vec<u8> {
     if factor == 1 {
@@ -250,7 +247,7 @@ pub fn clip_frames(end: usize, frames_used: usize) -> impl Iterator<Item = usize
 pub struct Clip {
     /// `frames_used` frames of `width × height` gray levels, oldest first.
     pub frames: Vec<u8>,
-    /// Class index in [`Command::ALL`] order.
+    /// Class index in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub label: usize,
     /// Index of the episode in [`Recordings::episodes`].
     pub episode: usize,
@@ -275,7 +272,7 @@ impl ClipDataset {
         e
     }
 
-    /// Clips per class, in [`Command::ALL`] order.
+    /// Clips per class, in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub fn class_counts(&self) -> [usize; 3] {
         let mut counts = [0; 3];
         for &(e, f) in &self.items {
@@ -345,8 +342,8 @@ impl ClipDataset {
         Window { frames, labels }
     }
 
-    /// Item indices of each class, in [`Command::ALL`] order: what class-balanced sampling
-    /// draws from.
+    /// Item indices of each class, in [`Command::ALL`](crate::vocab::Command::ALL) order:
+    /// what class-balanced sampling draws from.
     pub fn class_indices(&self) -> [Vec<usize>; 3] {
         let mut out: [Vec<usize>; 3] = Default::default();
         for (i, &(e, f)) in self.items.iter().enumerate() {

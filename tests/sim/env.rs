@@ -78,9 +78,9 @@ fn a_batch_steps_as_single_environments_do() {
     for (i, e) in single.iter_mut().enumerate() {
         e.reset(i as u64 + 5).unwrap();
     }
-    assert!(!batch[0].tick().unwrap().frame.is_empty());
+    assert!(batch[0].tick().unwrap().frame.is_some());
     assert!(
-        batch[1].tick().unwrap().frame.is_empty(),
+        batch[1].tick().unwrap().frame.is_none(),
         "no camera, no frame"
     );
     let mut flying = [true, true];
