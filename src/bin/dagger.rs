@@ -148,6 +148,7 @@ impl Settings {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    kestrel::learn::keep_freed_memory();
     let settings = settings(&args)?;
     let scene = Scene::load(&settings.scene)?;
     policy_registry(&with_learned_policies).create(&settings.teacher)?;

@@ -25,9 +25,10 @@ use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 /// Runs `specs` one after another; returns (simulated s, wall s).
 fn time_trials(specs: &[trials::TrialSpec], options: &TrialOptions) -> (f64, f64) {
     let start = Instant::now();
-    let results: Vec<TrialResult> = trials::run_trials(specs, 1, options, &|_| {}, |_, _| {})
+    let extend = kestrel::systems::learned::with_learned_policies;
+    let results: Vec<TrialResult> = trials::run_trials(specs, 1, options, &extend, |_, _| {})
         .into_iter()
-        .map(|r| r.expect("built-in policies build"))
+        .map(|r| r.expect("the bundled policies build"))
         .collect();
     let wall = start.elapsed().as_secs_f64();
     (results.iter().map(|r| r.time_s).sum(), wall)
@@ -89,7 +90,9 @@ enum Section {
 }
 
 fn main() -> anyhow::Result<()> {
-    match Args::parse().section {
+    let args = Args::parse();
+    kestrel::learn::keep_freed_memory();
+    match args.section {
         None => {
             simulation()?;
             learn::learning(burn::prelude::Device::default(), false, false, None);

@@ -8,7 +8,7 @@
 use burn::backend::{Flex, TensorMetadata, tensor::FloatTensor};
 use rayon::prelude::*;
 
-use super::Shared;
+use super::{Shared, dot};
 
 /// Values per im2col matrix: 1 MB keeps it in a core's L2 cache (measured fastest here).
 const CHUNK: usize = 1 << 18;
@@ -165,30 +165,53 @@ impl Geometry {
     }
 
     /// The im2col matrix `[(hi − lo) · rows_per_tap, cols]` of a chunk of one sample `x`.
+    ///
+    /// Each of its rows, for one frame, is the input frame shifted by the tap: one contiguous
+    /// copy, then zeros where the shift crossed an edge. Every value is written, so the buffer
+    /// is not cleared first.
     fn im2col(&self, x: &[f32], c: Chunk, col: &mut Vec<f32>) {
         let (h, w) = (self.h as isize, self.w as isize);
         let cols = c.cols(self.w);
-        col.clear();
-        col.resize((c.hi - c.lo) * self.rows_per_tap() * cols, 0.0);
+        let len = (c.hi - c.lo) * self.rows_per_tap() * cols;
+        if col.len() < len {
+            col.resize(len, 0.0);
+        }
+        col.truncate(len);
+        let band = c.rows * self.w;
+        let (y0, y1) = (c.y0 as isize, (c.y0 + c.rows) as isize);
         let mut row = 0;
         for kt in c.lo..c.hi {
             for ci in 0..self.ci {
                 for kh in 0..self.kh {
+                    // Output row y reads input row y + dy; rows ya..yb have one.
+                    let dy = kh as isize - (self.kh / 2) as isize;
+                    let ya = y0.max(-dy).min(y1);
+                    let yb = y1.min(h - dy).max(ya);
                     for kw in 0..self.kw {
                         let shift = kw as isize - (self.kw / 2) as isize;
-                        let lo = (-shift).clamp(0, w) as usize;
-                        let hi = (w - shift).clamp(lo as isize, w) as usize;
                         for j in 0..c.n {
                             let frame = ci * self.t + c.t0 + j + kt * self.d - self.pad_t;
-                            for y in c.y0..c.y0 + c.rows {
-                                let sy = y as isize + kh as isize - (self.kh / 2) as isize;
-                                if !(0..h).contains(&sy) || lo >= hi {
-                                    continue;
+                            let src = &x[frame * self.hw()..(frame + 1) * self.hw()];
+                            let dst = &mut col[row * cols + j * band..][..band];
+                            let (qa, qb) = (((ya - y0) * w) as usize, ((yb - y0) * w) as usize);
+                            dst[..qa].fill(0.0);
+                            dst[qb..].fill(0.0);
+                            // dst[q] = src[q + off] wherever that is inside the frame.
+                            let off = (y0 + dy) * w + shift;
+                            let from = (qa as isize).max(-off);
+                            let to = (qb as isize).min(h * w - off);
+                            if from < to {
+                                dst[from as usize..to as usize].copy_from_slice(
+                                    &src[(from + off) as usize..(to + off) as usize],
+                                );
+                            }
+                            let edge = shift.unsigned_abs().min(self.w);
+                            for r in dst[qa..qb].chunks_exact_mut(self.w).filter(|_| edge > 0) {
+                                if shift < 0 {
+                                    r[..edge].fill(0.0);
+                                } else {
+                                    r[self.w - edge..].fill(0.0);
                                 }
-                                let src = (frame * self.h + sy as usize) * self.w;
-                                let from = (src as isize + lo as isize + shift) as usize;
-                                let dst = row * cols + (j * c.rows + y - c.y0) * self.w;
-                                col[dst + lo..dst + hi].copy_from_slice(&x[from..from + hi - lo]);
                             }
                         }
                         row += 1;
@@ -306,37 +329,25 @@ impl Geometry {
         let chunks = self.chunks();
         let per_sample: Vec<Vec<f32>> = (0..self.b)
             .into_par_iter()
-            .map(|b| {
+            .map_init(Vec::new, |col, b| {
                 let mut dw = vec![0.0f32; self.co * k];
-                let mut col = Vec::new();
                 for &c in &chunks {
                     let cols = c.cols(self.w);
-                    self.im2col(&x[b * sample..(b + 1) * sample], c, &mut col);
+                    self.im2col(&x[b * sample..(b + 1) * sample], c, col);
                     let dy = dy[(b * self.co * self.to + c.t0) * hw + c.y0 * self.w..].as_ptr();
                     // SAFETY: dw is [co, k] with this chunk's taps at columns lo..hi; dy's
                     // rows hold `cols` values at stride to·hw inside the output gradient;
                     // col is [(hi − lo) · rows_per_tap, cols].
                     unsafe {
-                        gemm::gemm(
+                        dot::accumulate(
+                            dy,
+                            self.to * hw,
                             self.co,
+                            col.as_ptr(),
                             (c.hi - c.lo) * self.rows_per_tap(),
                             cols,
                             dw.as_mut_ptr().add(c.lo * self.rows_per_tap()),
-                            1,
-                            k as isize,
-                            true,
-                            dy,
-                            1,
-                            (self.to * hw) as isize,
-                            col.as_ptr(),
-                            cols as isize,
-                            1,
-                            1.0,
-                            1.0,
-                            false,
-                            false,
-                            false,
-                            gemm::Parallelism::None,
+                            k,
                         );
                     }
                 }

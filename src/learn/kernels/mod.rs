@@ -5,11 +5,12 @@
 //! burn-flex 0.22 has no convolution backward of its own. Autodiff falls back to burn's
 //! generic transposed convolution for the input gradient and to a convolution with the output
 //! gradient as its kernel for the weight gradient, and those dominate a training step
-//! (BENCHMARKS.md, "Where a training step goes"). Here the weight gradient is `Σ dY · colᵀ`
-//! over im2col matrices, and the input gradient is the same forward convolution of the output
-//! gradient (padded in time) with the weight flipped and its channels swapped, all on the
-//! `gemm` crate that flex itself uses. The pool keeps the index of each maximum, so its
-//! backward pass is one scatter.
+//! (BENCHMARKS.md, "Where a training step goes"). Here the forward pass is one `gemm` product
+//! (the crate flex itself uses) per im2col matrix; the input gradient is the same forward
+//! convolution of the output gradient (padded in time) with the weight flipped and its
+//! channels swapped; the weight gradient is `Σ dY · colᵀ` over the same im2col matrices, by
+//! register-blocked dot products where the CPU has AVX-512 (`dot`). The pool keeps the index
+//! of each maximum, so its backward pass is one scatter.
 //!
 //! The convolution covers exactly what the causal 3D-CNN uses: stride 1, no groups, a bias, no
 //! temporal padding (`valid` in time, with a temporal dilation) and `same` padding in height
@@ -18,6 +19,7 @@
 //! give the same results (tests check within 1e-4).
 
 mod conv;
+mod dot;
 mod pool;
 
 use std::cell::Cell;
