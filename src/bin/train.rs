@@ -31,8 +31,8 @@ struct Args {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (minutes on 2 cores);
-    /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (the 3D-CNN in about 50 min on 2 cores with --sequence 25). Both:
-    /// Adam, batch 50, cross-entropy.
+    /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (the 3D-CNN in about 50 min
+    /// on 2 cores with --sequence 25). Both: Adam, batch 50, cross-entropy.
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
     preset: Preset,
     /// Override the preset's iteration count.

@@ -167,16 +167,13 @@ impl Geometry {
     /// The im2col matrix `[(hi − lo) · rows_per_tap, cols]` of a chunk of one sample `x`.
     ///
     /// Each of its rows, for one frame, is the input frame shifted by the tap: one contiguous
-    /// copy, then zeros where the shift crossed an edge. Every value is written, so the buffer
-    /// is not cleared first.
+    /// copy, then zeros where the shift crossed an edge. Every value is written, so a buffer
+    /// left from an earlier chunk is not cleared first (`resize` only fills what it adds).
     fn im2col(&self, x: &[f32], c: Chunk, col: &mut Vec<f32>) {
         let (h, w) = (self.h as isize, self.w as isize);
         let cols = c.cols(self.w);
         let len = (c.hi - c.lo) * self.rows_per_tap() * cols;
-        if col.len() < len {
-            col.resize(len, 0.0);
-        }
-        col.truncate(len);
+        col.resize(len, 0.0);
         let band = c.rows * self.w;
         let (y0, y1) = (c.y0 as isize, (c.y0 + c.rows) as isize);
         let mut row = 0;
@@ -206,11 +203,13 @@ impl Geometry {
                                 );
                             }
                             let edge = shift.unsigned_abs().min(self.w);
-                            for r in dst[qa..qb].chunks_exact_mut(self.w).filter(|_| edge > 0) {
-                                if shift < 0 {
-                                    r[..edge].fill(0.0);
-                                } else {
-                                    r[self.w - edge..].fill(0.0);
+                            if edge > 0 {
+                                for r in dst[qa..qb].chunks_exact_mut(self.w) {
+                                    if shift < 0 {
+                                        r[..edge].fill(0.0);
+                                    } else {
+                                        r[self.w - edge..].fill(0.0);
+                                    }
                                 }
                             }
                         }
@@ -339,16 +338,16 @@ impl Geometry {
                     // rows hold `cols` values at stride to·hw inside the output gradient;
                     // col is [(hi − lo) · rows_per_tap, cols].
                     unsafe {
-                        dot::accumulate(
+                        dot::accumulate(dot::Products {
                             dy,
-                            self.to * hw,
-                            self.co,
-                            col.as_ptr(),
-                            (c.hi - c.lo) * self.rows_per_tap(),
+                            ld: self.to * hw,
+                            co: self.co,
+                            col: col.as_ptr(),
+                            rows: (c.hi - c.lo) * self.rows_per_tap(),
                             cols,
-                            dw.as_mut_ptr().add(c.lo * self.rows_per_tap()),
-                            k,
-                        );
+                            dw: dw.as_mut_ptr().add(c.lo * self.rows_per_tap()),
+                            ldw: k,
+                        });
                     }
                 }
                 dw

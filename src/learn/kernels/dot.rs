@@ -8,31 +8,45 @@
 //! the products go through `gemm`. Each sum runs in a fixed order, so results do not depend on
 //! threads.
 
-/// One chunk's products: `dw[c · ldw + r] += Σ_p dy[c · ld + p] · col[r · cols + p]` for
-/// `c < co`, `r < rows`, `p < cols`.
+/// One chunk's products, `dw[c · ldw + r] += Σ_p dy[c · ld + p] · col[r · cols + p]` for
+/// `c < co`, `r < rows`, `p < cols`: where the three buffers are and how they are laid out.
+///
+/// Whoever builds one promises that `dy` holds `co` rows of `cols` values at stride `ld`,
+/// `col` holds `rows × cols` values, and `dw` holds `co` rows of `rows` values at stride
+/// `ldw`, not overlapping the others.
+#[derive(Clone, Copy)]
+pub(super) struct Products {
+    /// The output gradient's first value of the chunk.
+    pub dy: *const f32,
+    /// Values from one channel's row of `dy` to the next.
+    pub ld: usize,
+    /// Output channels.
+    pub co: usize,
+    /// The im2col matrix, rows of `cols` values.
+    pub col: *const f32,
+    /// Rows of `col` (weights per channel that this chunk reaches).
+    pub rows: usize,
+    /// Pixels per row of `dy` and `col`.
+    pub cols: usize,
+    /// The weight gradient's first value for this chunk's taps.
+    pub dw: *mut f32,
+    /// Values from one channel's row of `dw` to the next.
+    pub ldw: usize,
+}
+
+/// Adds the products `p` describes to its `dw`.
 ///
 /// # Safety
-/// `dy` holds `co` rows of `cols` values at stride `ld`, `col` holds `rows × cols` values,
-/// and `dw` holds `co` rows of `rows` values at stride `ldw`, not overlapping the others.
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn accumulate(
-    dy: *const f32,
-    ld: usize,
-    co: usize,
-    col: *const f32,
-    rows: usize,
-    cols: usize,
-    dw: *mut f32,
-    ldw: usize,
-) {
+/// The buffers are as [`Products`] says.
+pub(super) unsafe fn accumulate(p: Products) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU has AVX-512; the buffers are as the caller promised.
-        unsafe { avx512::accumulate(dy, ld, co, col, rows, cols, dw, ldw) };
+        unsafe { avx512::accumulate(p) };
         return;
     }
     // SAFETY: as the caller promised.
-    unsafe { with_gemm(dy, ld, co, col, rows, cols, dw, ldw) }
+    unsafe { with_gemm(p) }
 }
 
 /// [`accumulate`] through `gemm`: dst `[co, rows]` at row stride `ldw`, lhs `dy` `[co, cols]`
@@ -40,32 +54,22 @@ pub(super) unsafe fn accumulate(
 ///
 /// # Safety
 /// As for [`accumulate`].
-#[allow(clippy::too_many_arguments)]
-unsafe fn with_gemm(
-    dy: *const f32,
-    ld: usize,
-    co: usize,
-    col: *const f32,
-    rows: usize,
-    cols: usize,
-    dw: *mut f32,
-    ldw: usize,
-) {
+unsafe fn with_gemm(p: Products) {
     // SAFETY: the strides describe the caller's buffers.
     unsafe {
         gemm::gemm(
-            co,
-            rows,
-            cols,
-            dw,
+            p.co,
+            p.rows,
+            p.cols,
+            p.dw,
             1,
-            ldw as isize,
+            p.ldw as isize,
             true,
-            dy,
+            p.dy,
             1,
-            ld as isize,
-            col,
-            cols as isize,
+            p.ld as isize,
+            p.col,
+            p.cols as isize,
             1,
             1.0,
             1.0,
@@ -86,17 +90,17 @@ mod avx512 {
 
     /// See [`super::accumulate`]; needs AVX-512F.
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn accumulate(
-        dy: *const f32,
-        ld: usize,
-        co: usize,
-        col: *const f32,
-        rows: usize,
-        cols: usize,
-        dw: *mut f32,
-        ldw: usize,
-    ) {
+    pub(super) unsafe fn accumulate(p: super::Products) {
+        let super::Products {
+            dy,
+            ld,
+            co,
+            col,
+            rows,
+            cols,
+            dw,
+            ldw,
+        } = p;
         let mut c = 0;
         while c < co {
             let take = if co - c >= 4 { 4 } else { 1 };
@@ -187,13 +191,22 @@ mod tests {
             }
             let run = |simd: bool| {
                 let mut dw = start.clone();
-                let args = (dy.as_ptr(), col.as_ptr(), dw.as_mut_ptr());
-                // SAFETY: the buffers have the sizes and strides the kernel is told.
+                let p = Products {
+                    dy: dy.as_ptr(),
+                    ld,
+                    co,
+                    col: col.as_ptr(),
+                    rows,
+                    cols,
+                    dw: dw.as_mut_ptr(),
+                    ldw,
+                };
+                // SAFETY: the buffers have the sizes and strides `p` gives.
                 unsafe {
                     match simd {
                         #[cfg(target_arch = "x86_64")]
-                        true => avx512::accumulate(args.0, ld, co, args.1, rows, cols, args.2, ldw),
-                        _ => with_gemm(args.0, ld, co, args.1, rows, cols, args.2, ldw),
+                        true => avx512::accumulate(p),
+                        _ => with_gemm(p),
                     }
                 }
                 dw
