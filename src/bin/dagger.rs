@@ -91,6 +91,10 @@ struct Args {
     /// on single clips.
     #[arg(long, value_name = "N", default_value_t = 0)]
     sequence: usize,
+    /// Round 0's student (when trained here) decides from the frames alone, without the
+    /// heading (see `train --no-heading`); later rounds keep what round 0's network reads.
+    #[arg(long)]
+    no_heading: bool,
     /// Test maps flown after each round.
     #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
         "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
@@ -122,6 +126,9 @@ struct Settings {
     /// Sequence training's window (0: clips); runs saved before it read as 0.
     #[serde(default)]
     sequence: usize,
+    /// Whether round 0's network reads the heading; runs saved before it read as false.
+    #[serde(default)]
+    heading: bool,
 }
 
 impl Settings {
@@ -212,6 +219,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         bc_data: args.bc_data.clone(),
         bc_model: args.bc_model.clone(),
         sequence: args.sequence,
+        heading: !args.no_heading,
     };
     if let Some(model) = &settings.bc_model {
         LearnedPolicy::load(model, model_kind)?;
@@ -346,7 +354,8 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
             )
             .with_downsample(settings.preset.downsample())
             .with_fc_input(kestrel::learn::FcInput::All)
-            .with_temporal(kestrel::learn::Temporal::Causal);
+            .with_temporal(kestrel::learn::Temporal::Causal)
+            .with_heading(settings.heading);
             (model, settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);

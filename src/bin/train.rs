@@ -72,6 +72,12 @@ struct Args {
     /// --sequence and streaming flight; `same` is the thesis's padded network.
     #[arg(long, value_enum, default_value_t = Temporal::Causal)]
     temporal: Temporal,
+    /// Decide from the frames alone. By default the decision also reads the drone's heading
+    /// relative to the goal direction (a compass reading): the teacher steers back towards
+    /// the goal, which few frames show, and the heading lifts closed-loop success
+    /// (BENCHMARKS.md).
+    #[arg(long)]
+    no_heading: bool,
     /// Sequence training (causal 3D-CNN): windows of N consecutive clips, one forward pass
     /// each, ⌈batch/N⌉ windows per batch, class-weighted loss. 0 (default) trains on clips.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -105,7 +111,8 @@ fn main() -> anyhow::Result<()> {
         let model = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
             .with_downsample(args.downsample.unwrap_or(args.preset.downsample()))
             .with_fc_input(args.fc_input)
-            .with_temporal(args.temporal);
+            .with_temporal(args.temporal)
+            .with_heading(!args.no_heading);
         let config = TrainConfig::new(
             model,
             args.preset,

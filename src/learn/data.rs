@@ -17,7 +17,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::model::ModelConfig;
+use super::model::{HEADING_FEATURES, ModelConfig, heading_features};
 use crate::dataset::{self, DatasetError};
 use crate::vocab::RendererKind;
 
@@ -28,6 +28,8 @@ pub struct EpisodeFrames {
     pub frames: Vec<u8>,
     /// Class index per frame, in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub labels: Vec<u8>,
+    /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
+    pub headings: Vec<f32>,
 }
 
 /// Every readable episode of one or more recording sessions, in memory.
@@ -124,6 +126,7 @@ impl Recordings {
                         .iter()
                         .map(|l| l.label.index() as u8)
                         .collect(),
+                    headings: episode.labels.iter().map(|l| l.heading).collect(),
                 });
             }
         }
@@ -249,6 +252,8 @@ pub struct Clip {
     pub frames: Vec<u8>,
     /// Class index in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub label: usize,
+    /// The drone's heading at the labelled frame, radians.
+    pub heading: f32,
     /// Index of the episode in [`Recordings::episodes`].
     pub episode: usize,
     /// Frame index of the labelled (newest) frame in its episode.
@@ -293,6 +298,7 @@ impl ClipDataset {
         Clip {
             frames,
             label: episode.labels[end as usize] as usize,
+            heading: episode.headings[end as usize],
             episode: e as usize,
             end: end as usize,
         }
@@ -308,6 +314,8 @@ pub struct Window {
     /// The label of the clip ending at each of the last `steps` frames; `None` for a clip
     /// that would end before the episode's first frame (it is not trained on).
     pub labels: Vec<Option<usize>>,
+    /// The heading at the end of each of those clips, radians (the first frame's before it).
+    pub headings: Vec<f32>,
 }
 
 impl Window {
@@ -316,6 +324,7 @@ impl Window {
         Window {
             frames: mirror_frames(&self.frames, width),
             labels: self.labels.iter().map(|l| l.map(mirror_label)).collect(),
+            headings: self.headings.iter().map(|h| -h).collect(),
         }
     }
 }
@@ -339,7 +348,14 @@ impl ClipDataset {
                 (f >= 0).then(|| episode.labels[f as usize] as usize)
             })
             .collect();
-        Window { frames, labels }
+        let headings = (0..steps as isize)
+            .map(|s| episode.headings[(first + s).max(0) as usize])
+            .collect();
+        Window {
+            frames,
+            labels,
+            headings,
+        }
     }
 
     /// Item indices of each class, in [`Command::ALL`](crate::vocab::Command::ALL) order:
@@ -398,12 +414,13 @@ pub fn mirror_label(label: usize) -> usize {
 
 impl Clip {
     /// The clip seen in a mirror: every frame flipped left to right, left and right labels
-    /// swapped. The scenes' geometry and the camera are symmetric across the heading, so a
+    /// swapped, the heading negated. The scenes' geometry and the camera are symmetric across the heading, so a
     /// mirrored clip is a clip the pilot could have flown.
     pub fn mirrored(&self, width: usize) -> Clip {
         Clip {
             frames: mirror_frames(&self.frames, width),
             label: mirror_label(self.label),
+            heading: -self.heading,
             episode: self.episode,
             end: self.end,
         }
@@ -427,6 +444,8 @@ pub struct ClipBatch {
     pub frames: Tensor<4>,
     /// `[batch]` class indices.
     pub targets: Tensor<1, Int>,
+    /// `[batch, HEADING_FEATURES]`: [`heading_features`] of each clip's heading.
+    pub headings: Tensor<2>,
 }
 
 /// Stacks clips into a [`ClipBatch`].
@@ -460,6 +479,15 @@ impl ClipBatcher {
             device,
         )
     }
+
+    /// Headings, radians, as the network's heading input: `[n, HEADING_FEATURES]`.
+    pub fn headings(&self, headings: &[f32], device: &Device) -> Tensor<2> {
+        let features: Vec<f32> = headings.iter().flat_map(|&h| heading_features(h)).collect();
+        Tensor::from_data(
+            TensorData::new(features, [headings.len(), HEADING_FEATURES]),
+            device,
+        )
+    }
 }
 
 impl Batcher<Clip, ClipBatch> for ClipBatcher {
@@ -469,9 +497,11 @@ impl Batcher<Clip, ClipBatch> for ClipBatcher {
             .flat_map(|c| c.frames.iter().copied())
             .collect();
         let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
+        let headings: Vec<f32> = items.iter().map(|c| c.heading).collect();
         ClipBatch {
             frames: self.frames(&pixels, device),
             targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),
+            headings: self.headings(&headings, device),
         }
     }
 }

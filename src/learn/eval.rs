@@ -29,7 +29,10 @@ pub fn evaluate(
         let clips: Vec<_> = chunk.iter().map(|&i| data.clip(i)).collect();
         let truths: Vec<usize> = clips.iter().map(|c| c.label).collect();
         let batch = batcher.batch(clips, device);
-        let predicted = net.forward(batch.frames).argmax(1).into_data();
+        let predicted = net
+            .decide(batch.frames, batch.headings)
+            .argmax(1)
+            .into_data();
         for (t, p) in truths.iter().zip(predicted.iter::<i64>()) {
             confusion.add(*t, p as usize);
         }

@@ -187,8 +187,13 @@ impl LearnedPolicy {
     }
 
     /// Logits for one clip of camera frames (each `camera_width × camera_height`, oldest
-    /// first, fewer than the clip length padded with the oldest).
-    pub fn logits(&self, frames: &[&[u8]]) -> [f32; 3] {
+    /// first, fewer than the clip length padded with the oldest) and the drone's heading at
+    /// the newest, radians (read only by networks trained with it).
+    pub fn logits(&self, frames: &[&[u8]], heading: f32) -> [f32; 3] {
+        self.with_heading(self.frame_logits(frames), heading)
+    }
+
+    fn frame_logits(&self, frames: &[&[u8]]) -> [f32; 3] {
         let c = &self.config;
         let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
             .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
@@ -199,17 +204,39 @@ impl LearnedPolicy {
         [v[0], v[1], v[2]]
     }
 
-    /// The logits of the clip ending at the newest of `history` (oldest first), as
-    /// [`Self::logits`] gives them. A causal 3D-CNN streams: when the newest frame follows
-    /// the last one fed, only its time step is computed; at a new episode (or a gap) the
-    /// stream restarts from the padded clip. Other networks, and `--kernels burn`, run the
-    /// whole clip.
-    pub fn flight_logits(&mut self, history: &[&Frame]) -> [f32; 3] {
+    /// The logits of the clip ending at the newest of `history` (oldest first) and
+    /// `heading`, as [`Self::logits`] gives them. A causal 3D-CNN streams: when the newest
+    /// frame follows the last one fed, only its time step is computed; at a new episode (or a
+    /// gap) the stream restarts from the padded clip. Other networks, and `--kernels burn`,
+    /// run the whole clip.
+    pub fn flight_logits(&mut self, history: &[&Frame], heading: f32) -> [f32; 3] {
+        let logits = self.frame_flight_logits(history);
+        self.with_heading(logits, heading)
+    }
+
+    /// `logits` plus the heading's term, computed as [`Net::decide`] does.
+    fn with_heading(&self, logits: [f32; 3], heading: f32) -> [f32; 3] {
+        let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
+        match self.net.heading_term(features) {
+            Some(term) => {
+                let logits =
+                    Tensor::<2>::from_data(TensorData::new(logits.to_vec(), [1, 3]), &self.device);
+                let v: Vec<f32> = (logits + term)
+                    .into_data()
+                    .try_to_vec()
+                    .expect("logits are f32");
+                [v[0], v[1], v[2]]
+            }
+            None => logits,
+        }
+    }
+
+    fn frame_flight_logits(&mut self, history: &[&Frame]) -> [f32; 3] {
         let Net::CausalCnn3d(net) = &self.net else {
-            return self.logits(&pixels_of(history));
+            return self.frame_logits(&pixels_of(history));
         };
         if kernels() == Kernels::Burn {
-            return self.logits(&pixels_of(history));
+            return self.frame_logits(&pixels_of(history));
         }
         let newest = history.last().expect("a frame to decide on").index;
         let c = &self.config;
@@ -257,7 +284,7 @@ impl Policy for LearnedPolicy {
         if history.is_empty() {
             return Command::Straight;
         }
-        let logits = self.flight_logits(&history);
+        let logits = self.flight_logits(&history, observation.pose.heading);
         let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let e = logits.map(|l| (l - top).exp());
         let sum: f32 = e.iter().sum();

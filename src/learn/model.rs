@@ -105,6 +105,11 @@ pub struct ModelConfig {
     /// `same`.
     #[config(default = "Temporal::Same")]
     pub temporal: Temporal,
+    /// Whether the decision also reads the drone's heading relative to the goal direction
+    /// (a compass or IMU reading, see [`heading_features`]). Configs written before this
+    /// field existed read as `false`.
+    #[config(default = false)]
+    pub heading: bool,
 }
 
 impl ModelConfig {
@@ -141,7 +146,7 @@ impl ModelConfig {
     }
 
     /// Reads a `config.json`, giving the fields that older files lack the values those files
-    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`).
+    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`, `heading: false`).
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -192,6 +197,10 @@ impl ModelConfig {
 
     fn build(&self, device: &Device) -> Net {
         let (w, h) = (self.width(), self.height());
+        let heading = || {
+            self.heading
+                .then(|| LinearConfig::new(HEADING_FEATURES, 3).init(device))
+        };
         match self.kind {
             ModelKind::Cnn3d if self.temporal == Temporal::Causal => {
                 let conv = |i, o, dilation| {
@@ -207,6 +216,7 @@ impl ModelConfig {
                     conv4: conv(16, 16, 2),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
                     fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), 3).init(device),
+                    heading: heading(),
                     relu: Relu::new(),
                 })
             }
@@ -227,6 +237,7 @@ impl ModelConfig {
                     conv4: conv(16, 16),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
                     fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), 3).init(device),
+                    heading: heading(),
                     relu: Relu::new(),
                 })
             }
@@ -243,6 +254,7 @@ impl ModelConfig {
                     conv4: conv(16, 16),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
                     fc: LinearConfig::new(16 * (h / 4) * (w / 4), 3).init(device),
+                    heading: heading(),
                     relu: Relu::new(),
                 })
             }
@@ -251,6 +263,7 @@ impl ModelConfig {
                 fc2: LinearConfig::new(100, 100).init(device),
                 fc3: LinearConfig::new(100, 100).init(device),
                 out: LinearConfig::new(100, 3).init(device),
+                heading: heading(),
                 relu: Relu::new(),
             }),
         }
@@ -265,6 +278,7 @@ pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
             ("downsample", serde_json::json!(1)),
             ("fc_input", serde_json::json!("latest")),
             ("temporal", serde_json::json!("same")),
+            ("heading", serde_json::json!(false)),
         ];
         for (name, value) in defaults {
             fields.entry(name).or_insert(value);
@@ -314,6 +328,40 @@ impl Net {
             Net::Dnn(m) => m.forward(frames),
         }
     }
+
+    /// [`Self::forward`] plus the heading's term where the network reads the heading
+    /// (`features`: `[batch, HEADING_FEATURES]` from [`heading_features`]); other networks
+    /// ignore it. What training, evaluation and flight all call.
+    pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
+        let logits = self.forward(frames);
+        match self.heading_term(features) {
+            Some(term) => logits + term,
+            None => logits,
+        }
+    }
+
+    /// The heading's additive term in the logits, `[..., HEADING_FEATURES]` → `[..., 3]`;
+    /// `None` when the network does not read the heading.
+    pub fn heading_term<const D: usize>(&self, features: Tensor<D>) -> Option<Tensor<D>> {
+        let layer = match self {
+            Net::Cnn3d(m) => &m.heading,
+            Net::CausalCnn3d(m) => &m.heading,
+            Net::Cnn(m) => &m.heading,
+            Net::Dnn(m) => &m.heading,
+        };
+        layer.as_ref().map(|fc| fc.forward(features))
+    }
+}
+
+/// Numbers per decision that describe the heading: [`heading_features`].
+pub const HEADING_FEATURES: usize = 2;
+
+/// What a heading-reading network sees of the heading (radians, 0 facing the goal, positive
+/// to the left): the heading and its magnitude, so that one linear layer can steer back
+/// towards the goal and turn more often the farther it has strayed. Mirroring a clip negates
+/// the heading, which swaps the first feature's sign and keeps the second.
+pub fn heading_features(heading: f32) -> [f32; HEADING_FEATURES] {
+    [heading, heading.abs()]
 }
 
 /// Conv3d 3×3×3 ×8 twice, max-pool 2×2×2, Conv3d 3×3×3 ×16 twice, max-pool 2×2×2, one fully
@@ -326,6 +374,7 @@ pub struct Cnn3d {
     conv4: Conv3d,
     pool: MaxPool2d,
     fc: Linear,
+    heading: Option<Linear>,
     relu: Relu,
 }
 
@@ -363,6 +412,7 @@ pub struct CausalCnn3d {
     conv4: Conv3d,
     pool: MaxPool2d,
     fc: Linear,
+    heading: Option<Linear>,
     relu: Relu,
 }
 
@@ -475,6 +525,7 @@ pub struct Cnn {
     conv4: Conv2d,
     pool: MaxPool2d,
     fc: Linear,
+    heading: Option<Linear>,
     relu: Relu,
 }
 
@@ -500,6 +551,7 @@ pub struct Dnn {
     fc2: Linear,
     fc3: Linear,
     out: Linear,
+    heading: Option<Linear>,
     relu: Relu,
 }
 

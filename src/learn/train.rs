@@ -371,7 +371,7 @@ impl Trainer {
             } else {
                 let clips = draw_batch(config, iteration, &self.train, &by_class, batcher.width);
                 let batch = batcher.batch(clips, &device);
-                let logits = model.forward(batch.frames);
+                let logits = model.decide(batch.frames, batch.headings);
                 let correct = logits
                     .clone()
                     .argmax(1)
@@ -582,7 +582,12 @@ fn sequence_loss(
         .collect();
     let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
     let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
+    let headings: Vec<f32> = windows.iter().flat_map(|w| w.headings.clone()).collect();
     let logits = net.forward_sequence(frames).reshape([n, 3]);
+    let logits = match model.heading_term(batcher.headings(&headings, device)) {
+        Some(term) => logits + term,
+        None => logits,
+    };
     let predicted: Vec<i64> = logits.clone().argmax(1).into_data().iter::<i64>().collect();
     let correct = labels
         .iter()

@@ -133,7 +133,11 @@ fn sequence_training_trains_and_its_policy_streams_the_full_clips_logits() {
     let root = temp_dir("sequence-stream");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     let mut settings = config(ModelKind::Cnn3d, &session, 80).with_sequence(8);
-    settings.model = settings.model.with_temporal(Temporal::Causal);
+    // With the heading, whose term each window step adds to its clip's logits.
+    settings.model = settings
+        .model
+        .with_temporal(Temporal::Causal)
+        .with_heading(true);
     let run = root.join("run");
     let eval = Trainer::create(&run, settings.clone(), Device::flex())
         .expect("trainer")
@@ -174,15 +178,15 @@ fn sequence_training_trains_and_its_policy_streams_the_full_clips_logits() {
         for end in 0..frames.len() {
             let history: Vec<&Frame> = frames[(end + 1).saturating_sub(15)..=end].iter().collect();
             let pixels: Vec<&[u8]> = history.iter().map(|f| f.pixels.as_slice()).collect();
-            let full = policy.logits(&pixels);
-            let streamed = policy.flight_logits(&history);
+            let full = policy.logits(&pixels, 0.1);
+            let streamed = policy.flight_logits(&history, 0.1);
             assert!(
                 worst(&full, &streamed) <= 1e-5,
                 "frame {end}: {full:?} vs {streamed:?}"
             );
             // A tick without a new frame decides on the same frame.
             assert_eq!(
-                policy.flight_logits(&history),
+                policy.flight_logits(&history, 0.1),
                 streamed,
                 "frame {end} again"
             );

@@ -13,14 +13,16 @@ use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, Sessio
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
-    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode, TrainConfig,
+    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode,
+    TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
-use crate::learn::tiny_run;
+use crate::learn::{config, synthetic_session, tiny_run};
 
-/// One episode of `frames` frames, frame i a flat gray of level `10 + i`, labels cycling.
+/// One episode of `frames` frames, frame i a flat gray of level `10 + i` at heading
+/// `i / 100` rad, labels cycling.
 fn gray_ramp_session(dir: &Path, frames: usize) -> PathBuf {
     let manifest = Manifest::new(RendererKind::Cpu, Path::new("x.ron"), "x", "synthetic");
     let mut session = SessionWriter::create(dir, manifest).expect("session");
@@ -33,7 +35,7 @@ fn gray_ramp_session(dir: &Path, frames: usize) -> PathBuf {
             executed: Command::ALL[i % 3],
             x: 0.0,
             z: 0.0,
-            heading: 0.0,
+            heading: i as f32 / 100.0,
             flown_by: Some(FlownBy::Pilot),
         };
         episode
@@ -75,14 +77,33 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
         let expected: Vec<usize> = (0..15).map(|k| (t + k).saturating_sub(14)).collect();
         assert_eq!(levels, expected, "clip ending at {t}");
         assert_eq!(clip.label, t % 3, "the label is labels[{t}]");
+        assert_eq!(
+            clip.heading,
+            t as f32 / 100.0,
+            "the heading is headings[{t}]"
+        );
+        // Sequence training's window of 5 clips ending at t: each clip's own heading.
+        let window = all.window(i, 5);
+        let ends: Vec<f32> = (0..5)
+            .map(|s| (t + s).saturating_sub(4) as f32 / 100.0)
+            .collect();
+        assert_eq!(window.headings, ends, "window ending at {t}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
-    let run = tiny_run("agree", ModelKind::Cnn3d, RendererKind::Cpu);
-    let session = run.parent().expect("run in a folder").join("data");
+    // A network that reads the heading too, so that its input is checked as well.
+    let root = temp_dir("agree");
+    let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
+    let run = root.join("run");
+    let mut c = config(ModelKind::Cnn3d, &session, 30);
+    c.model = c.model.with_heading(true);
+    Trainer::create(&run, c, Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
     let policy = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
     let config = policy.config().clone();
     let device = Device::flex();
@@ -105,9 +126,15 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
         }
         // What the policy sees in flight: the history up to this frame, at most 15.
         let history = &frames[(clip.end + 1).saturating_sub(15)..=clip.end];
-        let flown = policy.logits(history);
+        let heading = episode.labels[clip.end].heading;
+        assert_eq!(
+            clip.heading, heading,
+            "the clip's heading is its newest frame's"
+        );
+        let flown = policy.logits(history, heading);
+        let batch = batcher.batch(vec![clip.clone()], &device);
         let trained: Vec<f32> = net
-            .forward(batcher.batch(vec![clip.clone()], &device).frames)
+            .decide(batch.frames, batch.headings)
             .into_data()
             .try_to_vec()
             .expect("f32");
@@ -202,11 +229,16 @@ fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() 
     let clip = Clip {
         frames,
         label: 0,
+        heading: 0.3,
         episode: 3,
         end: 9,
     };
     let mirrored = clip.mirrored(w);
     assert_eq!(mirrored.label, 2, "left becomes right");
+    assert_eq!(
+        mirrored.heading, -0.3,
+        "a heading left of the goal becomes one right of it"
+    );
     assert_eq!(&mirrored.frames[..w], &[5, 4, 3, 2, 1, 0], "rows reversed");
     assert_eq!(mirrored.mirrored(w), clip);
     assert_eq!(mirror_label(1), 1, "straight stays straight");
@@ -405,5 +437,51 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     assert_eq!(train.model.downsample, 8, "the BC run's network is kept");
     let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
     assert_eq!(rounds.lines().count(), 3, "{rounds}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
+    let device = Device::flex();
+    for kind in ModelKind::ALL {
+        for heading in [false, true] {
+            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+                .with_downsample(4)
+                .with_heading(heading);
+            let net = config.init_seeded(1, &device);
+            let batcher = ClipBatcher::new(&config);
+            let frames = Tensor::<4>::full(
+                [1, config.frames_used(), config.height(), config.width()],
+                0.5,
+                &device,
+            );
+            let at = |h: f32| -> Vec<f32> {
+                net.decide(frames.clone(), batcher.headings(&[h], &device))
+                    .into_data()
+                    .try_to_vec()
+                    .expect("f32")
+            };
+            if heading {
+                assert_ne!(at(0.0), at(0.3), "{kind:?} reads the heading");
+                assert_ne!(
+                    at(0.3),
+                    at(-0.3),
+                    "{kind:?} tells left of the goal from right"
+                );
+            } else {
+                assert_eq!(at(0.0), at(0.3), "{kind:?} without the heading ignores it");
+            }
+        }
+    }
+    // A config.json written before the field existed.
+    let dir = temp_dir("old-config");
+    std::fs::create_dir_all(&dir).expect("folder");
+    let path = dir.join("config.json");
+    std::fs::write(
+        &path,
+        r#"{"kind":"3dcnn","clip":15,"camera_width":160,"camera_height":120,"renderer":"cpu","downsample":4,"fc_input":"all","temporal":"causal"}"#,
+    )
+    .expect("write");
+    assert!(!ModelConfig::read(&path).expect("reads").heading);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -64,7 +64,8 @@ pub fn synthetic_session(
                 executed: command,
                 x: i as f32 * 0.1,
                 z: 0.0,
-                heading: 0.0,
+                // Away from the goal and back, a different way in each episode.
+                heading: 0.4 * (i as f32 * 0.2 + e as f32).sin(),
                 flown_by: None,
             };
             episode.append(&pixels, &label).expect("append");
@@ -265,14 +266,14 @@ fn save_then_load_gives_identical_outputs() {
         .map(|i| synthetic_frame(Command::ALL[i % 3], i as u8))
         .collect();
     let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
-    assert_eq!(a.logits(&refs), b.logits(&refs));
+    assert_eq!(a.logits(&refs, 0.2), b.logits(&refs, 0.2));
     let fresh = a.config().init(&Device::flex());
     let fresh_out: Vec<f32> = fresh
         .forward(Tensor::zeros([1, 15, 15, 20], &Device::flex()))
         .into_data()
         .try_to_vec()
         .expect("f32");
-    let loaded_out = a.logits(&vec![&[0u8; WIDTH * HEIGHT][..]; 15]);
+    let loaded_out = a.logits(&vec![&[0u8; WIDTH * HEIGHT][..]; 15], 0.0);
     assert_ne!(
         fresh_out,
         loaded_out.to_vec(),
