@@ -414,8 +414,8 @@ pub fn mirror_label(label: usize) -> usize {
 
 impl Clip {
     /// The clip seen in a mirror: every frame flipped left to right, left and right labels
-    /// swapped, the heading negated. The scenes' geometry and the camera are symmetric across the heading, so a
-    /// mirrored clip is a clip the pilot could have flown.
+    /// swapped, the heading negated. The scenes' geometry and the camera are symmetric
+    /// across the heading, so a mirrored clip is a clip the pilot could have flown.
     pub fn mirrored(&self, width: usize) -> Clip {
         Clip {
             frames: mirror_frames(&self.frames, width),

@@ -214,21 +214,21 @@ impl LearnedPolicy {
         self.with_heading(logits, heading)
     }
 
-    /// `logits` plus the heading's term, computed as [`Net::decide`] does.
+    /// `logits` plus the heading's term, computed as [`Net::decide`] does; a network that
+    /// does not read the heading builds no tensor for it.
     fn with_heading(&self, logits: [f32; 3], heading: f32) -> [f32; 3] {
-        let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
-        match self.net.heading_term(features) {
-            Some(term) => {
-                let logits =
-                    Tensor::<2>::from_data(TensorData::new(logits.to_vec(), [1, 3]), &self.device);
-                let v: Vec<f32> = (logits + term)
-                    .into_data()
-                    .try_to_vec()
-                    .expect("logits are f32");
-                [v[0], v[1], v[2]]
-            }
-            None => logits,
+        if !self.config.heading {
+            return logits;
         }
+        let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
+        let logits = Tensor::<2>::from_data(TensorData::new(logits.to_vec(), [1, 3]), &self.device);
+        let v: Vec<f32> = self
+            .net
+            .add_heading(logits, features)
+            .into_data()
+            .try_to_vec()
+            .expect("logits are f32");
+        [v[0], v[1], v[2]]
     }
 
     fn frame_flight_logits(&mut self, history: &[&Frame]) -> [f32; 3] {

@@ -333,23 +333,23 @@ impl Net {
     /// (`features`: `[batch, HEADING_FEATURES]` from [`heading_features`]); other networks
     /// ignore it. What training, evaluation and flight all call.
     pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
-        let logits = self.forward(frames);
-        match self.heading_term(features) {
-            Some(term) => logits + term,
-            None => logits,
-        }
+        self.add_heading(self.forward(frames), features)
     }
 
-    /// The heading's additive term in the logits, `[..., HEADING_FEATURES]` → `[..., 3]`;
-    /// `None` when the network does not read the heading.
-    pub fn heading_term<const D: usize>(&self, features: Tensor<D>) -> Option<Tensor<D>> {
+    /// `logits` (`[..., 3]`) plus the heading's term of `features` (`[...,
+    /// HEADING_FEATURES]`) where the network reads the heading; `logits` as they are
+    /// otherwise.
+    pub fn add_heading<const D: usize>(&self, logits: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let layer = match self {
             Net::Cnn3d(m) => &m.heading,
             Net::CausalCnn3d(m) => &m.heading,
             Net::Cnn(m) => &m.heading,
             Net::Dnn(m) => &m.heading,
         };
-        layer.as_ref().map(|fc| fc.forward(features))
+        match layer {
+            Some(fc) => logits + fc.forward(features),
+            None => logits,
+        }
     }
 }
 

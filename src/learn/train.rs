@@ -583,11 +583,10 @@ fn sequence_loss(
     let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
     let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
     let headings: Vec<f32> = windows.iter().flat_map(|w| w.headings.clone()).collect();
-    let logits = net.forward_sequence(frames).reshape([n, 3]);
-    let logits = match model.heading_term(batcher.headings(&headings, device)) {
-        Some(term) => logits + term,
-        None => logits,
-    };
+    let logits = model.add_heading(
+        net.forward_sequence(frames).reshape([n, 3]),
+        batcher.headings(&headings, device),
+    );
     let predicted: Vec<i64> = logits.clone().argmax(1).into_data().iter::<i64>().collect();
     let correct = labels
         .iter()
