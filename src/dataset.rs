@@ -287,10 +287,14 @@ impl SessionWriter {
                 .map(BufWriter::new)
                 .map_err(io(&path))
         };
+        let frames = open("frames.u8")?;
         let mut labels = open("labels.csv")?;
-        writeln!(labels, "{LABELS_HEADER}").map_err(io(&dir))?;
+        // On disk at once: a recording killed before its first flush keeps a readable header.
+        writeln!(labels, "{LABELS_HEADER}")
+            .and_then(|_| labels.flush())
+            .map_err(io(&dir.join("labels.csv")))?;
         Ok(EpisodeWriter {
-            frames: open("frames.u8")?,
+            frames,
             labels,
             dir,
             written: 0,
@@ -418,6 +422,10 @@ impl EpisodeData {
 
     /// The `labels.len()` frames, [`FRAME_BYTES`] each, read from `frames.u8`.
     pub fn frames(&self) -> Result<Vec<u8>, DatasetError> {
+        if self.labels.is_empty() {
+            // An episode killed before its first frame may have no frames file.
+            return Ok(Vec::new());
+        }
         let mut frames = fs::read(&self.frames_path).map_err(io(&self.frames_path))?;
         let wanted = self.labels.len() * FRAME_BYTES;
         if frames.len() < wanted {
@@ -501,7 +509,21 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         None
     };
     let labels_path = dir.join("labels.csv");
-    let text = fs::read_to_string(&labels_path).map_err(io(&labels_path))?;
+    let frames_path = dir.join("frames.u8");
+    let in_flight = summary.is_none();
+    let text = match fs::read_to_string(&labels_path) {
+        Err(e) if in_flight && e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        read => read.map_err(io(&labels_path))?,
+    };
+    if in_flight && !text.contains('\n') && LABELS_HEADER.starts_with(&text) {
+        // Killed between creating the folder and writing the header: no frame yet.
+        return Ok(EpisodeData {
+            name: name.to_owned(),
+            summary,
+            labels: Vec::new(),
+            frames_path,
+        });
+    }
     let bad = |line: usize, message: String| DatasetError::Record {
         path: labels_path.clone(),
         line,
@@ -522,7 +544,7 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
     };
     let mut labels = Vec::new();
     for (i, raw) in lines {
-        if !raw.ends_with('\n') && summary.is_none() {
+        if !raw.ends_with('\n') && in_flight {
             // The process died while writing this row.
             break;
         }
@@ -585,7 +607,6 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
             },
         });
     }
-    let frames_path = dir.join("frames.u8");
     let bytes = fs::metadata(&frames_path).map_err(io(&frames_path))?.len() as usize;
     let whole = bytes / FRAME_BYTES;
     if summary.is_some() && (whole != labels.len() || !bytes.is_multiple_of(FRAME_BYTES)) {

@@ -146,9 +146,34 @@ fn a_killed_recording_leaves_a_readable_dataset() {
     let (complete, cut): (Vec<_>, Vec<_>) = data.episodes.iter().partition(|e| e.is_complete());
     assert!(complete.len() >= 2);
     assert_eq!(cut.len(), 1, "only the episode in flight is incomplete");
-    for e in data.episodes {
+    for e in &data.episodes {
         let pixels = e.frames().expect("frames read");
         assert_eq!(pixels.len(), e.labels.len() * FRAME_BYTES, "{}", e.name);
+    }
+    // The kill can also land while the episode in flight is being set up: before its files
+    // exist, or with its header half written. It then reads as an empty, incomplete episode.
+    let in_flight = episodes.join(&cut[0].name);
+    let header = std::fs::read_to_string(in_flight.join("labels.csv")).expect("labels");
+    let header = header.lines().next().expect("a header");
+    let windows: [(&str, Option<&str>, bool); 3] = [
+        ("no files yet", None, false),
+        ("an empty labels.csv", Some(""), true),
+        ("half a header", Some(&header[..header.len() / 2]), true),
+    ];
+    for (what, labels, frames) in windows {
+        std::fs::remove_dir_all(&in_flight).expect("clear the episode");
+        std::fs::create_dir(&in_flight).expect("recreate it");
+        if let Some(text) = labels {
+            std::fs::write(in_flight.join("labels.csv"), text).expect("write labels");
+        }
+        if frames {
+            std::fs::write(in_flight.join("frames.u8"), []).expect("write frames");
+        }
+        let data = Dataset::open(&dir).expect("readable");
+        assert!(data.problems.is_empty(), "{what}: {:?}", data.problems);
+        let e = data.episodes.last().expect("the episode in flight");
+        assert!(!e.is_complete() && e.labels.is_empty(), "{what}");
+        assert!(e.frames().expect("no frames").is_empty(), "{what}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
