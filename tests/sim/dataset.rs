@@ -138,23 +138,44 @@ fn a_killed_recording_leaves_a_readable_dataset() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(150));
+    // Aim the kill mid-episode, after a flush; it may still land between two episodes.
+    let flushed = |name: &str| {
+        let episode = episodes.join(name);
+        !episode.join("episode.json").exists()
+            && std::fs::read_to_string(episode.join("labels.csv"))
+                .is_ok_and(|t| t.lines().count() > 1)
+    };
+    while !flushed(&format!(
+        "{:06}",
+        std::fs::read_dir(&episodes).unwrap().count() - 1
+    )) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "an episode flushes"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     child.kill().expect("SIGKILL");
     child.wait().expect("reaped");
     let data = Dataset::open(&dir).expect("a killed recording is readable");
     assert!(data.problems.is_empty(), "{:?}", data.problems);
     let (complete, cut): (Vec<_>, Vec<_>) = data.episodes.iter().partition(|e| e.is_complete());
     assert!(complete.len() >= 2);
-    assert_eq!(cut.len(), 1, "only the episode in flight is incomplete");
+    assert!(cut.len() <= 1, "only the episode in flight is incomplete");
+    let last = data.episodes.last().expect("episodes");
+    assert!(
+        cut.iter().all(|e| e.name == last.name),
+        "and it is the last"
+    );
     for e in &data.episodes {
         let pixels = e.frames().expect("frames read");
         assert_eq!(pixels.len(), e.labels.len() * FRAME_BYTES, "{}", e.name);
     }
     // The kill can also land while the episode in flight is being set up: before its files
     // exist, or with its header half written. It then reads as an empty, incomplete episode.
-    let in_flight = episodes.join(&cut[0].name);
+    let in_flight = episodes.join(&last.name);
     let header = std::fs::read_to_string(in_flight.join("labels.csv")).expect("labels");
-    let header = header.lines().next().expect("a header");
+    let header = header.lines().next().expect("a header").to_owned();
     let windows: [(&str, Option<&str>, bool); 3] = [
         ("no files yet", None, false),
         ("an empty labels.csv", Some(""), true),
