@@ -6,7 +6,9 @@
 //! the student is retrained from the previous round's weights. Each round's data, model and
 //! test-map trials report are kept; `rounds.csv` and `rounds.png` show success per round.
 //!
-//! An interrupted run resumes where it stopped with `--resume --out DIR`. `--bc-data` and
+//! An interrupted run resumes where it stopped with `--resume --out DIR`; `--resume --rounds N`
+//! extends a run to N rounds, and `--scene` or `--round-iterations` with it change those of
+//! the added rounds only (the bundled 3D-CNN's rounds 5–12 fly `scenes/dense.ron`). `--bc-data` and
 //! `--bc-model` make an existing session and trained run round 0, so DAgger can start from a
 //! behaviour-cloning run made with `record` and `train`.
 
@@ -37,17 +39,22 @@ struct Args {
     /// Student network: 3dcnn, cnn or dnn.
     #[arg(long, value_enum)]
     model: Option<ModelKind>,
-    /// Rounds after round 0 (behaviour cloning).
-    #[arg(long, default_value_t = 3)]
-    rounds: usize,
+    /// Rounds after round 0 (behaviour cloning) [default: 3]; with --resume, extends the run
+    /// to this many.
+    #[arg(long)]
+    rounds: Option<usize>,
     /// Simulated minutes recorded per round.
     #[arg(long, default_value_t = 10.0)]
     minutes: f64,
     /// Run folder: dagger.json, round-K/{data,model,trials}, rounds.csv, rounds.png.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Continue the run in --out with its saved settings.
-    #[arg(long)]
+    /// Continue the run in --out with its saved settings (only --rounds, --scene and
+    /// --round-iterations may change them, for the rounds they add).
+    #[arg(long, conflicts_with_all = [
+        "model", "minutes", "teacher", "beta", "takeover", "perturb_rate", "preset",
+        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "maps",
+    ])]
     resume: bool,
     /// The labelling pilot, NAME[:ARG].
     #[arg(long, default_value = "teacher")]
@@ -69,11 +76,13 @@ struct Args {
     #[arg(long)]
     iterations: Option<usize>,
     /// Training iterations of each later round (warm-started); default: half of round 0's.
+    /// With --resume and a larger --rounds, those of the added rounds.
     #[arg(long)]
     round_iterations: Option<usize>,
-    /// Scene whose generator makes the training layouts.
-    #[arg(long, default_value = "scenes/train.ron")]
-    scene: PathBuf,
+    /// Scene whose generator makes the training layouts [default: scenes/train.ron]; with
+    /// --resume and a larger --rounds, that of the added rounds.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     /// First layout seed; round k uses seeds from SEED + 100000·k.
     #[arg(long, default_value_t = 1000)]
     seed: u64,
@@ -116,6 +125,10 @@ struct Settings {
     iterations: usize,
     round_iterations: usize,
     scene: PathBuf,
+    /// Rounds added by extending the run, with their own generator and iterations; runs
+    /// saved before it have none.
+    #[serde(default)]
+    later: Vec<LaterRounds>,
     seed: u64,
     trials: u32,
     maps: Vec<PathBuf>,
@@ -131,7 +144,32 @@ struct Settings {
     heading: bool,
 }
 
+/// From round `from_round` on, the layouts come from `scene` and each round trains
+/// `round_iterations` iterations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct LaterRounds {
+    from_round: usize,
+    scene: PathBuf,
+    round_iterations: usize,
+}
+
 impl Settings {
+    /// The scene whose generator makes round `round`'s layouts.
+    fn scene(&self, round: usize) -> &Path {
+        self.later_of(round)
+            .map_or(&self.scene, |later| &later.scene)
+    }
+
+    /// Training iterations of round `round` (> 0).
+    fn round_iterations(&self, round: usize) -> usize {
+        self.later_of(round)
+            .map_or(self.round_iterations, |later| later.round_iterations)
+    }
+
+    fn later_of(&self, round: usize) -> Option<&LaterRounds> {
+        self.later.iter().rfind(|later| later.from_round <= round)
+    }
+
     fn beta(&self, round: usize) -> f32 {
         self.beta.powi(round as i32)
     }
@@ -157,17 +195,20 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     kestrel::learn::keep_freed_memory();
     let settings = settings(&args)?;
-    let scene = Scene::load(&settings.scene)?;
     policy_registry(&with_learned_policies).create(&settings.teacher)?;
     for round in 0..=settings.rounds {
         let dir = round_dir(&args.out, round);
         println!(
-            "== round {round} of {} (β = {:.3}): {}",
+            "== round {round} of {} (β = {:.3}, data {}): {}",
             settings.rounds,
             settings.beta(round),
+            match (&settings.bc_data, round) {
+                (Some(data), 0) => data.display().to_string(),
+                _ => format!("from layouts of {}", settings.scene(round).display()),
+            },
             dir.display()
         );
-        record_round(&settings, &scene, &args.out, round)?;
+        record_round(&settings, &args.out, round)?;
         train_round(&settings, &args.out, round)?;
         trials_round(&settings, &args.out, round)?;
         write_rounds(&settings, &args.out)?;
@@ -182,8 +223,45 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
     if args.resume {
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{}: not a dagger run to resume", path.display()))?;
-        return serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a dagger settings file", path.display()));
+        let mut settings: Settings = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a dagger settings file", path.display()))?;
+        let rounds = args.rounds.unwrap_or(settings.rounds);
+        if rounds < settings.rounds {
+            bail!(
+                "--rounds {rounds}: {} has {} rounds; a run can be extended, not shortened",
+                path.display(),
+                settings.rounds
+            );
+        }
+        let added = settings.rounds + 1;
+        let later = LaterRounds {
+            from_round: added,
+            scene: args
+                .scene
+                .clone()
+                .unwrap_or_else(|| settings.scene(added).to_owned()),
+            round_iterations: args
+                .round_iterations
+                .unwrap_or_else(|| settings.round_iterations(added)),
+        };
+        if rounds == settings.rounds {
+            if args.scene.is_some() || args.round_iterations.is_some() {
+                bail!(
+                    "--scene and --round-iterations with --resume are those of added rounds: give a --rounds above {}",
+                    settings.rounds
+                );
+            }
+            return Ok(settings);
+        }
+        Scene::load(&later.scene)?;
+        if later.scene != settings.scene(added)
+            || later.round_iterations != settings.round_iterations(added)
+        {
+            settings.later.push(later);
+        }
+        settings.rounds = rounds;
+        save_settings(&path, &settings)?;
+        return Ok(settings);
     }
     let Some(model_kind) = args.model else {
         bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
@@ -203,7 +281,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
     let iterations = args.iterations.unwrap_or(args.preset.iterations());
     let settings = Settings {
         model: model_kind,
-        rounds: args.rounds,
+        rounds: args.rounds.unwrap_or(3),
         minutes: args.minutes,
         teacher: args.teacher.clone(),
         beta: args.beta,
@@ -212,7 +290,11 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         preset: args.preset,
         iterations,
         round_iterations: args.round_iterations.unwrap_or(iterations.div_ceil(2)),
-        scene: args.scene.clone(),
+        scene: args
+            .scene
+            .clone()
+            .unwrap_or_else(|| "scenes/train.ron".into()),
+        later: Vec::new(),
         seed: args.seed,
         trials: args.trials,
         maps: args.maps.clone(),
@@ -224,14 +306,19 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
     if let Some(model) = &settings.bc_model {
         LearnedPolicy::load(model, model_kind)?;
     }
+    Scene::load(&settings.scene)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&settings).expect("settings serialize"),
-    )
-    .with_context(|| format!("writing {}", path.display()))?;
+    save_settings(&path, &settings)?;
     Ok(settings)
+}
+
+fn save_settings(path: &Path, settings: &Settings) -> anyhow::Result<()> {
+    std::fs::write(
+        path,
+        serde_json::to_string_pretty(settings).expect("settings serialize"),
+    )
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 fn round_dir(out: &Path, round: usize) -> PathBuf {
@@ -249,12 +336,7 @@ fn student_spec(settings: &Settings, out: &Path, round: usize) -> String {
 
 /// Records round `round`'s data, unless it is complete. A half-written recording is
 /// recorded again from its start: its seeds make it the same flights.
-fn record_round(
-    settings: &Settings,
-    scene: &Scene,
-    out: &Path,
-    round: usize,
-) -> anyhow::Result<()> {
+fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
     let dir = round_dir(out, round);
     let data = settings.data(out, round);
     let done = dir.join("data.done");
@@ -267,9 +349,10 @@ fn record_round(
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let registry = policy_registry(&with_learned_policies);
+    let scene = Scene::load(settings.scene(round))?;
     let plan = RecordPlan {
-        scene,
-        scene_file: &settings.scene,
+        scene: &scene,
+        scene_file: settings.scene(round),
         pilot_name: &settings.teacher,
         seconds: settings.minutes * 60.0,
         seed: settings.seed + 100_000 * round as u64,
@@ -364,7 +447,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
                 ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
             (
                 model,
-                settings.round_iterations,
+                settings.round_iterations(round),
                 Some(previous.join("model.bpk")),
             )
         };
@@ -472,12 +555,16 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             .iter()
             .map(|e| e.labels.len())
             .sum::<usize>();
-        let student = student_spec(settings, out, round);
+        // The round's student, found by kind: the folder may have moved since it flew.
+        let kind = format!("{}:", settings.model.as_str());
+        let Some(student) = summary.policies.iter().find(|p| p.starts_with(&kind)) else {
+            bail!("{}: no trials of a {kind} student", report.display());
+        };
         let mut rates = Vec::new();
         write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
         for map in &maps {
             let (rate, far) = summary
-                .cell(&student, map)
+                .cell(student, map)
                 .map_or((0.0, 0.0), |c| (c.success_rate(), c.mean_farthest_x));
             write!(csv, ",{rate:.3},{far:.2}").expect("writing to a String");
             rates.push(rate);

@@ -343,6 +343,67 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
         rounds,
         "the resumed run reproduces the same rounds"
     );
+    // A run folder moved elsewhere keeps its rounds.
+    let moved = dir.with_extension("moved");
+    std::fs::rename(&dir, &moved).expect("move the run");
+    run_ok(dagger().args(["--resume", "--out"]).arg(&moved));
+    assert_eq!(
+        std::fs::read_to_string(moved.join("rounds.csv")).expect("rounds.csv"),
+        rounds,
+        "a moved run reads its rounds' trials"
+    );
+    std::fs::rename(&moved, &dir).expect("move it back");
+
+    // Extending the run: a shorter --rounds, a --scene without added rounds and a setting of
+    // the run are refused, naming the flag, and change nothing.
+    let settings = std::fs::read_to_string(dir.join("dagger.json")).expect("dagger.json");
+    for (flags, named) in [
+        (&["--rounds", "0"][..], "--rounds 0"),
+        (&["--scene", "scenes/dense.ron"][..], "--scene"),
+        (&["--beta", "0.9"][..], "--beta"),
+    ] {
+        let out = dagger()
+            .args(["--resume", "--out"])
+            .arg(&dir)
+            .args(flags)
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(named), "{stderr}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("dagger.json")).expect("dagger.json"),
+            settings,
+            "{named}: the settings are kept"
+        );
+    }
+    // A larger --rounds adds rounds; --scene and --round-iterations with it are those of the
+    // added rounds only.
+    run_ok(
+        dagger()
+            .args(["--resume", "--rounds", "2", "--scene", "scenes/dense.ron"])
+            .args(["--round-iterations", "3", "--out"])
+            .arg(&dir),
+    );
+    let extended = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
+    assert!(
+        extended.starts_with(&rounds) && extended.lines().count() == 4,
+        "the earlier rounds stay as they were:\n{extended}"
+    );
+    let scene_of = |round: usize| {
+        Dataset::open(&dir.join(format!("round-{round}/data")))
+            .expect("round data")
+            .manifest
+            .scene_name
+    };
+    assert_eq!((scene_of(1), scene_of(2)), ("train".into(), "dense".into()));
+    let iterations = |round: usize| {
+        TrainConfig::load(dir.join(format!("round-{round}/model/train.json")))
+            .expect("train.json")
+            .iterations
+    };
+    assert_eq!((iterations(1), iterations(2)), (2, 3));
+    let train = TrainConfig::load(dir.join("round-2/model/train.json")).expect("train.json");
+    assert_eq!(train.sessions.len(), 3, "round 2 pools all three rounds");
 
     // A round folder from another model is refused, naming the file; nothing is lost.
     let config = dir.join("round-1/model/config.json");

@@ -47,6 +47,12 @@ fn shipped_scenes_load_with_their_obstacles() {
         (0..20).any(|seed| train.with_generator_seed(seed).layout.len() >= 28),
         "some layouts are as dense as test_4: {counts:?}"
     );
+    // dense.ron is the hard end of that mix.
+    let dense = shipped("dense.ron");
+    assert!(
+        (0..20).all(|seed| dense.with_generator_seed(seed).layout.len() >= 24),
+        "dense.ron: every layout has 24 obstacles or more"
+    );
     let test_4 = shipped("test_4.ron");
     let density = |s: &Scene| s.layout.len() as f32 / (s.length * s.width);
     assert!(
