@@ -233,6 +233,15 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
                 settings.rounds
             );
         }
+        if rounds == settings.rounds {
+            if args.scene.is_some() || args.round_iterations.is_some() {
+                bail!(
+                    "--scene and --round-iterations with --resume are those of added rounds: give a --rounds above {}",
+                    settings.rounds
+                );
+            }
+            return Ok(settings);
+        }
         let added = settings.rounds + 1;
         let later = LaterRounds {
             from_round: added,
@@ -244,15 +253,6 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
                 .round_iterations
                 .unwrap_or_else(|| settings.round_iterations(added)),
         };
-        if rounds == settings.rounds {
-            if args.scene.is_some() || args.round_iterations.is_some() {
-                bail!(
-                    "--scene and --round-iterations with --resume are those of added rounds: give a --rounds above {}",
-                    settings.rounds
-                );
-            }
-            return Ok(settings);
-        }
         Scene::load(&later.scene)?;
         if later.scene != settings.scene(added)
             || later.round_iterations != settings.round_iterations(added)
@@ -541,6 +541,8 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     csv.push('\n');
     let mut rows = Vec::new();
     let mut frames = 0;
+    // Each round's student, found by kind: the folder may have moved since it flew.
+    let kind = format!("{}:", settings.model.as_str());
     for round in 0..=settings.rounds {
         let dir = round_dir(out, round);
         let report = dir.join("trials");
@@ -555,8 +557,6 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             .iter()
             .map(|e| e.labels.len())
             .sum::<usize>();
-        // The round's student, found by kind: the folder may have moved since it flew.
-        let kind = format!("{}:", settings.model.as_str());
         let Some(student) = summary.policies.iter().find(|p| p.starts_with(&kind)) else {
             bail!("{}: no trials of a {kind} student", report.display());
         };

@@ -582,7 +582,10 @@ fn sequence_loss(
         .collect();
     let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
     let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
-    let headings: Vec<f32> = windows.iter().flat_map(|w| w.headings.clone()).collect();
+    let headings: Vec<f32> = windows
+        .iter()
+        .flat_map(|w| w.headings.iter().copied())
+        .collect();
     let logits = model.add_heading(
         net.forward_sequence(frames).reshape([n, 3]),
         batcher.headings(&headings, device),
