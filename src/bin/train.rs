@@ -2,7 +2,7 @@
 //! training and test accuracy and confusion matrices (the thesis's Tables 3–6).
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::bail;
 use burn::data::dataset::Dataset;
@@ -13,7 +13,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::learn::kernels::{Kernels, set_kernels};
 use kestrel::learn::train::Sampling;
 use kestrel::learn::{
-    FcInput, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig, Trainer,
+    FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig,
+    Trainer,
 };
 use kestrel::vocab::{CLASSES, HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
@@ -28,8 +29,13 @@ struct Args {
     #[arg(long = "data", value_name = "DIR", num_args = 1..)]
     data: Vec<PathBuf>,
     /// Run folder for weights, logs and evaluation.
-    #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    #[arg(long, value_name = "DIR", required_unless_present = "evaluate")]
+    out: Option<PathBuf>,
+    /// Evaluate the trained run (or bundled model) in DIR on every clip of the --data
+    /// sessions, all of them held out, and print its accuracy, balanced accuracy and recall
+    /// beside always-straight; trains nothing and writes nothing.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "resume", "model"])]
+    evaluate: Option<PathBuf>,
     /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (minutes on 2 cores);
     /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (the 3D-CNN in about 50 min
     /// on 2 cores with --sequence 25). Both: Adam, batch 50, cross-entropy.
@@ -98,9 +104,16 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     kestrel::learn::keep_freed_memory();
     set_kernels(args.kernels);
+    if let Some(run) = &args.evaluate {
+        return evaluate(run, &args.data, args.eval_clips);
+    }
+    let out = args
+        .out
+        .clone()
+        .expect("clap requires --out without --evaluate");
     let device = Device::default();
     let trainer = if args.resume {
-        Trainer::resume(&args.out, device.clone())?
+        Trainer::resume(&out, device.clone())?
     } else {
         let Some(kind) = args.model else {
             bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
@@ -128,7 +141,7 @@ fn main() -> anyhow::Result<()> {
         .with_mirror(!args.no_mirror)
         .with_eval_clips(args.eval_clips)
         .with_sequence(args.sequence);
-        Trainer::create(&args.out, config, device.clone())?
+        Trainer::create(&out, config, device.clone())?
     };
     for line in &trainer.skipped {
         eprintln!("{line}");
@@ -177,7 +190,7 @@ fn main() -> anyhow::Result<()> {
     let mut log = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
-        .open(args.out.join("command.txt"))?;
+        .open(out.join("command.txt"))?;
     let argv: Vec<String> = std::env::args().skip(1).collect();
     writeln!(log, "cargo run --release --bin train -- {}", argv.join(" "))?;
 
@@ -227,6 +240,36 @@ fn main() -> anyhow::Result<()> {
             confusion.to_markdown()
         );
     }
-    println!("Run: {}", args.out.display());
+    println!("Run: {}", out.display());
+    Ok(())
+}
+
+/// `--evaluate RUN`: the run's network on every clip of `sessions`, all held out.
+fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize) -> anyhow::Result<()> {
+    if sessions.is_empty() {
+        bail!("--evaluate needs --data DIR: sessions the run never trained on");
+    }
+    let path = run.join("config.json");
+    let kind = ModelConfig::read(&path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        .kind;
+    let policy = LearnedPolicy::load(run, kind)?;
+    let (confusion, episodes) = policy.evaluate(sessions, max_clips)?;
+    println!(
+        "{} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
+        kind.as_str(),
+        run.display(),
+        confusion.total(),
+        100.0 * confusion.accuracy(),
+        100.0 * confusion.straight_baseline(),
+        100.0 * confusion.balanced_accuracy(),
+        100.0 * confusion.recall(0),
+        100.0 * confusion.recall(1),
+        100.0 * confusion.recall(2),
+    );
+    println!(
+        "Confusion matrix (rows: true class):\n{}",
+        confusion.to_markdown()
+    );
     Ok(())
 }

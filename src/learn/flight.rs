@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
 
-use super::data::{ClipBatcher, clip_frames, shrink};
+use super::data::{ClipBatcher, DataError, Recordings, SplitMode, clip_frames, shrink};
+use super::eval::evaluate;
 use super::kernels::{Kernels, kernels};
 use super::model::{ModelConfig, ModelKind, Net, Stream};
 use crate::policy::{CameraSpec, Observation, Policy};
-use crate::vocab::{Command, Frame};
+use crate::vocab::{Command, Confusion, Frame};
 
 /// Why a run folder cannot fly.
 #[derive(Debug, thiserror::Error)]
@@ -173,6 +174,50 @@ impl LearnedPolicy {
             actor: Actor::new(Act::default()),
             streaming: None,
         })
+    }
+
+    /// Classifies the clip ending at every labelled frame of `sessions` (at most
+    /// `max_clips`, spread evenly; 0 = all) as training's evaluation does: frames shrunk to
+    /// the network's input, clips padded alike, arg-max. Meant for sessions no training saw
+    /// (a fresh `record --seed`): every episode is held out. Sessions from another renderer
+    /// or camera size than the network's are an error naming the session.
+    pub fn evaluate(
+        &self,
+        sessions: &[PathBuf],
+        max_clips: usize,
+    ) -> Result<(Confusion, usize), DataError> {
+        let c = &self.config;
+        let recordings = Recordings::load(sessions, c.downsample)?;
+        if (
+            recordings.renderer,
+            recordings.camera_width,
+            recordings.camera_height,
+        ) != (c.renderer, c.camera_width, c.camera_height)
+        {
+            return Err(DataError::Unusable {
+                path: sessions[0].clone(),
+                message: format!(
+                    "frames are {}×{} from the {} renderer; the network was trained on {}×{} \
+                     from {}",
+                    recordings.camera_width,
+                    recordings.camera_height,
+                    recordings.renderer.as_str(),
+                    c.camera_width,
+                    c.camera_height,
+                    c.renderer.as_str()
+                ),
+            });
+        }
+        let episodes = recordings.episodes.len();
+        let (all, _) = recordings.split(SplitMode::Frame, 1.0, c.frames_used(), 0);
+        let confusion = evaluate(
+            &self.net,
+            &all,
+            ClipBatcher::new(c),
+            max_clips,
+            &self.device,
+        );
+        Ok((confusion, episodes))
     }
 
     /// The same policy acting by `act`.

@@ -402,3 +402,63 @@ fn the_train_command_names_a_missing_dataset_and_writes_nothing() {
         "nothing written for a bad dataset"
     );
 }
+
+#[test]
+fn a_trained_run_is_evaluated_on_held_out_sessions() {
+    let run = tiny_run("evaluate", ModelKind::Cnn, RendererKind::Cpu);
+    let dir = temp_dir("evaluate-data");
+    let fresh = synthetic_session(&dir.join("fresh"), 3, 40, RendererKind::Cpu, false);
+    let policy = LearnedPolicy::load(&run, ModelKind::Cnn).expect("run");
+    let (confusion, episodes) = policy.evaluate(&[fresh.clone()], 0).expect("evaluate");
+    assert_eq!(
+        (confusion.total(), episodes),
+        (3 * 40, 3),
+        "every clip, once"
+    );
+    // The synthetic frames show their label: the tiny network learned that.
+    assert!(confusion.accuracy() > 0.6, "{confusion:?}");
+    let (sample, _) = policy.evaluate(&[fresh.clone()], 50).expect("evaluate");
+    assert_eq!(sample.total(), 50);
+
+    // Frames from another renderer are refused, naming the session.
+    let gpu = synthetic_session(&dir.join("gpu"), 2, 10, RendererKind::Gpu, false);
+    let e = policy.evaluate(&[gpu], 0).unwrap_err().to_string();
+    assert!(e.contains("gpu") && e.contains("renderer"), "{e}");
+
+    // The command prints the scores and writes nothing into the run.
+    let before = std::fs::read_dir(&run).expect("run").count();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+        .arg("--evaluate")
+        .arg(&run)
+        .arg("--data")
+        .arg(&fresh)
+        .output()
+        .expect("train runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("120 clips of 3 held-out episodes") && stdout.contains("balanced accuracy"),
+        "{stdout}"
+    );
+    assert_eq!(std::fs::read_dir(&run).expect("run").count(), before);
+    // --evaluate with --out is a usage error naming both flags.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+        .arg("--evaluate")
+        .arg(&run)
+        .arg("--data")
+        .arg(&fresh)
+        .arg("--out")
+        .arg(dir.join("run"))
+        .output()
+        .expect("train runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("--evaluate") && stderr.contains("--out"),
+        "{stderr}"
+    );
+    assert!(!dir.join("run").exists());
+}
