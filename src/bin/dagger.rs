@@ -427,7 +427,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
     } else {
         let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
         // Later rounds keep the previous round's network as it is (input size, FC input).
-        let (model, iterations, init_from, split_seed) = if round == 0 {
+        let (model, iterations, init_from) = if round == 0 {
             let model = ModelConfig::new(
                 settings.model,
                 HISTORY_LEN,
@@ -439,22 +439,16 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
             .with_fc_input(kestrel::learn::FcInput::All)
             .with_temporal(kestrel::learn::Temporal::Causal)
             .with_heading(settings.heading);
-            (model, settings.iterations, None, None)
+            (model, settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);
             let path = previous.join("config.json");
             let model =
                 ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            // Round 0's split, kept: an episode that was held out stays held out.
-            let path = previous.join("train.json");
-            let split_seed = TrainConfig::read(&path)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-                .split_seed();
             (
                 model,
                 settings.round_iterations(round),
                 Some(previous.join("model.bpk")),
-                Some(split_seed),
             )
         };
         let sequence = if model.is_causal() {
@@ -465,7 +459,6 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         let config = TrainConfig::new(model, settings.preset, sessions, iterations)
             .with_learning_rate(settings.preset.learning_rate())
             .with_seed(settings.seed + round as u64)
-            .with_split_seed(split_seed)
             .with_init_from(init_from)
             .with_sequence(sequence);
         Trainer::create(&dir, config, device)?

@@ -30,9 +30,6 @@ pub struct EpisodeFrames {
     pub labels: Vec<u8>,
     /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
     pub headings: Vec<f32>,
-    /// Index of its session in the list loaded: the split draws each session's episodes on
-    /// their own, so adding a session moves no episode of another across the split.
-    pub session: usize,
 }
 
 /// Every readable episode of one or more recording sessions, in memory.
@@ -75,7 +72,7 @@ impl Recordings {
     pub fn load(sessions: &[PathBuf], downsample: usize) -> Result<Self, DataError> {
         let downsample = downsample.max(1);
         let mut out: Option<Recordings> = None;
-        for (session, dir) in sessions.iter().enumerate() {
+        for dir in sessions {
             let data = dataset::Dataset::open(dir)?;
             let m = &data.manifest;
             let unusable = |message: String| DataError::Unusable {
@@ -130,7 +127,6 @@ impl Recordings {
                         .map(|l| l.label.index() as u8)
                         .collect(),
                     headings: episode.labels.iter().map(|l| l.heading).collect(),
-                    session,
                 });
             }
         }
@@ -154,9 +150,7 @@ impl Recordings {
     }
 
     /// Splits into training and test clips. `Episode` puts whole episodes on one side (no
-    /// neighbouring frames leak), drawn per session with seed `seed + session index`, so a
-    /// session added to the list moves no episode of the others across (DAgger's pooled
-    /// rounds keep their sides); `Frame` shuffles single clips as the thesis did.
+    /// neighbouring frames leak); `Frame` shuffles single clips as the thesis did.
     pub fn split(
         self,
         mode: SplitMode,
@@ -164,6 +158,7 @@ impl Recordings {
         frames_used: usize,
         seed: u64,
     ) -> (ClipDataset, ClipDataset) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let all_items = |episodes: &[usize]| -> Vec<(u32, u32)> {
             episodes
                 .iter()
@@ -174,15 +169,22 @@ impl Recordings {
         };
         let (train, test) = match mode {
             SplitMode::Episode => {
-                let (a, b) = self.split_sessions(
-                    &(0..self.episodes.len()).collect::<Vec<_>>(),
-                    train_fraction,
-                    seed,
-                );
+                let mut order: Vec<usize> = (0..self.episodes.len()).collect();
+                order.shuffle(&mut rng);
+                // Both sides get an episode whenever there are two.
+                let n = order.len();
+                let cut = if n < 2 {
+                    n
+                } else {
+                    ((n as f64 * train_fraction).round() as usize).clamp(1, n - 1)
+                };
+                let (a, b) = order.split_at(cut);
+                let (mut a, mut b) = (a.to_vec(), b.to_vec());
+                a.sort_unstable();
+                b.sort_unstable();
                 (all_items(&a), all_items(&b))
             }
             SplitMode::Frame => {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let mut items = all_items(&(0..self.episodes.len()).collect::<Vec<_>>());
                 items.shuffle(&mut rng);
                 let cut = ((items.len() as f64) * train_fraction).round() as usize;
@@ -197,44 +199,6 @@ impl Recordings {
             frames_used,
         };
         (make(train), make(test))
-    }
-
-    /// Divides `episodes` into a share `fraction` and the rest, each session's on their own
-    /// (shuffled with `seed + session index`), both sorted. Both sides get an episode
-    /// whenever there are two: a session of two or more gives each side one, and when no
-    /// session can, the last episode of the first side crosses.
-    fn split_sessions(
-        &self,
-        episodes: &[usize],
-        fraction: f64,
-        seed: u64,
-    ) -> (Vec<usize>, Vec<usize>) {
-        let (mut a, mut b) = (Vec::new(), Vec::new());
-        let last = episodes.iter().map(|&e| self.episodes[e].session).max();
-        for session in 0..last.map_or(0, |s| s + 1) {
-            let mut group: Vec<usize> = episodes
-                .iter()
-                .copied()
-                .filter(|&e| self.episodes[e].session == session)
-                .collect();
-            group.shuffle(&mut ChaCha8Rng::seed_from_u64(
-                seed.wrapping_add(session as u64),
-            ));
-            let n = group.len();
-            let cut = if n < 2 {
-                n
-            } else {
-                ((n as f64 * fraction).round() as usize).clamp(1, n - 1)
-            };
-            a.extend_from_slice(&group[..cut]);
-            b.extend_from_slice(&group[cut..]);
-        }
-        a.sort_unstable();
-        b.sort_unstable();
-        if b.is_empty() && a.len() >= 2 {
-            b.extend(a.pop());
-        }
-        (a, b)
     }
 }
 
@@ -405,20 +369,20 @@ impl ClipDataset {
     }
 
     /// Splits off a share `fraction` of this set: whole episodes when every episode lies on
-    /// one side of the split it came from (drawn per session, as [`Recordings::split`]
-    /// does), single clips otherwise. Seeded; at least one episode (or clip) stays on each
-    /// side when there are two.
+    /// one side of the split it came from, single clips otherwise. Seeded; at least one
+    /// episode (or clip) stays on each side when there are two.
     pub fn split_off(self, fraction: f64, seed: u64) -> (ClipDataset, ClipDataset) {
-        let episodes = self.episodes();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5A11_D000);
+        let mut episodes = self.episodes();
+        episodes.shuffle(&mut rng);
         let (keep, off): (Vec<(u32, u32)>, Vec<(u32, u32)>) = if episodes.len() >= 2 {
-            let (off, _) = self
-                .recordings
-                .split_sessions(&episodes, fraction, seed ^ 0x5A11_D000);
+            let n = episodes.len();
+            let cut = ((n as f64 * fraction).round() as usize).clamp(1, n - 1);
+            let off = &episodes[..cut];
             self.items
                 .iter()
-                .partition(|&&(e, _)| off.binary_search(&(e as usize)).is_err())
+                .partition(|&&(e, _)| !off.contains(&(e as usize)))
         } else {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5A11_D000);
             let mut items = self.items.clone();
             items.shuffle(&mut rng);
             let cut = ((items.len() as f64) * fraction).round() as usize;

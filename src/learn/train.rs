@@ -99,10 +99,6 @@ pub struct TrainConfig {
     /// Seeds the weights, the split and the batch order.
     #[config(default = 0)]
     pub seed: u64,
-    /// Seeds the split instead of `seed` when set: DAgger's rounds keep round 0's, so that
-    /// no episode changes sides from one round to the next.
-    #[config(default = "None")]
-    pub split_seed: Option<u64>,
     /// How clips are split between training and test.
     #[config(default = "SplitMode::Episode")]
     pub split: SplitMode,
@@ -151,19 +147,11 @@ impl TrainConfig {
             serde_json::from_str(&text).map_err(|e| format!("not a training config: {e}"))?;
         if let Some(fields) = value.as_object_mut() {
             fields.entry("sequence").or_insert(serde_json::json!(0));
-            fields
-                .entry("split_seed")
-                .or_insert(serde_json::Value::Null);
             if let Some(model) = fields.get_mut("model") {
                 super::model::fill_model_defaults(model);
             }
         }
         serde_json::from_value(value).map_err(|e| format!("not a training config: {e}"))
-    }
-
-    /// The seed of the train / validation / test split.
-    pub fn split_seed(&self) -> u64 {
-        self.split_seed.unwrap_or(self.seed)
     }
 }
 
@@ -312,10 +300,9 @@ impl Trainer {
             config.split,
             config.train_fraction,
             config.model.frames_used(),
-            config.split_seed(),
+            config.seed,
         );
-        let (test, validation) =
-            held_out.split_off(config.validation_fraction, config.split_seed());
+        let (test, validation) = held_out.split_off(config.validation_fraction, config.seed);
         if train.is_empty() {
             return Err(TrainError::Data(DataError::Unusable {
                 path: config.sessions[0].clone(),

@@ -231,11 +231,6 @@ pub struct Randomization {
     /// Gray level of every surface and obstacle, each drawn on its own, 0–1 units.
     #[serde(deserialize_with = "non_negative")]
     pub shade: f32,
-    /// Gray level of the floor and of the walls, each drawn on its own, 0–1 units: the
-    /// larger of this and `shade` applies to them. A map's floor and walls vary more between
-    /// places than one obstacle from another; 0 (the default) leaves them to `shade`.
-    #[serde(deserialize_with = "non_negative")]
-    pub surface_shade: f32,
     /// Relative change of every texture's size and contrast (0.2 = ±20 %).
     #[serde(deserialize_with = "non_negative")]
     pub texture: f32,

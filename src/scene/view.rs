@@ -109,19 +109,16 @@ impl RenderWorld {
         );
         let sun_intensity = jitter(l.sun_intensity, r.sun_intensity).clamp(0.0, 1.0);
         let ambient = jitter(l.ambient, r.ambient).clamp(0.0, 1.0);
-        let mut shade = |s: f32, half: f32| jitter(s, half).clamp(0.0, 1.0);
+        let mut shade = |s: f32| jitter(s, r.shade).clamp(0.0, 1.0);
         let surfaces = &scene.surfaces;
-        let surface_half = r.shade.max(r.surface_shade);
-        let floor_shade = shade(surfaces.floor.shade, surface_half);
-        let wall_shade = shade(surfaces.walls.shade, surface_half);
-        let sky = shade(surfaces.sky, r.shade);
+        let floor_shade = shade(surfaces.floor.shade);
+        let wall_shade = shade(surfaces.walls.shade);
+        let sky = shade(surfaces.sky);
         let obstacle_shades: Vec<f32> = scene
             .layout
             .iter()
             .map(|o| match *o {
-                Obstacle::Cylinder { shade: s, .. } | Obstacle::Box { shade: s, .. } => {
-                    shade(s, r.shade)
-                }
+                Obstacle::Cylinder { shade: s, .. } | Obstacle::Box { shade: s, .. } => shade(s),
             })
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CA3E_0000_0002);

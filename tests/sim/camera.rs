@@ -205,44 +205,6 @@ fn randomization_is_off_by_default_and_seeded_when_on() {
 }
 
 #[test]
-fn the_training_map_varies_floor_and_walls_more_than_obstacles() {
-    let train = shipped("train.ron");
-    let r = &train.randomization;
-    assert!(r.surface_shade > r.shade, "{r:?}");
-    let (mut floors, mut walls, mut obstacles) = (Vec::new(), Vec::new(), Vec::new());
-    for seed in 0..200 {
-        let world = RenderWorld::new(&train, seed);
-        floors.push(world.floor.shade - train.surfaces.floor.shade);
-        walls.extend(world.prisms.iter().filter(|p| !p.obstacle).map(|p| p.shade));
-        obstacles.extend(world.prisms.iter().filter(|p| p.obstacle).map(|p| p.shade));
-    }
-    let walls: Vec<f32> = walls
-        .iter()
-        .map(|w| w - train.surfaces.walls.shade)
-        .collect();
-    let reach = |d: &[f32]| {
-        d.iter()
-            .fold((0f32, 0f32), |(lo, hi), &v| (lo.min(v), hi.max(v)))
-    };
-    for (name, d) in [("floor", &floors), ("walls", &walls)] {
-        let (lo, hi) = reach(d);
-        assert!(
-            lo < -0.8 * r.surface_shade && hi > 0.8 * r.surface_shade,
-            "{name} shade jitter spans {lo}..{hi}, not ±{}",
-            r.surface_shade
-        );
-        assert!(lo >= -r.surface_shade - 1e-6 && hi <= r.surface_shade + 1e-6);
-    }
-    // Obstacles keep the narrower jitter around the generator's shades.
-    let g = train.generator.as_ref().expect("generator");
-    let (lo, hi) = (g.shade_range.0 - r.shade, g.shade_range.1 + r.shade);
-    assert!(
-        obstacles.iter().all(|&s| s >= lo - 1e-6 && s <= hi + 1e-6),
-        "obstacle shades within {lo}..{hi}"
-    );
-}
-
-#[test]
 fn a_camera_does_not_change_how_the_drone_flies() {
     let scene = shipped("test_3.ron");
     let blind = crate::common::fly(

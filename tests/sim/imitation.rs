@@ -303,13 +303,6 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
         Some(dir.join("round-0/model/model.bpk")),
         "warm start"
     );
-    let round0 = TrainConfig::load(dir.join("round-0/model/train.json")).expect("train.json");
-    assert_ne!(train.seed, round0.seed, "each round draws its own batches");
-    assert_eq!(
-        train.split_seed(),
-        round0.split_seed(),
-        "round 1 keeps round 0's split"
-    );
     let flown: Vec<FlownBy> = Dataset::open(&dir.join("round-1/data"))
         .expect("round 1 data")
         .episodes

@@ -195,33 +195,6 @@ fn split_by_episode_shares_no_episode_and_keeps_seventy_percent() {
 }
 
 #[test]
-fn adding_a_session_moves_no_episode_across_the_split() {
-    let dir = temp_dir("split-pool");
-    let first = synthetic_session(&dir.join("a"), 10, 12, RendererKind::Cpu, false);
-    let second = synthetic_session(&dir.join("b"), 10, 12, RendererKind::Cpu, false);
-    // Train, validation and test episodes, as `train` draws them.
-    let sides = |sessions: &[PathBuf]| {
-        let recordings = Recordings::load(sessions, 8).expect("load");
-        let (train, held_out) = recordings.split(SplitMode::Episode, 0.7, 1, 5);
-        let (test, validation) = held_out.split_off(0.5, 5);
-        [train.episodes(), validation.episodes(), test.episodes()]
-    };
-    let alone = sides(std::slice::from_ref(&first));
-    let pooled = sides(&[first, second]);
-    for (side, (a, b)) in alone.iter().zip(&pooled).enumerate() {
-        let of_first: Vec<usize> = b.iter().copied().filter(|&e| e < 10).collect();
-        assert_eq!(
-            a, &of_first,
-            "side {side}: the first session's episodes stay put"
-        );
-        assert!(
-            b.iter().any(|&e| e >= 10),
-            "side {side}: the second session on it too"
-        );
-    }
-}
-
-#[test]
 fn a_few_training_steps_lower_the_loss_and_the_run_reports_accuracy() {
     for kind in ModelKind::ALL {
         let dir = temp_dir(&format!("train-{}", kind.as_str()));
