@@ -382,7 +382,9 @@ fn a_trained_run_is_evaluated_on_held_out_sessions() {
     let dir = temp_dir("evaluate-data");
     let fresh = synthetic_session(&dir.join("fresh"), 3, 40, RendererKind::Cpu, false);
     let policy = LearnedPolicy::load(&run, ModelKind::Cnn).expect("run");
-    let (confusion, episodes) = policy.evaluate(&[fresh.clone()], 0).expect("evaluate");
+    let (confusion, episodes) = policy
+        .evaluate(std::slice::from_ref(&fresh), 0)
+        .expect("evaluate");
     assert_eq!(
         (confusion.total(), episodes),
         (3 * 40, 3),
@@ -390,7 +392,9 @@ fn a_trained_run_is_evaluated_on_held_out_sessions() {
     );
     // The synthetic frames show their label: the tiny network learned that.
     assert!(confusion.accuracy() > 0.6, "{confusion:?}");
-    let (sample, _) = policy.evaluate(&[fresh.clone()], 50).expect("evaluate");
+    let (sample, _) = policy
+        .evaluate(std::slice::from_ref(&fresh), 50)
+        .expect("evaluate");
     assert_eq!(sample.total(), 50);
 
     // Frames from another renderer are refused, naming the session.
