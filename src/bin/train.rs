@@ -249,15 +249,11 @@ fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize) -> anyhow::Resul
     if sessions.is_empty() {
         bail!("--evaluate needs --data DIR: sessions the run never trained on");
     }
-    let path = run.join("config.json");
-    let kind = ModelConfig::read(&path)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-        .kind;
-    let policy = LearnedPolicy::load(run, kind)?;
+    let policy = LearnedPolicy::open(run)?;
     let (confusion, episodes) = policy.evaluate(sessions, max_clips)?;
     println!(
         "{} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
-        kind.as_str(),
+        policy.config().kind.as_str(),
         run.display(),
         confusion.total(),
         100.0 * confusion.accuracy(),

@@ -139,6 +139,15 @@ struct Streaming {
 impl LearnedPolicy {
     /// Loads `dir/config.json` and `dir/model.bpk`; `kind` must match the config.
     pub fn load(dir: &Path, kind: ModelKind) -> Result<Self, RunError> {
+        Self::read(dir, Some(kind))
+    }
+
+    /// Loads `dir/config.json` and `dir/model.bpk`, whatever network the run holds.
+    pub fn open(dir: &Path) -> Result<Self, RunError> {
+        Self::read(dir, None)
+    }
+
+    fn read(dir: &Path, kind: Option<ModelKind>) -> Result<Self, RunError> {
         let path = dir.join("config.json");
         if !dir.is_dir() {
             return Err(RunError::File {
@@ -150,7 +159,7 @@ impl LearnedPolicy {
             path: path.clone(),
             message,
         })?;
-        if config.kind != kind {
+        if let Some(kind) = kind.filter(|&k| k != config.kind) {
             return Err(RunError::Kind {
                 path,
                 wanted: kind.as_str(),

@@ -13,7 +13,7 @@ use kestrel::learn::{
 };
 use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
 
-use crate::common::temp_dir;
+use crate::common::{ok, temp_dir};
 
 /// The frame a synthetic pilot sees before choosing `command`: the side to turn to is bright,
 /// the other dark (straight: both mid-gray), with a per-frame ripple so frames differ.
@@ -403,35 +403,27 @@ fn a_trained_run_is_evaluated_on_held_out_sessions() {
     assert!(e.contains("gpu") && e.contains("renderer"), "{e}");
 
     // The command prints the scores and writes nothing into the run.
+    let evaluate = |extra: &[&std::ffi::OsStr]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+            .arg("--evaluate")
+            .arg(&run)
+            .arg("--data")
+            .arg(&fresh)
+            .args(extra)
+            .output()
+            .expect("train runs")
+    };
     let before = std::fs::read_dir(&run).expect("run").count();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
-        .arg("--evaluate")
-        .arg(&run)
-        .arg("--data")
-        .arg(&fresh)
-        .output()
-        .expect("train runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8(ok(evaluate(&[])).stdout).expect("utf-8");
     assert!(
-        out.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(
-        stdout.contains("120 clips of 3 held-out episodes") && stdout.contains("balanced accuracy"),
+        stdout.contains("cnn of ")
+            && stdout.contains("120 clips of 3 held-out episodes")
+            && stdout.contains("balanced accuracy"),
         "{stdout}"
     );
     assert_eq!(std::fs::read_dir(&run).expect("run").count(), before);
     // --evaluate with --out is a usage error naming both flags.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
-        .arg("--evaluate")
-        .arg(&run)
-        .arg("--data")
-        .arg(&fresh)
-        .arg("--out")
-        .arg(dir.join("run"))
-        .output()
-        .expect("train runs");
+    let out = evaluate(&["--out".as_ref(), dir.join("run").as_os_str()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && stderr.contains("--evaluate") && stderr.contains("--out"),
