@@ -251,8 +251,12 @@ fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize) -> anyhow::Resul
     }
     let policy = LearnedPolicy::open(run)?;
     let (confusion, episodes) = policy.evaluate(sessions, max_clips)?;
+    let ensemble = match policy.members() {
+        1 => String::new(),
+        n => format!(" (ensemble of {n})"),
+    };
     println!(
-        "{} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
+        "{}{ensemble} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
         policy.config().kind.as_str(),
         run.display(),
         confusion.total(),

@@ -9,9 +9,10 @@ use super::model::Net;
 use crate::vocab::Confusion;
 
 /// Classifies up to `max_clips` clips of `data` (all when 0; otherwise spread evenly over it)
-/// in batches of 50 on `device`.
+/// in batches of 50 on `device`, by the arg-max of `nets`' mean probability (of the one net's
+/// logits when it is alone).
 pub fn evaluate(
-    net: &Net,
+    nets: &[&Net],
     data: &ClipDataset,
     batcher: ClipBatcher,
     max_clips: usize,
@@ -29,10 +30,19 @@ pub fn evaluate(
         let clips: Vec<_> = chunk.iter().map(|&i| data.clip(i)).collect();
         let truths: Vec<usize> = clips.iter().map(|c| c.label).collect();
         let batch = batcher.batch(clips, device);
-        let predicted = net
-            .decide(batch.frames, batch.headings)
-            .argmax(1)
-            .into_data();
+        let predicted = match nets {
+            [net] => net.decide(batch.frames, batch.headings),
+            _ => nets
+                .iter()
+                .map(|net| {
+                    let logits = net.decide(batch.frames.clone(), batch.headings.clone());
+                    burn::tensor::activation::softmax(logits, 1)
+                })
+                .reduce(|a, b| a + b)
+                .expect("at least one network"),
+        }
+        .argmax(1)
+        .into_data();
         for (t, p) in truths.iter().zip(predicted.iter::<i64>()) {
             confusion.add(*t, p as usize);
         }

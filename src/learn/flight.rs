@@ -1,5 +1,9 @@
 //! A trained run as a [`Policy`]: the camera's last frames in, a command out, chosen from
 //! the network's probabilities as its [`Act`] rule says.
+//!
+//! A run folder holds one network (`config.json`, `model.bpk`) or names several in
+//! `ensemble.json` (`{"members": ["a", "b"]}`, folders relative to it, each a run of the same
+//! config): an ensemble acts on the mean of its networks' probabilities.
 
 use std::path::{Path, PathBuf};
 
@@ -117,14 +121,28 @@ impl Actor {
     }
 }
 
-/// A trained network and its config, loaded for inference on the CPU.
+/// A trained network, or an ensemble of networks of one config, loaded for inference on the
+/// CPU.
 #[derive(Debug)]
 pub struct LearnedPolicy {
     config: ModelConfig,
-    net: Net,
+    members: Vec<Member>,
     device: Device,
     actor: Actor,
+}
+
+/// One network of a policy, with its stream in flight.
+#[derive(Debug)]
+struct Member {
+    net: Net,
     streaming: Option<Streaming>,
+}
+
+/// `ensemble.json`: the member runs, folders relative to the file's.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EnsembleFile {
+    members: Vec<PathBuf>,
 }
 
 /// A causal 3D-CNN's state in flight: the index of the newest frame fed, the layers'
@@ -148,41 +166,67 @@ impl LearnedPolicy {
     }
 
     fn read(dir: &Path, kind: Option<ModelKind>) -> Result<Self, RunError> {
-        let path = dir.join("config.json");
-        if !dir.is_dir() {
-            return Err(RunError::File {
-                path: dir.to_owned(),
-                message: "no such run folder (train one with `train --out DIR`)".into(),
-            });
-        }
-        let config = ModelConfig::read(&path).map_err(|message| RunError::File {
-            path: path.clone(),
-            message,
-        })?;
-        if let Some(kind) = kind.filter(|&k| k != config.kind) {
-            return Err(RunError::Kind {
-                path,
-                wanted: kind.as_str(),
-                found: config.kind.as_str(),
-                dir: dir.display().to_string(),
-            });
-        }
         let device = Device::flex();
-        let weights = dir.join("model.bpk");
-        let net = config
-            .init(&device)
-            .try_load_file(&weights)
-            .map_err(|e| RunError::File {
-                path: weights,
-                message: format!("does not match config.json ({}): {e}", config.kind.as_str()),
-            })?;
+        let ensemble = dir.join("ensemble.json");
+        let (config, members) = if ensemble.exists() {
+            let file = |message: String| RunError::File {
+                path: ensemble.clone(),
+                message,
+            };
+            let text = std::fs::read_to_string(&ensemble).map_err(|e| file(e.to_string()))?;
+            let list: EnsembleFile =
+                serde_json::from_str(&text).map_err(|e| file(e.to_string()))?;
+            if list.members.is_empty() {
+                return Err(file("`members` names no run".into()));
+            }
+            let mut config: Option<ModelConfig> = None;
+            let mut members = Vec::new();
+            for member in &list.members {
+                let member_dir = dir.join(member);
+                if member_dir.join("ensemble.json").exists() {
+                    return Err(file(format!(
+                        "member {} is an ensemble itself: name its members instead",
+                        member.display()
+                    )));
+                }
+                let (c, net) = read_network(&member_dir, kind, &device)?;
+                if let Some(first) = &config
+                    && !same_input(first, &c)
+                {
+                    return Err(RunError::File {
+                        path: member_dir.join("config.json"),
+                        message: format!(
+                            "differs from the first member's ({}): an ensemble's networks must \
+                             be built and fed alike",
+                            list.members[0].display()
+                        ),
+                    });
+                }
+                config.get_or_insert(c);
+                members.push(net);
+            }
+            (config.expect("at least one member"), members)
+        } else {
+            let (config, net) = read_network(dir, kind, &device)?;
+            (config, vec![net])
+        };
         Ok(Self {
             config,
-            net,
+            members: members
+                .into_iter()
+                .map(|net| Member {
+                    net,
+                    streaming: None,
+                })
+                .collect(),
             device,
             actor: Actor::new(Act::default()),
-            streaming: None,
         })
+    }
+
+    /// How many networks decide together (1 unless the run is an ensemble).
+    pub fn members(&self) -> usize {
+        self.members.len()
     }
 
     /// Classifies the clip ending at every labelled frame of `sessions` (at most
@@ -219,13 +263,8 @@ impl LearnedPolicy {
         }
         let episodes = recordings.episodes.len();
         let (all, _) = recordings.split(SplitMode::Frame, 1.0, c.frames_used(), 0);
-        let confusion = evaluate(
-            &self.net,
-            &all,
-            ClipBatcher::new(c),
-            max_clips,
-            &self.device,
-        );
+        let nets: Vec<&Net> = self.members.iter().map(|m| &m.net).collect();
+        let confusion = evaluate(&nets, &all, ClipBatcher::new(c), max_clips, &self.device);
         Ok((confusion, episodes))
     }
 
@@ -242,18 +281,23 @@ impl LearnedPolicy {
 
     /// Logits for one clip of camera frames (each `camera_width × camera_height`, oldest
     /// first, fewer than the clip length padded with the oldest) and the drone's heading at
-    /// the newest, radians (read only by networks trained with it).
+    /// the newest, radians (read only by networks trained with it). An ensemble's are the
+    /// logarithms of its members' mean probabilities (softmax gives that mean back).
     pub fn logits(&self, frames: &[&[u8]], heading: f32) -> [f32; 3] {
-        self.with_heading(self.frame_logits(frames), heading)
+        let each = self
+            .members
+            .iter()
+            .map(|m| self.with_heading(&m.net, self.frame_logits(&m.net, frames), heading));
+        combine(each)
     }
 
-    fn frame_logits(&self, frames: &[&[u8]]) -> [f32; 3] {
+    fn frame_logits(&self, net: &Net, frames: &[&[u8]]) -> [f32; 3] {
         let c = &self.config;
         let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
             .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
             .collect();
         let input = ClipBatcher::new(c).frames(&pixels, &self.device);
-        let out = self.net.forward(input).into_data();
+        let out = net.forward(input).into_data();
         let v: Vec<f32> = out.try_to_vec().expect("logits are f32");
         [v[0], v[1], v[2]]
     }
@@ -264,20 +308,27 @@ impl LearnedPolicy {
     /// gap) the stream restarts from the padded clip. Other networks, and `--kernels burn`,
     /// run the whole clip.
     pub fn flight_logits(&mut self, history: &[&Frame], heading: f32) -> [f32; 3] {
-        let logits = self.frame_flight_logits(history);
-        self.with_heading(logits, heading)
+        let mut members = std::mem::take(&mut self.members);
+        let each: Vec<[f32; 3]> = members
+            .iter_mut()
+            .map(|m| {
+                let logits = self.frame_flight_logits(m, history);
+                self.with_heading(&m.net, logits, heading)
+            })
+            .collect();
+        self.members = members;
+        combine(each)
     }
 
     /// `logits` plus the heading's term, computed as [`Net::decide`] does; a network that
     /// does not read the heading builds no tensor for it.
-    fn with_heading(&self, logits: [f32; 3], heading: f32) -> [f32; 3] {
+    fn with_heading(&self, net: &Net, logits: [f32; 3], heading: f32) -> [f32; 3] {
         if !self.config.heading {
             return logits;
         }
         let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
         let logits = Tensor::<2>::from_data(TensorData::new(logits.to_vec(), [1, 3]), &self.device);
-        let v: Vec<f32> = self
-            .net
+        let v: Vec<f32> = net
             .add_heading(logits, features)
             .into_data()
             .try_to_vec()
@@ -285,12 +336,12 @@ impl LearnedPolicy {
         [v[0], v[1], v[2]]
     }
 
-    fn frame_flight_logits(&mut self, history: &[&Frame]) -> [f32; 3] {
-        let Net::CausalCnn3d(net) = &self.net else {
-            return self.frame_logits(&pixels_of(history));
+    fn frame_flight_logits(&self, member: &mut Member, history: &[&Frame]) -> [f32; 3] {
+        let Net::CausalCnn3d(net) = &member.net else {
+            return self.frame_logits(&member.net, &pixels_of(history));
         };
         if kernels() == Kernels::Burn {
-            return self.frame_logits(&pixels_of(history));
+            return self.frame_logits(&member.net, &pixels_of(history));
         }
         let newest = history.last().expect("a frame to decide on").index;
         let c = &self.config;
@@ -302,7 +353,7 @@ impl LearnedPolicy {
             }
             .frames(&pixels, &self.device)
         };
-        match &mut self.streaming {
+        match &mut member.streaming {
             Some(s) if s.newest == newest => s.logits,
             Some(s) if s.newest + 1 == newest => {
                 let logits = net.step(&mut s.stream, frame(history[history.len() - 1]));
@@ -317,7 +368,7 @@ impl LearnedPolicy {
                     logits = net.step(&mut stream, frame(history[f]));
                 }
                 let logits = logits.expect("a clip's worth of frames fills the stream");
-                self.streaming = Some(Streaming {
+                member.streaming = Some(Streaming {
                     newest,
                     stream,
                     logits,
@@ -326,6 +377,71 @@ impl LearnedPolicy {
             }
         }
     }
+}
+
+/// Reads `dir/config.json` and `dir/model.bpk`; `kind`, when given, must match the config.
+fn read_network(
+    dir: &Path,
+    kind: Option<ModelKind>,
+    device: &Device,
+) -> Result<(ModelConfig, Net), RunError> {
+    let path = dir.join("config.json");
+    if !dir.is_dir() {
+        return Err(RunError::File {
+            path: dir.to_owned(),
+            message: "no such run folder (train one with `train --out DIR`)".into(),
+        });
+    }
+    let config = ModelConfig::read(&path).map_err(|message| RunError::File {
+        path: path.clone(),
+        message,
+    })?;
+    if let Some(kind) = kind.filter(|&k| k != config.kind) {
+        return Err(RunError::Kind {
+            path,
+            wanted: kind.as_str(),
+            found: config.kind.as_str(),
+            dir: dir.display().to_string(),
+        });
+    }
+    let weights = dir.join("model.bpk");
+    let net = config
+        .init(device)
+        .try_load_file(&weights)
+        .map_err(|e| RunError::File {
+            path: weights,
+            message: format!("does not match config.json ({}): {e}", config.kind.as_str()),
+        })?;
+    Ok((config, net))
+}
+
+/// Whether two configs build the same network and read the same input.
+fn same_input(a: &ModelConfig, b: &ModelConfig) -> bool {
+    serde_json::to_value(a).ok() == serde_json::to_value(b).ok()
+}
+
+/// One network's logits as they are; several networks' as the logarithms of their mean
+/// probabilities.
+fn combine(each: impl IntoIterator<Item = [f32; 3]>) -> [f32; 3] {
+    let each: Vec<[f32; 3]> = each.into_iter().collect();
+    if let [one] = each[..] {
+        return one;
+    }
+    let mut mean = [0.0f32; 3];
+    for logits in &each {
+        for (m, p) in mean.iter_mut().zip(softmax(*logits)) {
+            *m += p / each.len() as f32;
+        }
+    }
+    mean.map(f32::ln)
+}
+
+/// The probabilities of three logits.
+fn softmax(logits: [f32; 3]) -> [f32; 3] {
+    let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e = logits.map(|l| (l - top).exp());
+    let sum: f32 = e.iter().sum();
+    e.map(|v| v / sum)
 }
 
 fn pixels_of<'a>(history: &[&'a Frame]) -> Vec<&'a [u8]> {
@@ -339,10 +455,7 @@ impl Policy for LearnedPolicy {
             return Command::Straight;
         }
         let logits = self.flight_logits(&history, observation.pose.heading);
-        let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let e = logits.map(|l| (l - top).exp());
-        let sum: f32 = e.iter().sum();
-        self.actor.choose(e.map(|v| v / sum))
+        self.actor.choose(softmax(logits))
     }
 
     fn check_camera(&self, camera: &CameraSpec) -> Result<(), String> {

@@ -134,7 +134,7 @@ impl ModelConfig {
     /// Builds the network with fresh (unseeded) weights on `device`.
     pub fn init(&self, device: &Device) -> Net {
         let _drawing = lock_weight_draws();
-        self.build(device)
+        drawn(self.build(device))
     }
 
     /// Builds the network with weights drawn from `seed`: the same seed gives the same
@@ -142,7 +142,7 @@ impl ModelConfig {
     pub fn init_seeded(&self, seed: u64, device: &Device) -> Net {
         let _drawing = lock_weight_draws();
         device.seed(seed);
-        self.build(device)
+        drawn(self.build(device))
     }
 
     /// Reads a `config.json`, giving the fields that older files lack the values those files
@@ -284,6 +284,20 @@ pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
             fields.entry(name).or_insert(value);
         }
     }
+}
+
+/// `net` with every weight drawn now. burn draws a parameter's initial value lazily, at its
+/// first use; drawn here, under [`lock_weight_draws`], the draws happen in the module's field
+/// order (the order a first forward pass uses them in) and while the seed is this thread's.
+fn drawn(net: Net) -> Net {
+    struct Draw;
+    impl burn::module::ModuleVisitor for Draw {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            param.val();
+        }
+    }
+    net.visit(&mut Draw);
+    net
 }
 
 /// burn seeds a backend's random generator for the whole process, so a seeded draw of initial

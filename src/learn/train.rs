@@ -401,7 +401,7 @@ impl Trainer {
                 } else {
                     let net = model.valid();
                     let confusion = evaluate(
-                        &net,
+                        &[&net],
                         &self.validation,
                         batcher,
                         config.validation_clips,
@@ -441,8 +441,20 @@ impl Trainer {
             .save_file(&path)
             .map_err(|e| file_error(&path)(e.to_string()))?;
         let net = model.valid();
-        let train_confusion = evaluate(&net, &self.train, batcher, config.eval_clips, &self.device);
-        let test_confusion = evaluate(&net, &self.test, batcher, config.eval_clips, &self.device);
+        let train_confusion = evaluate(
+            &[&net],
+            &self.train,
+            batcher,
+            config.eval_clips,
+            &self.device,
+        );
+        let test_confusion = evaluate(
+            &[&net],
+            &self.test,
+            batcher,
+            config.eval_clips,
+            &self.device,
+        );
         let eval = Evaluation {
             model: config.model.kind.as_str().to_owned(),
             train_accuracy: train_confusion.accuracy(),

@@ -1,4 +1,5 @@
-//! The learned-policy plugin: `3dcnn:RUN`, `cnn:RUN` and `dnn:RUN` fly a trained run folder;
+//! The learned-policy plugin: `3dcnn:RUN`, `cnn:RUN` and `dnn:RUN` fly a trained run folder
+//! (or an ensemble of runs, see [`LearnedPolicy`]);
 //! `NAME:RUN@argmax|@sample|@accumulate` picks how probabilities become commands.
 //!
 //! The network itself lives in [`crate::learn`], free of Bevy; this plugin only puts it in

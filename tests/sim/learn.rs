@@ -1,5 +1,6 @@
-//! Training with burn: clips, split, model shapes, loss going down, save/load, resume, and
-//! clear errors for bad datasets and model files.
+//! Training with burn: clips, split, model shapes, loss going down, save/load, resume,
+//! evaluation on held-out sessions, ensembles, and clear errors for bad datasets and model
+//! files.
 
 use std::path::{Path, PathBuf};
 
@@ -8,10 +9,10 @@ use burn::prelude::*;
 use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
-    FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, TrainConfig,
-    Trainer,
+    FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, Temporal,
+    TrainConfig, Trainer,
 };
-use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::{ok, temp_dir};
 
@@ -258,6 +259,46 @@ fn training_is_seeded_and_a_resumed_run_matches_an_uninterrupted_one() {
 }
 
 #[test]
+fn a_seeded_network_is_the_same_while_other_threads_draw_weights() {
+    let model = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+        .with_downsample(8)
+        .with_temporal(Temporal::Causal)
+        .with_heading(true);
+    let device = Device::flex();
+    let input = Tensor::<4>::from_data(
+        TensorData::new(
+            (0..15 * 15 * 20)
+                .map(|i| (i % 7) as f32 / 7.0)
+                .collect::<Vec<f32>>(),
+            [1, 15, 15, 20],
+        ),
+        &device,
+    );
+    let output = |net: &kestrel::learn::Net| -> Vec<f32> {
+        net.forward(input.clone())
+            .into_data()
+            .try_to_vec()
+            .expect("f32")
+    };
+    let alone = output(&model.init_seeded(7, &device));
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            let mut seed = 100;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                output(&model.init_seeded(seed, &Device::flex()));
+                seed += 1;
+            }
+        });
+        let again: Vec<Vec<f32>> = (0..20)
+            .map(|_| output(&model.init_seeded(7, &device)))
+            .collect();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        assert!(again.iter().all(|o| *o == alone), "{alone:?} vs {again:?}");
+    });
+}
+
+#[test]
 fn save_then_load_gives_identical_outputs() {
     let run = tiny_run("roundtrip", ModelKind::Cnn3d, RendererKind::Cpu);
     let a = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
@@ -430,4 +471,127 @@ fn a_trained_run_is_evaluated_on_held_out_sessions() {
         "{stderr}"
     );
     assert!(!dir.join("run").exists());
+}
+
+/// Softmax of three logits, as a policy turns them into probabilities.
+fn probabilities(logits: [f32; 3]) -> [f32; 3] {
+    let e = logits.map(f32::exp);
+    let sum: f32 = e.iter().sum();
+    e.map(|v| v / sum)
+}
+
+#[test]
+fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
+    let root = temp_dir("ensemble");
+    let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
+    for (name, seed) in [("a", 1), ("b", 2)] {
+        let mut settings = config(ModelKind::Cnn3d, &session, 20).with_seed(seed);
+        settings.model = settings
+            .model
+            .with_temporal(Temporal::Causal)
+            .with_heading(true);
+        Trainer::create(&root.join(name), settings, Device::flex())
+            .expect("trainer")
+            .run(|_| {})
+            .expect("training");
+    }
+    let write = |name: &str, text: &str| {
+        let dir = root.join(name);
+        std::fs::create_dir_all(&dir).expect("folder");
+        std::fs::write(dir.join("ensemble.json"), text).expect("ensemble.json");
+        dir
+    };
+    let ensemble = write("ensemble", r#"{"members": ["../a", "../b"]}"#);
+    let a = LearnedPolicy::load(&root.join("a"), ModelKind::Cnn3d).expect("a");
+    let b = LearnedPolicy::load(&root.join("b"), ModelKind::Cnn3d).expect("b");
+    let mut both = LearnedPolicy::load(&ensemble, ModelKind::Cnn3d).expect("ensemble");
+    assert_eq!((a.members(), both.members()), (1, 2));
+
+    // In flight (streaming, frame by frame) the ensemble's probabilities are the members'
+    // mean, computed from each member's whole clip.
+    let frames: Vec<Frame> = (0..25)
+        .map(|i| Frame {
+            index: i,
+            time_s: i as f64 / 15.0,
+            pixels: synthetic_frame(Command::ALL[(i as usize / 4) % 3], i as u8),
+            renderer: RendererKind::Cpu,
+        })
+        .collect();
+    let mut members_differ = false;
+    for end in 0..frames.len() {
+        let history: Vec<&Frame> = frames[(end + 1).saturating_sub(15)..=end].iter().collect();
+        let pixels: Vec<&[u8]> = history.iter().map(|f| f.pixels.as_slice()).collect();
+        let (pa, pb) = (
+            probabilities(a.logits(&pixels, 0.1)),
+            probabilities(b.logits(&pixels, 0.1)),
+        );
+        let flown = probabilities(both.flight_logits(&history, 0.1));
+        for k in 0..3 {
+            let mean = (pa[k] + pb[k]) / 2.0;
+            assert!(
+                (flown[k] - mean).abs() < 1e-5,
+                "frame {end}: {flown:?}, members {pa:?} {pb:?}"
+            );
+        }
+        members_differ |= (pa[0] - pb[0]).abs() > 1e-3;
+    }
+    assert!(members_differ, "two seeds make two networks");
+
+    // Evaluation scores the ensemble on every clip.
+    let (confusion, episodes) = both
+        .evaluate(std::slice::from_ref(&session), 0)
+        .expect("evaluate");
+    assert_eq!((confusion.total(), episodes), (6 * 40, 6));
+
+    // An ensemble of one is its member, bit for bit.
+    let one = write("one", r#"{"members": ["../a"]}"#);
+    let one = LearnedPolicy::load(&one, ModelKind::Cnn3d).expect("one");
+    let pixels: Vec<&[u8]> = frames[..15].iter().map(|f| f.pixels.as_slice()).collect();
+    assert_eq!(one.logits(&pixels, 0.3), a.logits(&pixels, 0.3));
+
+    // Bad ensembles name the file and the member.
+    let error =
+        |dir: &Path, kind: ModelKind| LearnedPolicy::load(dir, kind).unwrap_err().to_string();
+    let e = error(&ensemble, ModelKind::Cnn);
+    assert!(e.contains("a/config.json") && e.contains("`3dcnn`"), "{e}");
+    let e = error(
+        &write("missing", r#"{"members": ["../a", "../nowhere"]}"#),
+        ModelKind::Cnn3d,
+    );
+    assert!(
+        e.contains("nowhere") && e.contains("no such run folder"),
+        "{e}"
+    );
+    let e = error(&write("empty", r#"{"members": []}"#), ModelKind::Cnn3d);
+    assert!(
+        e.contains("ensemble.json") && e.contains("names no run"),
+        "{e}"
+    );
+    let e = error(&write("typo", r#"{"member": ["../a"]}"#), ModelKind::Cnn3d);
+    assert!(e.contains("ensemble.json") && e.contains("member"), "{e}");
+    let e = error(
+        &write("nested", r#"{"members": ["../a", "../one"]}"#),
+        ModelKind::Cnn3d,
+    );
+    assert!(e.contains("ensemble itself"), "{e}");
+    // A member trained on another renderer's frames cannot share the ensemble's input.
+    let other = root.join("other");
+    std::fs::create_dir_all(&other).expect("folder");
+    std::fs::copy(root.join("b/model.bpk"), other.join("model.bpk")).expect("weights");
+    let config = std::fs::read_to_string(root.join("b/config.json")).expect("config");
+    assert!(config.contains(r#""renderer":"cpu""#) || config.contains(r#""renderer": "cpu""#));
+    std::fs::write(
+        other.join("config.json"),
+        config.replace(r#""cpu""#, r#""gpu""#),
+    )
+    .expect("config");
+    let e = error(
+        &write("mixed", r#"{"members": ["../a", "../other"]}"#),
+        ModelKind::Cnn3d,
+    );
+    assert!(
+        e.contains("other/config.json") && e.contains("differs from the first member"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&root).ok();
 }
