@@ -155,12 +155,13 @@ struct Streaming {
 }
 
 impl LearnedPolicy {
-    /// Loads `dir/config.json` and `dir/model.bpk`; `kind` must match the config.
+    /// Loads `dir/config.json` and `dir/model.bpk`, or the members `dir/ensemble.json`
+    /// names; `kind` must match the config.
     pub fn load(dir: &Path, kind: ModelKind) -> Result<Self, RunError> {
         Self::read(dir, Some(kind))
     }
 
-    /// Loads `dir/config.json` and `dir/model.bpk`, whatever network the run holds.
+    /// Loads a run or an ensemble as [`Self::load`] does, whatever network it holds.
     pub fn open(dir: &Path) -> Result<Self, RunError> {
         Self::read(dir, None)
     }
@@ -168,57 +169,22 @@ impl LearnedPolicy {
     fn read(dir: &Path, kind: Option<ModelKind>) -> Result<Self, RunError> {
         let device = Device::flex();
         let ensemble = dir.join("ensemble.json");
-        let (config, members) = if ensemble.exists() {
-            let file = |message: String| RunError::File {
-                path: ensemble.clone(),
-                message,
-            };
-            let text = std::fs::read_to_string(&ensemble).map_err(|e| file(e.to_string()))?;
-            let list: EnsembleFile =
-                serde_json::from_str(&text).map_err(|e| file(e.to_string()))?;
-            if list.members.is_empty() {
-                return Err(file("`members` names no run".into()));
-            }
-            let mut config: Option<ModelConfig> = None;
-            let mut members = Vec::new();
-            for member in &list.members {
-                let member_dir = dir.join(member);
-                if member_dir.join("ensemble.json").exists() {
-                    return Err(file(format!(
-                        "member {} is an ensemble itself: name its members instead",
-                        member.display()
-                    )));
-                }
-                let (c, net) = read_network(&member_dir, kind, &device)?;
-                if let Some(first) = &config
-                    && !same_input(first, &c)
-                {
-                    return Err(RunError::File {
-                        path: member_dir.join("config.json"),
-                        message: format!(
-                            "differs from the first member's ({}): an ensemble's networks must \
-                             be built and fed alike",
-                            list.members[0].display()
-                        ),
-                    });
-                }
-                config.get_or_insert(c);
-                members.push(net);
-            }
-            (config.expect("at least one member"), members)
+        let (config, nets) = if ensemble.exists() {
+            read_ensemble(&ensemble, kind, &device)?
         } else {
             let (config, net) = read_network(dir, kind, &device)?;
             (config, vec![net])
         };
+        let members = nets
+            .into_iter()
+            .map(|net| Member {
+                net,
+                streaming: None,
+            })
+            .collect();
         Ok(Self {
             config,
-            members: members
-                .into_iter()
-                .map(|net| Member {
-                    net,
-                    streaming: None,
-                })
-                .collect(),
+            members,
             device,
             actor: Actor::new(Act::default()),
         })
@@ -413,6 +379,50 @@ fn read_network(
             message: format!("does not match config.json ({}): {e}", config.kind.as_str()),
         })?;
     Ok((config, net))
+}
+
+/// Reads the members an `ensemble.json` names: run folders relative to it, each of `kind`
+/// when given and all of the first one's config.
+fn read_ensemble(
+    path: &Path,
+    kind: Option<ModelKind>,
+    device: &Device,
+) -> Result<(ModelConfig, Vec<Net>), RunError> {
+    let file = |message: String| RunError::File {
+        path: path.to_owned(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+    let list: EnsembleFile = serde_json::from_str(&text).map_err(|e| file(e.to_string()))?;
+    let dir = path.parent().expect("a file in a folder");
+    let mut config: Option<ModelConfig> = None;
+    let mut nets = Vec::new();
+    for member in &list.members {
+        let member_dir = dir.join(member);
+        if member_dir.join("ensemble.json").exists() {
+            return Err(file(format!(
+                "member {} is an ensemble itself: name its members instead",
+                member.display()
+            )));
+        }
+        let (c, net) = read_network(&member_dir, kind, device)?;
+        if let Some(first) = &config
+            && !same_input(first, &c)
+        {
+            return Err(RunError::File {
+                path: member_dir.join("config.json"),
+                message: format!(
+                    "differs from the first member's ({}): an ensemble's networks must be \
+                     built and fed alike",
+                    list.members[0].display()
+                ),
+            });
+        }
+        config.get_or_insert(c);
+        nets.push(net);
+    }
+    let config = config.ok_or_else(|| file("`members` names no run".into()))?;
+    Ok((config, nets))
 }
 
 /// Whether two configs build the same network and read the same input.
