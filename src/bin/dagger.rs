@@ -304,7 +304,14 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         heading: !args.no_heading,
     };
     if let Some(model) = &settings.bc_model {
-        LearnedPolicy::load(model, model_kind)?;
+        let members = LearnedPolicy::load(model, model_kind)?.members();
+        if members > 1 {
+            bail!(
+                "--bc-model {}: an ensemble of {members} runs; DAgger warm-starts one network, \
+                 so name one of its members",
+                model.display()
+            );
+        }
     }
     Scene::load(&settings.scene)?;
     std::fs::create_dir_all(&args.out)

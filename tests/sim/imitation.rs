@@ -493,11 +493,37 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
         "round 0 is not trained again"
     );
     let train = TrainConfig::load(dir.join("round-1/model/train.json")).expect("train.json");
-    assert_eq!(train.sessions, vec![data, dir.join("round-1/data")]);
+    assert_eq!(train.sessions, vec![data.clone(), dir.join("round-1/data")]);
     assert_eq!(train.init_from, Some(run.join("model.bpk")));
     assert_eq!(train.model.downsample, 8, "the BC run's network is kept");
     let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
     assert_eq!(rounds.lines().count(), 3, "{rounds}");
+
+    // An ensemble cannot be warm-started from: refused before anything is written.
+    let ensemble = dir.join("ensemble");
+    std::fs::create_dir_all(&ensemble).expect("folder");
+    let member = run.display().to_string();
+    std::fs::write(
+        ensemble.join("ensemble.json"),
+        serde_json::json!({ "members": [&member, &member] }).to_string(),
+    )
+    .expect("ensemble.json");
+    let refused = dir.join("from-ensemble");
+    let out = dagger()
+        .args(["--model", "dnn", "--rounds", "1", "--bc-data"])
+        .arg(&data)
+        .arg("--bc-model")
+        .arg(&ensemble)
+        .arg("--out")
+        .arg(&refused)
+        .output()
+        .expect("dagger runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("--bc-model") && stderr.contains("ensemble of 2"),
+        "{stderr}"
+    );
+    assert!(!refused.exists(), "nothing written");
     std::fs::remove_dir_all(&dir).ok();
 }
 
