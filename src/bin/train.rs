@@ -10,6 +10,7 @@ use burn::prelude::Device;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use kestrel::learn::flight::View;
 use kestrel::learn::kernels::{Kernels, set_kernels};
 use kestrel::learn::train::Sampling;
 use kestrel::learn::{
@@ -36,6 +37,10 @@ struct Args {
     /// beside always-straight; trains nothing and writes nothing.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "resume", "model"])]
     evaluate: Option<PathBuf>,
+    /// With --evaluate: ask the networks about the clips as they are (`plain`) or also about
+    /// their mirror image (`mirror`), as `--policy NAME:RUN@plain|@mirror` flies.
+    #[arg(long, value_enum, default_value_t = View::default(), requires = "evaluate")]
+    view: View,
     /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (minutes on 2 cores);
     /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (the 3D-CNN in about 50 min
     /// on 2 cores with --sequence 25). Both: Adam, batch 50, cross-entropy.
@@ -105,7 +110,7 @@ fn main() -> anyhow::Result<()> {
     kestrel::learn::keep_freed_memory();
     set_kernels(args.kernels);
     if let Some(run) = &args.evaluate {
-        return evaluate(run, &args.data, args.eval_clips);
+        return evaluate(run, &args.data, args.eval_clips, args.view);
     }
     let out = args
         .out
@@ -245,15 +250,19 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// `--evaluate RUN`: the run's network on every clip of `sessions`, all held out.
-fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize) -> anyhow::Result<()> {
+fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize, view: View) -> anyhow::Result<()> {
     if sessions.is_empty() {
         bail!("--evaluate needs --data DIR: sessions the run never trained on");
     }
-    let policy = LearnedPolicy::open(run)?;
+    let policy = LearnedPolicy::open(run)?.with_view(view);
     let (confusion, episodes) = policy.evaluate(sessions, max_clips)?;
     let ensemble = match policy.members() {
         1 => String::new(),
         n => format!(" (ensemble of {n})"),
+    };
+    let ensemble = match view {
+        View::Plain => ensemble,
+        View::Mirror => format!("{ensemble} (mirror view)"),
     };
     println!(
         "{}{ensemble} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",

@@ -399,7 +399,7 @@ impl ClipDataset {
 }
 
 /// Frames of `width`-pixel rows, each row flipped left to right.
-fn mirror_frames(frames: &[u8], width: usize) -> Vec<u8> {
+pub(crate) fn mirror_frames(frames: &[u8], width: usize) -> Vec<u8> {
     let mut out = frames.to_vec();
     for row in out.chunks_exact_mut(width) {
         row.reverse();

@@ -3,13 +3,17 @@
 //!
 //! A run folder holds one network (`config.json`, `model.bpk`) or names several in
 //! `ensemble.json` (`{"members": ["a", "b"]}`, folders relative to it, each a run of the same
-//! config): an ensemble acts on the mean of its networks' probabilities.
+//! config): an ensemble acts on the mean of its networks' probabilities. With the
+//! [`View::Mirror`] view each network is also asked about the mirror image of what the camera
+//! sees, and that answer, left and right swapped back, joins the mean.
 
 use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
 
-use super::data::{ClipBatcher, DataError, Recordings, SplitMode, clip_frames, shrink};
+use super::data::{
+    ClipBatcher, DataError, Recordings, SplitMode, clip_frames, mirror_frames, mirror_label, shrink,
+};
 use super::eval::evaluate;
 use super::kernels::{Kernels, kernels};
 use super::model::{ModelConfig, ModelKind, Net, Stream};
@@ -66,6 +70,30 @@ impl Act {
             other => Err(format!(
                 "unknown act `{other}`: use argmax, sample or accumulate"
             )),
+        }
+    }
+}
+
+/// What a learned policy asks its networks about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum View {
+    /// The frames and the heading as they are.
+    #[default]
+    Plain,
+    /// Also their mirror image (every frame flipped left to right, the heading negated), whose
+    /// answer, left and right swapped back, is averaged in. The scenes and the camera are
+    /// mirror-symmetric and training mirrors half its clips, so the mirrored question is one
+    /// the network was trained on; the two answers differ where the network is lopsided.
+    Mirror,
+}
+
+impl View {
+    /// Parses `plain` or `mirror`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "plain" => Ok(View::Plain),
+            "mirror" => Ok(View::Mirror),
+            other => Err(format!("unknown view `{other}`: use plain or mirror")),
         }
     }
 }
@@ -131,10 +159,12 @@ pub struct LearnedPolicy {
     actor: Actor,
 }
 
-/// One network of a policy, with its stream in flight.
+/// One network of a policy, asked about the frames as they are or in a mirror, with its
+/// stream in flight.
 #[derive(Debug)]
 struct Member {
     net: Net,
+    mirrored: bool,
     streaming: Option<Streaming>,
 }
 
@@ -179,6 +209,7 @@ impl LearnedPolicy {
             .into_iter()
             .map(|net| Member {
                 net,
+                mirrored: false,
                 streaming: None,
             })
             .collect();
@@ -192,12 +223,40 @@ impl LearnedPolicy {
 
     /// How many networks decide together (1 unless the run is an ensemble).
     pub fn members(&self) -> usize {
-        self.members.len()
+        self.members.iter().filter(|m| !m.mirrored).count()
+    }
+
+    /// The same policy asking its networks about `view`.
+    pub fn with_view(mut self, view: View) -> Self {
+        self.members.retain(|m| !m.mirrored);
+        if view == View::Mirror {
+            let mirrored: Vec<Member> = self
+                .members
+                .iter()
+                .map(|m| Member {
+                    net: m.net.clone(),
+                    mirrored: true,
+                    streaming: None,
+                })
+                .collect();
+            self.members.extend(mirrored);
+        }
+        self
+    }
+
+    /// The view the policy asks about.
+    pub fn view(&self) -> View {
+        if self.members.iter().any(|m| m.mirrored) {
+            View::Mirror
+        } else {
+            View::Plain
+        }
     }
 
     /// Classifies the clip ending at every labelled frame of `sessions` (at most
     /// `max_clips`, spread evenly; 0 = all) as training's evaluation does: frames shrunk to
-    /// the network's input, clips padded alike, arg-max. Meant for sessions no training saw
+    /// the network's input, clips padded alike, arg-max (of the mean probability of an
+    /// ensemble or of the mirror view). Meant for sessions no training saw
     /// (a fresh `record --seed`): every episode is held out. Sessions from another renderer
     /// or camera size than the network's are an error naming the session.
     pub fn evaluate(
@@ -229,8 +288,15 @@ impl LearnedPolicy {
         }
         let episodes = recordings.episodes.len();
         let (all, _) = recordings.split(SplitMode::Frame, 1.0, c.frames_used(), 0);
-        let nets: Vec<&Net> = self.members.iter().map(|m| &m.net).collect();
-        let confusion = evaluate(&nets, &all, ClipBatcher::new(c), max_clips, &self.device);
+        let nets: Vec<&Net> = self
+            .members
+            .iter()
+            .filter(|m| !m.mirrored)
+            .map(|m| &m.net)
+            .collect();
+        let mirror = self.view() == View::Mirror;
+        let batcher = ClipBatcher::new(c);
+        let confusion = evaluate(&nets, mirror, &all, batcher, max_clips, &self.device);
         Ok((confusion, episodes))
     }
 
@@ -248,22 +314,34 @@ impl LearnedPolicy {
     /// Logits for one clip of camera frames (each `camera_width × camera_height`, oldest
     /// first, fewer than the clip length padded with the oldest) and the drone's heading at
     /// the newest, radians (read only by networks trained with it). An ensemble's are the
-    /// logarithms of its members' mean probabilities (softmax gives that mean back).
+    /// logarithms of its members' mean probabilities (softmax gives that mean back), and so
+    /// are those of the mirror view.
     pub fn logits(&self, frames: &[&[u8]], heading: f32) -> [f32; 3] {
         let each = self
             .members
             .iter()
-            .map(|m| self.with_heading(&m.net, self.frame_logits(&m.net, frames), heading));
+            .map(|m| self.member_logits(m, self.frame_logits(m, frames), heading));
         combine(each)
     }
 
-    fn frame_logits(&self, net: &Net, frames: &[&[u8]]) -> [f32; 3] {
+    /// The network input of one camera frame, seen in a mirror when `mirrored`.
+    fn input_frame(&self, mirrored: bool, pixels: &[u8]) -> Vec<u8> {
+        let c = &self.config;
+        let small = shrink(pixels, c.camera_width, c.camera_height, c.downsample);
+        if mirrored {
+            mirror_frames(&small, c.width())
+        } else {
+            small
+        }
+    }
+
+    fn frame_logits(&self, member: &Member, frames: &[&[u8]]) -> [f32; 3] {
         let c = &self.config;
         let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
-            .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
+            .flat_map(|f| self.input_frame(member.mirrored, frames[f]))
             .collect();
         let input = ClipBatcher::new(c).frames(&pixels, &self.device);
-        let out = net.forward(input).into_data();
+        let out = member.net.forward(input).into_data();
         let v: Vec<f32> = out.try_to_vec().expect("logits are f32");
         [v[0], v[1], v[2]]
     }
@@ -279,11 +357,21 @@ impl LearnedPolicy {
             .iter_mut()
             .map(|m| {
                 let logits = self.frame_flight_logits(m, history);
-                self.with_heading(&m.net, logits, heading)
+                self.member_logits(m, logits, heading)
             })
             .collect();
         self.members = members;
         combine(each)
+    }
+
+    /// A member's logits of its frames plus the heading's term, in the camera's world: a
+    /// mirrored member reads the negated heading, and its left and right swap back.
+    fn member_logits(&self, member: &Member, logits: [f32; 3], heading: f32) -> [f32; 3] {
+        if !member.mirrored {
+            return self.with_heading(&member.net, logits, heading);
+        }
+        let mirrored = self.with_heading(&member.net, logits, -heading);
+        std::array::from_fn(|k| mirrored[mirror_label(k)])
     }
 
     /// `logits` plus the heading's term, computed as [`Net::decide`] does; a network that
@@ -304,15 +392,16 @@ impl LearnedPolicy {
 
     fn frame_flight_logits(&self, member: &mut Member, history: &[&Frame]) -> [f32; 3] {
         let Net::CausalCnn3d(net) = &member.net else {
-            return self.frame_logits(&member.net, &pixels_of(history));
+            return self.frame_logits(member, &pixels_of(history));
         };
         if kernels() == Kernels::Burn {
-            return self.frame_logits(&member.net, &pixels_of(history));
+            return self.frame_logits(member, &pixels_of(history));
         }
         let newest = history.last().expect("a frame to decide on").index;
         let c = &self.config;
+        let mirrored = member.mirrored;
         let frame = |f: &Frame| {
-            let pixels = shrink(&f.pixels, c.camera_width, c.camera_height, c.downsample);
+            let pixels = self.input_frame(mirrored, &f.pixels);
             ClipBatcher {
                 frames_used: 1,
                 ..ClipBatcher::new(c)

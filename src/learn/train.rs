@@ -402,6 +402,7 @@ impl Trainer {
                     let net = model.valid();
                     let confusion = evaluate(
                         &[&net],
+                        false,
                         &self.validation,
                         batcher,
                         config.validation_clips,
@@ -443,6 +444,7 @@ impl Trainer {
         let net = model.valid();
         let train_confusion = evaluate(
             &[&net],
+            false,
             &self.train,
             batcher,
             config.eval_clips,
@@ -450,6 +452,7 @@ impl Trainer {
         );
         let test_confusion = evaluate(
             &[&net],
+            false,
             &self.test,
             batcher,
             config.eval_clips,

@@ -1,5 +1,5 @@
 //! Training with burn: clips, split, model shapes, loss going down, save/load, resume,
-//! evaluation on held-out sessions, ensembles, and clear errors for bad datasets and model
+//! evaluation on held-out sessions, ensembles, the mirror view, and clear errors for bad datasets and model
 //! files.
 
 use std::path::{Path, PathBuf};
@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use burn::data::dataset::Dataset;
 use burn::prelude::*;
 use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
+use kestrel::learn::flight::View;
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
     FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, Temporal,
@@ -593,5 +594,88 @@ fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
         e.contains("other/config.json") && e.contains("differs from the first member"),
         "{e}"
     );
+    std::fs::remove_dir_all(&root).ok();
+}
+
+#[test]
+fn the_mirror_view_flies_a_left_right_symmetric_policy() {
+    let root = temp_dir("mirror-view");
+    let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
+    let mut settings = config(ModelKind::Cnn3d, &session, 20);
+    settings.model = settings
+        .model
+        .with_temporal(Temporal::Causal)
+        .with_heading(true);
+    let run = root.join("run");
+    Trainer::create(&run, settings, Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
+    let load = |view| {
+        LearnedPolicy::load(&run, ModelKind::Cnn3d)
+            .expect("run")
+            .with_view(view)
+    };
+    let plain = load(View::Plain);
+    let (mut mirror, mut in_mirror) = (load(View::Mirror), load(View::Mirror));
+    assert_eq!((mirror.members(), mirror.view()), (1, View::Mirror));
+
+    let frame = |i: u64, pixels: Vec<u8>| Frame {
+        index: i,
+        time_s: i as f64 / 15.0,
+        pixels,
+        renderer: RendererKind::Cpu,
+    };
+    let flip = |pixels: &[u8]| -> Vec<u8> {
+        pixels
+            .chunks_exact(WIDTH)
+            .flat_map(|row| row.iter().rev().copied())
+            .collect()
+    };
+    let frames: Vec<Frame> = (0..25)
+        .map(|i| {
+            frame(
+                i,
+                synthetic_frame(Command::ALL[(i as usize / 4) % 3], i as u8),
+            )
+        })
+        .collect();
+    let flipped: Vec<Frame> = frames
+        .iter()
+        .map(|f| frame(f.index, flip(&f.pixels)))
+        .collect();
+    let mut lopsided = false;
+    for end in 0..frames.len() {
+        let start = (end + 1).saturating_sub(15);
+        let seen: Vec<&Frame> = frames[start..=end].iter().collect();
+        let mirrored: Vec<&Frame> = flipped[start..=end].iter().collect();
+        let a: Vec<&[u8]> = seen.iter().map(|f| f.pixels.as_slice()).collect();
+        let b: Vec<&[u8]> = mirrored.iter().map(|f| f.pixels.as_slice()).collect();
+        let p = probabilities(mirror.flight_logits(&seen, 0.2));
+        let q = probabilities(in_mirror.flight_logits(&mirrored, -0.2));
+        let straight_on = probabilities(plain.logits(&a, 0.2));
+        let from_mirror = probabilities(plain.logits(&b, -0.2));
+        for k in 0..3 {
+            // What the policy does in a mirror is the mirror image of what it does.
+            assert!(
+                (p[k] - q[2 - k]).abs() < 1e-5,
+                "frame {end}: {p:?} vs {q:?}"
+            );
+            // Its probability is the mean of the two questions, the mirrored one swapped back.
+            let mean = (straight_on[k] + from_mirror[2 - k]) / 2.0;
+            assert!((p[k] - mean).abs() < 1e-5, "frame {end}: {p:?} vs {mean}");
+        }
+        lopsided |= (straight_on[0] - from_mirror[2]).abs() > 1e-3;
+    }
+    assert!(
+        lopsided,
+        "a network trained briefly is not symmetric by itself"
+    );
+
+    let (confusion, _) = mirror
+        .evaluate(std::slice::from_ref(&session), 0)
+        .expect("evaluate");
+    assert_eq!(confusion.total(), 6 * 40);
+    assert!(confusion.accuracy() > 0.6, "{confusion:?}");
     std::fs::remove_dir_all(&root).ok();
 }
