@@ -27,13 +27,13 @@ impl Plugin for LearnedPoliciesPlugin {
         for kind in ModelKind::ALL {
             let description = match kind {
                 ModelKind::Cnn3d => {
-                    "trained 3D-CNN over 15-frame clips: 3dcnn:RUN_DIR[@argmax|@sample|@accumulate][,plain|,mirror]"
+                    "trained 3D-CNN over 15-frame clips: 3dcnn:RUN_DIR[@OPTION,…] (an act rule argmax|sample|accumulate, a view plain|mirror)"
                 }
                 ModelKind::Cnn => {
-                    "trained 2D-CNN on the latest frame: cnn:RUN_DIR[@argmax|@sample|@accumulate][,plain|,mirror]"
+                    "trained 2D-CNN on the latest frame: cnn:RUN_DIR[@OPTION,…] (an act rule argmax|sample|accumulate, a view plain|mirror)"
                 }
                 ModelKind::Dnn => {
-                    "trained fully connected net on the latest frame: dnn:RUN_DIR[@argmax|@sample|@accumulate][,plain|,mirror]"
+                    "trained fully connected net on the latest frame: dnn:RUN_DIR[@OPTION,…] (an act rule argmax|sample|accumulate, a view plain|mirror)"
                 }
             };
             registry.register(kind.as_str(), description, move |arg| {
