@@ -260,12 +260,13 @@ fn evaluate(run: &Path, sessions: &[PathBuf], max_clips: usize, view: View) -> a
         1 => String::new(),
         n => format!(" (ensemble of {n})"),
     };
-    let ensemble = match view {
-        View::Plain => ensemble,
-        View::Mirror => format!("{ensemble} (mirror view)"),
+    let mirror = if view == View::Mirror {
+        " (mirror view)"
+    } else {
+        ""
     };
     println!(
-        "{}{ensemble} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
+        "{}{ensemble}{mirror} of {} on {} clips of {episodes} held-out episodes: accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
         policy.config().kind.as_str(),
         run.display(),
         confusion.total(),

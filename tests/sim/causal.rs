@@ -11,7 +11,7 @@ use kestrel::learn::{CAUSAL_REACH, LearnedPolicy, ModelConfig, ModelKind, Net, T
 use kestrel::vocab::{Frame, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
-use crate::learn::{config, synthetic_session};
+use crate::learn::{camera_frames, config, synthetic_session};
 
 fn causal_config(downsample: usize) -> ModelConfig {
     ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
@@ -112,20 +112,6 @@ fn kestrels_kernels_give_burns_logits_and_gradients_for_the_whole_network() {
     let scale = theirs_grads.iter().fold(1.0f32, |m, g| m.max(g.abs()));
     let off = worst(&ours_grads, &theirs_grads) / scale;
     assert!(off <= 1e-4, "parameter gradients: off by {off} relative");
-}
-
-/// Frames as the camera hands them to a policy: numbered from 0 in each episode.
-fn camera_frames(episode: &[Vec<u8>]) -> Vec<Frame> {
-    episode
-        .iter()
-        .enumerate()
-        .map(|(i, pixels)| Frame {
-            index: i as u64,
-            time_s: i as f64 / 15.0,
-            pixels: pixels.clone(),
-            renderer: RendererKind::Cpu,
-        })
-        .collect()
 }
 
 #[test]

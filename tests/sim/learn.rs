@@ -481,20 +481,47 @@ fn probabilities(logits: [f32; 3]) -> [f32; 3] {
     e.map(|v| v / sum)
 }
 
+/// A tiny causal 3D-CNN that reads the heading, trained for 20 iterations on `session` with
+/// `seed` into `run`.
+fn causal_run(run: &Path, session: &Path, seed: u64) {
+    let mut settings = config(ModelKind::Cnn3d, session, 20).with_seed(seed);
+    settings.model = settings
+        .model
+        .with_temporal(Temporal::Causal)
+        .with_heading(true);
+    Trainer::create(run, settings, Device::flex())
+        .expect("trainer")
+        .run(|_| {})
+        .expect("training");
+}
+
+/// 25 synthetic camera frames whose command changes every 4 frames.
+fn synthetic_pixels() -> Vec<Vec<u8>> {
+    (0..25)
+        .map(|i| synthetic_frame(Command::ALL[(i / 4) % 3], i as u8))
+        .collect()
+}
+
+/// Frames as the camera hands them to a policy: numbered from 0 in each episode.
+pub fn camera_frames(episode: &[Vec<u8>]) -> Vec<Frame> {
+    episode
+        .iter()
+        .enumerate()
+        .map(|(i, pixels)| Frame {
+            index: i as u64,
+            time_s: i as f64 / 15.0,
+            pixels: pixels.clone(),
+            renderer: RendererKind::Cpu,
+        })
+        .collect()
+}
+
 #[test]
 fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
     let root = temp_dir("ensemble");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     for (name, seed) in [("a", 1), ("b", 2)] {
-        let mut settings = config(ModelKind::Cnn3d, &session, 20).with_seed(seed);
-        settings.model = settings
-            .model
-            .with_temporal(Temporal::Causal)
-            .with_heading(true);
-        Trainer::create(&root.join(name), settings, Device::flex())
-            .expect("trainer")
-            .run(|_| {})
-            .expect("training");
+        causal_run(&root.join(name), &session, seed);
     }
     let write = |name: &str, text: &str| {
         let dir = root.join(name);
@@ -510,14 +537,7 @@ fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
 
     // In flight (streaming, frame by frame) the ensemble's probabilities are the members'
     // mean, computed from each member's whole clip.
-    let frames: Vec<Frame> = (0..25)
-        .map(|i| Frame {
-            index: i,
-            time_s: i as f64 / 15.0,
-            pixels: synthetic_frame(Command::ALL[(i as usize / 4) % 3], i as u8),
-            renderer: RendererKind::Cpu,
-        })
-        .collect();
+    let frames = camera_frames(&synthetic_pixels());
     let mut members_differ = false;
     for end in 0..frames.len() {
         let history: Vec<&Frame> = frames[(end + 1).saturating_sub(15)..=end].iter().collect();
@@ -601,16 +621,8 @@ fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
 fn the_mirror_view_flies_a_left_right_symmetric_policy() {
     let root = temp_dir("mirror-view");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
-    let mut settings = config(ModelKind::Cnn3d, &session, 20);
-    settings.model = settings
-        .model
-        .with_temporal(Temporal::Causal)
-        .with_heading(true);
     let run = root.join("run");
-    Trainer::create(&run, settings, Device::flex())
-        .expect("trainer")
-        .run(|_| {})
-        .expect("training");
+    causal_run(&run, &session, 0);
     let load = |view| {
         LearnedPolicy::load(&run, ModelKind::Cnn3d)
             .expect("run")
@@ -620,30 +632,15 @@ fn the_mirror_view_flies_a_left_right_symmetric_policy() {
     let (mut mirror, mut in_mirror) = (load(View::Mirror), load(View::Mirror));
     assert_eq!((mirror.members(), mirror.view()), (1, View::Mirror));
 
-    let frame = |i: u64, pixels: Vec<u8>| Frame {
-        index: i,
-        time_s: i as f64 / 15.0,
-        pixels,
-        renderer: RendererKind::Cpu,
-    };
-    let flip = |pixels: &[u8]| -> Vec<u8> {
+    let flip = |pixels: &Vec<u8>| -> Vec<u8> {
         pixels
             .chunks_exact(WIDTH)
             .flat_map(|row| row.iter().rev().copied())
             .collect()
     };
-    let frames: Vec<Frame> = (0..25)
-        .map(|i| {
-            frame(
-                i,
-                synthetic_frame(Command::ALL[(i as usize / 4) % 3], i as u8),
-            )
-        })
-        .collect();
-    let flipped: Vec<Frame> = frames
-        .iter()
-        .map(|f| frame(f.index, flip(&f.pixels)))
-        .collect();
+    let pixels = synthetic_pixels();
+    let frames = camera_frames(&pixels);
+    let flipped = camera_frames(&pixels.iter().map(flip).collect::<Vec<_>>());
     let mut lopsided = false;
     for end in 0..frames.len() {
         let start = (end + 1).saturating_sub(15);
