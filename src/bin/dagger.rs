@@ -53,7 +53,7 @@ struct Args {
     /// --round-iterations may change them, for the rounds they add).
     #[arg(long, conflicts_with_all = [
         "model", "minutes", "teacher", "beta", "takeover", "perturb_rate", "preset",
-        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "maps",
+        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "maps",
     ])]
     resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -104,6 +104,15 @@ struct Args {
     /// heading (see `train --no-heading`); later rounds keep what round 0's network reads.
     #[arg(long)]
     no_heading: bool,
+    /// Round 0's student (when trained here) has a hidden layer of N units (see `train
+    /// --hidden`); later rounds keep round 0's network.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        conflicts_with = "bc_model"
+    )]
+    hidden: usize,
     /// Test maps flown after each round.
     #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
         "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
@@ -142,6 +151,9 @@ struct Settings {
     /// Whether round 0's network reads the heading; runs saved before it read as false.
     #[serde(default)]
     heading: bool,
+    /// Units of round 0's hidden layer (0: none); runs saved before it read as 0.
+    #[serde(default)]
+    hidden: usize,
 }
 
 /// From round `from_round` on, the layouts come from `scene` and each round trains
@@ -302,6 +314,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         bc_model: args.bc_model.clone(),
         sequence: args.sequence,
         heading: !args.no_heading,
+        hidden: args.hidden,
     };
     if let Some(model) = &settings.bc_model {
         let members = LearnedPolicy::load(model, model_kind)?.members();
@@ -313,6 +326,10 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
             );
         }
     }
+    ModelConfig::new(model_kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+        .with_hidden(settings.hidden)
+        .check()
+        .map_err(|e| anyhow::anyhow!("--hidden {}: {e}", settings.hidden))?;
     Scene::load(&settings.scene)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
@@ -445,7 +462,8 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
             .with_downsample(settings.preset.downsample())
             .with_fc_input(kestrel::learn::FcInput::All)
             .with_temporal(kestrel::learn::Temporal::Causal)
-            .with_heading(settings.heading);
+            .with_heading(settings.heading)
+            .with_hidden(settings.hidden);
             (model, settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);

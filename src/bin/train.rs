@@ -89,6 +89,11 @@ struct Args {
     /// (BENCHMARKS.md).
     #[arg(long)]
     no_heading: bool,
+    /// 3D-CNN and CNN: a hidden fully connected layer of N units (ReLU) between the
+    /// convolutions and the logits, which the heading feeds too; 0 (default): the logits
+    /// read the convolutions' features directly.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    hidden: usize,
     /// Sequence training (causal 3D-CNN): windows of N consecutive clips, one forward pass
     /// each, ⌈batch/N⌉ windows per batch, class-weighted loss. 0 (default) trains on clips.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -130,7 +135,11 @@ fn main() -> anyhow::Result<()> {
             .with_downsample(args.downsample.unwrap_or(args.preset.downsample()))
             .with_fc_input(args.fc_input)
             .with_temporal(args.temporal)
-            .with_heading(!args.no_heading);
+            .with_heading(!args.no_heading)
+            .with_hidden(args.hidden);
+        model
+            .check()
+            .map_err(|e| anyhow::anyhow!("--hidden {}: {e}", args.hidden))?;
         let config = TrainConfig::new(
             model,
             args.preset,

@@ -176,12 +176,12 @@ struct EnsembleFile {
 }
 
 /// A causal 3D-CNN's state in flight: the index of the newest frame fed, the layers'
-/// newest time steps, and that frame's logits.
+/// newest time steps, and that frame's trunk output ([`Net::trunk`]).
 #[derive(Debug)]
 struct Streaming {
     newest: u64,
     stream: Stream,
-    logits: [f32; 3],
+    trunk: Vec<f32>,
 }
 
 impl LearnedPolicy {
@@ -320,7 +320,7 @@ impl LearnedPolicy {
         let each = self
             .members
             .iter()
-            .map(|m| self.member_logits(m, self.frame_logits(m, frames), heading));
+            .map(|m| self.member_logits(m, self.frame_trunk(m, frames), heading));
         combine(each)
     }
 
@@ -335,15 +335,18 @@ impl LearnedPolicy {
         }
     }
 
-    fn frame_logits(&self, member: &Member, frames: &[&[u8]]) -> [f32; 3] {
+    fn frame_trunk(&self, member: &Member, frames: &[&[u8]]) -> Vec<f32> {
         let c = &self.config;
         let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
             .flat_map(|f| self.input_frame(member.mirrored, frames[f]))
             .collect();
         let input = ClipBatcher::new(c).frames(&pixels, &self.device);
-        let out = member.net.forward(input).into_data();
-        let v: Vec<f32> = out.try_to_vec().expect("logits are f32");
-        [v[0], v[1], v[2]]
+        member
+            .net
+            .trunk(input)
+            .into_data()
+            .try_to_vec()
+            .expect("trunk outputs are f32")
     }
 
     /// The logits of the clip ending at the newest of `history` (oldest first) and
@@ -356,46 +359,48 @@ impl LearnedPolicy {
         let each: Vec<[f32; 3]> = members
             .iter_mut()
             .map(|m| {
-                let logits = self.frame_flight_logits(m, history);
-                self.member_logits(m, logits, heading)
+                let trunk = self.frame_flight_trunk(m, history);
+                self.member_logits(m, trunk, heading)
             })
             .collect();
         self.members = members;
         combine(each)
     }
 
-    /// A member's logits of its frames plus the heading's term, in the camera's world: a
-    /// mirrored member reads the negated heading, and its left and right swap back.
-    fn member_logits(&self, member: &Member, logits: [f32; 3], heading: f32) -> [f32; 3] {
+    /// A member's logits from the trunk output of its frames and the heading, in the
+    /// camera's world: a mirrored member reads the negated heading, and its left and right
+    /// swap back.
+    fn member_logits(&self, member: &Member, trunk: Vec<f32>, heading: f32) -> [f32; 3] {
         if !member.mirrored {
-            return self.with_heading(&member.net, logits, heading);
+            return self.head(&member.net, trunk, heading);
         }
-        let mirrored = self.with_heading(&member.net, logits, -heading);
+        let mirrored = self.head(&member.net, trunk, -heading);
         std::array::from_fn(|k| mirrored[mirror_label(k)])
     }
 
-    /// `logits` plus the heading's term, computed as [`Net::decide`] does; a network that
-    /// does not read the heading builds no tensor for it.
-    fn with_heading(&self, net: &Net, logits: [f32; 3], heading: f32) -> [f32; 3] {
-        if !self.config.heading {
-            return logits;
-        }
-        let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
-        let logits = Tensor::<2>::from_data(TensorData::new(logits.to_vec(), [1, 3]), &self.device);
-        let v: Vec<f32> = net
-            .add_heading(logits, features)
-            .into_data()
-            .try_to_vec()
-            .expect("logits are f32");
+    /// The logits of a trunk output and the heading, computed as [`Net::decide`] does; a
+    /// network with neither a heading input nor a hidden layer has them already.
+    fn head(&self, net: &Net, trunk: Vec<f32>, heading: f32) -> [f32; 3] {
+        let v = if !self.config.heading && self.config.hidden == 0 {
+            trunk
+        } else {
+            let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
+            let width = trunk.len();
+            let trunk = Tensor::<2>::from_data(TensorData::new(trunk, [1, width]), &self.device);
+            net.head(trunk, features)
+                .into_data()
+                .try_to_vec()
+                .expect("logits are f32")
+        };
         [v[0], v[1], v[2]]
     }
 
-    fn frame_flight_logits(&self, member: &mut Member, history: &[&Frame]) -> [f32; 3] {
+    fn frame_flight_trunk(&self, member: &mut Member, history: &[&Frame]) -> Vec<f32> {
         let Net::CausalCnn3d(net) = &member.net else {
-            return self.frame_logits(member, &pixels_of(history));
+            return self.frame_trunk(member, &pixels_of(history));
         };
         if kernels() == Kernels::Burn {
-            return self.frame_logits(member, &pixels_of(history));
+            return self.frame_trunk(member, &pixels_of(history));
         }
         let newest = history.last().expect("a frame to decide on").index;
         let c = &self.config;
@@ -409,26 +414,26 @@ impl LearnedPolicy {
             .frames(&pixels, &self.device)
         };
         match &mut member.streaming {
-            Some(s) if s.newest == newest => s.logits,
+            Some(s) if s.newest == newest => s.trunk.clone(),
             Some(s) if s.newest + 1 == newest => {
-                let logits = net.step(&mut s.stream, frame(history[history.len() - 1]));
+                let trunk = net.step(&mut s.stream, frame(history[history.len() - 1]));
                 s.newest = newest;
-                s.logits = logits.expect("a full stream decides at every frame");
-                s.logits
+                s.trunk = trunk.expect("a full stream decides at every frame");
+                s.trunk.clone()
             }
             _ => {
                 let mut stream = net.stream();
-                let mut logits = None;
+                let mut trunk = None;
                 for f in clip_frames(history.len() - 1, c.frames_used()) {
-                    logits = net.step(&mut stream, frame(history[f]));
+                    trunk = net.step(&mut stream, frame(history[f]));
                 }
-                let logits = logits.expect("a clip's worth of frames fills the stream");
+                let trunk = trunk.expect("a clip's worth of frames fills the stream");
                 member.streaming = Some(Streaming {
                     newest,
                     stream,
-                    logits,
+                    trunk: trunk.clone(),
                 });
-                logits
+                trunk
             }
         }
     }

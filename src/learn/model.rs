@@ -110,6 +110,12 @@ pub struct ModelConfig {
     /// field existed read as `false`.
     #[config(default = false)]
     pub heading: bool,
+    /// Units of a hidden fully connected layer (ReLU) between the convolutions' features
+    /// and the logits, which the heading then feeds too; 0: the logits read the features
+    /// directly, as in the thesis. The 3D-CNN and the CNN only (the DNN has its own hidden
+    /// layers). Configs written before this field existed read as 0.
+    #[config(default = 0)]
+    pub hidden: usize,
 }
 
 impl ModelConfig {
@@ -146,7 +152,8 @@ impl ModelConfig {
     }
 
     /// Reads a `config.json`, giving the fields that older files lack the values those files
-    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`, `heading: false`).
+    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`, `heading: false`,
+    /// `hidden: 0`).
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -165,7 +172,8 @@ impl ModelConfig {
 
     /// Says why this config cannot be built: a downsample other than 1, 2, 4 or 8, an image
     /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
-    /// more than 64 frames, or a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames.
+    /// more than 64 frames, a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames, or
+    /// a hidden layer on the DNN or wider than 1024 units.
     pub fn check(&self) -> Result<(), String> {
         if ![1, 2, 4, 8].contains(&self.downsample) {
             return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
@@ -192,15 +200,29 @@ impl ModelConfig {
                 self.clip
             ));
         }
+        if self.hidden > 0 && self.kind == ModelKind::Dnn {
+            return Err("hidden: the dnn has three hidden layers of its own; 0 for it".into());
+        }
+        if self.hidden > 1024 {
+            return Err(format!("hidden: at most 1024 units, not {}", self.hidden));
+        }
         Ok(())
+    }
+
+    /// Width of the convolutions' fully connected layer: the hidden layer's, else the
+    /// three logits.
+    fn trunk_width(&self) -> usize {
+        if self.hidden > 0 { self.hidden } else { 3 }
     }
 
     fn build(&self, device: &Device) -> Net {
         let (w, h) = (self.width(), self.height());
-        let heading = || {
+        let width = self.trunk_width();
+        let heading = |width| {
             self.heading
-                .then(|| LinearConfig::new(HEADING_FEATURES, 3).init(device))
+                .then(|| LinearConfig::new(HEADING_FEATURES, width).init(device))
         };
+        let out = || (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device));
         match self.kind {
             ModelKind::Cnn3d if self.temporal == Temporal::Causal => {
                 let conv = |i, o, dilation| {
@@ -215,8 +237,9 @@ impl ModelConfig {
                     conv3: conv(8, 16, 2),
                     conv4: conv(16, 16, 2),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), 3).init(device),
-                    heading: heading(),
+                    fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), width).init(device),
+                    heading: heading(width),
+                    out: out(),
                     relu: Relu::new(),
                 })
             }
@@ -236,8 +259,9 @@ impl ModelConfig {
                     conv3: conv(8, 16),
                     conv4: conv(16, 16),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), 3).init(device),
-                    heading: heading(),
+                    fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), width).init(device),
+                    heading: heading(width),
+                    out: out(),
                     relu: Relu::new(),
                 })
             }
@@ -253,8 +277,9 @@ impl ModelConfig {
                     conv3: conv(8, 16),
                     conv4: conv(16, 16),
                     pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * (h / 4) * (w / 4), 3).init(device),
-                    heading: heading(),
+                    fc: LinearConfig::new(16 * (h / 4) * (w / 4), width).init(device),
+                    heading: heading(width),
+                    out: out(),
                     relu: Relu::new(),
                 })
             }
@@ -263,7 +288,7 @@ impl ModelConfig {
                 fc2: LinearConfig::new(100, 100).init(device),
                 fc3: LinearConfig::new(100, 100).init(device),
                 out: LinearConfig::new(100, 3).init(device),
-                heading: heading(),
+                heading: heading(3),
                 relu: Relu::new(),
             }),
         }
@@ -279,6 +304,7 @@ pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
             ("fc_input", serde_json::json!("latest")),
             ("temporal", serde_json::json!("same")),
             ("heading", serde_json::json!(false)),
+            ("hidden", serde_json::json!(0)),
         ];
         for (name, value) in defaults {
             fields.entry(name).or_insert(value);
@@ -324,45 +350,51 @@ pub enum Net {
 }
 
 impl Net {
-    /// Logits for left, straight, right.
+    /// What the network computes from the frames alone: the logits for left, straight,
+    /// right where it has no hidden layer, else the hidden layer's input; [`Self::head`]
+    /// turns it into logits.
     ///
     /// # Shapes
     /// - `frames`: `[batch, frames_used, height, width]`, gray levels scaled to 0–1, oldest
     ///   frame first.
-    /// - output: `[batch, 3]`.
-    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+    /// - output: `[batch, 3]`, or `[batch, hidden]` with a hidden layer.
+    pub fn trunk(&self, frames: Tensor<4>) -> Tensor<2> {
         match self {
             Net::Cnn3d(m) => m.forward(frames),
             Net::CausalCnn3d(m) => {
-                let logits = m.forward_sequence(frames);
-                let [batch, steps, _] = logits.dims();
-                logits.narrow(1, steps - 1, 1).reshape([batch, 3])
+                let trunk = m.forward_sequence(frames);
+                let [batch, steps, width] = trunk.dims();
+                trunk.narrow(1, steps - 1, 1).reshape([batch, width])
             }
             Net::Cnn(m) => m.forward(frames),
             Net::Dnn(m) => m.forward(frames),
         }
     }
 
-    /// [`Self::forward`] plus the heading's term where the network reads the heading
-    /// (`features`: `[batch, HEADING_FEATURES]` from [`heading_features`]); other networks
-    /// ignore it. What training, evaluation and flight all call.
+    /// The logits for left, straight, right: [`Self::trunk`]'s output plus the heading's
+    /// term where the network reads the heading (`features`: `[batch, HEADING_FEATURES]`
+    /// from [`heading_features`]; other networks ignore it), through the hidden layer's
+    /// ReLU and output layer where it has one. What training, evaluation and flight all call.
     pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
-        self.add_heading(self.forward(frames), features)
+        self.head(self.trunk(frames), features)
     }
 
-    /// `logits` (`[..., 3]`) plus the heading's term of `features` (`[...,
-    /// HEADING_FEATURES]`) where the network reads the heading; `logits` as they are
-    /// otherwise.
-    pub fn add_heading<const D: usize>(&self, logits: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
-        let layer = match self {
-            Net::Cnn3d(m) => &m.heading,
-            Net::CausalCnn3d(m) => &m.heading,
-            Net::Cnn(m) => &m.heading,
-            Net::Dnn(m) => &m.heading,
+    /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
+    /// heading's features (`[..., HEADING_FEATURES]`), as [`Self::decide`] computes them.
+    pub fn head<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
+        let (heading, out) = match self {
+            Net::Cnn3d(m) => (&m.heading, &m.out),
+            Net::CausalCnn3d(m) => (&m.heading, &m.out),
+            Net::Cnn(m) => (&m.heading, &m.out),
+            Net::Dnn(m) => (&m.heading, &None),
         };
-        match layer {
-            Some(fc) => logits + fc.forward(features),
-            None => logits,
+        let x = match heading {
+            Some(fc) => trunk + fc.forward(features),
+            None => trunk,
+        };
+        match out {
+            Some(out) => out.forward(burn::tensor::activation::relu(x)),
+            None => x,
         }
     }
 }
@@ -379,7 +411,8 @@ pub fn heading_features(heading: f32) -> [f32; HEADING_FEATURES] {
 }
 
 /// Conv3d 3×3×3 ×8 twice, max-pool 2×2×2, Conv3d 3×3×3 ×16 twice, max-pool 2×2×2, one fully
-/// connected layer to 3 logits; ReLU after every convolution; 'same' padding.
+/// connected layer to 3 logits (or to [`ModelConfig::hidden`] units, then ReLU and a layer to
+/// 3 logits); ReLU after every convolution; 'same' padding.
 #[derive(Module, Debug)]
 pub struct Cnn3d {
     conv1: Conv3d,
@@ -389,12 +422,15 @@ pub struct Cnn3d {
     pool: MaxPool2d,
     fc: Linear,
     heading: Option<Linear>,
+    out: Option<Linear>,
     relu: Relu,
 }
 
 impl Cnn3d {
+    /// The trunk output ([`Net::trunk`]).
+    ///
     /// # Shapes
-    /// `[batch, clip, height, width]` → `[batch, 3]`.
+    /// `[batch, clip, height, width]` → `[batch, 3 or hidden]`.
     pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
         let x: Tensor<5> = frames.unsqueeze_dim(1);
         let x = self.relu.forward(self.conv1.forward(x));
@@ -416,7 +452,8 @@ impl Cnn3d {
 
 /// The causal 3D-CNN: Conv3d 3×3×3 ×8 twice, max-pool 2×2 in space and over 2 neighbouring
 /// frames in time (stride 1), Conv3d 3×3×3 ×16 twice dilated by 2 frames, max-pool 2×2 in
-/// space, one fully connected layer over the last two time steps; ReLU after every
+/// space, one fully connected layer over the last two time steps (to 3 logits, or to
+/// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits); ReLU after every
 /// convolution; 'same' padding in space, none in time (see [`Temporal`]).
 #[derive(Module, Debug)]
 pub struct CausalCnn3d {
@@ -427,15 +464,17 @@ pub struct CausalCnn3d {
     pool: MaxPool2d,
     fc: Linear,
     heading: Option<Linear>,
+    out: Option<Linear>,
     relu: Relu,
 }
 
 impl CausalCnn3d {
-    /// The decision at every frame that has [`CAUSAL_REACH`] − 1 frames before it.
+    /// The trunk output ([`Net::trunk`]) at every frame that has [`CAUSAL_REACH`] − 1 frames
+    /// before it.
     ///
     /// # Shapes
     /// `[batch, frames, height, width]` (frames ≥ [`CAUSAL_REACH`], oldest first) →
-    /// `[batch, frames − 14, 3]`: entry s holds the logits for the clip of frames s … s + 14.
+    /// `[batch, frames − 14, 3 or hidden]`: entry s is for the clip of frames s … s + 14.
     pub fn forward_sequence(&self, frames: Tensor<4>) -> Tensor<3> {
         let x: Tensor<5> = frames.unsqueeze_dim(1);
         let x = kernels::conv_relu(&self.conv1, x);
@@ -447,7 +486,7 @@ impl CausalCnn3d {
     }
 
     /// The fully connected layer on each pair of neighbouring time steps of the last
-    /// feature map: `[batch, channels, steps, h, w]` → `[batch, steps − 1, 3]`.
+    /// feature map: `[batch, channels, steps, h, w]` → `[batch, steps − 1, 3 or hidden]`.
     fn decide(&self, x: Tensor<5>) -> Tensor<3> {
         let [b, c, t, h, w] = x.dims();
         let steps: Tensor<3> = x.permute([0, 2, 1, 3, 4]).reshape([b, t, c * h * w]);
@@ -463,11 +502,11 @@ impl CausalCnn3d {
         Stream::default()
     }
 
-    /// Feeds the newest frame, `[1, 1, height, width]`, to `stream`. Returns the logits of
-    /// the clip ending at it once [`CAUSAL_REACH`] frames have been fed, computing only the
-    /// newest time step of every layer: the same logits as [`Self::forward_sequence`] on
+    /// Feeds the newest frame, `[1, 1, height, width]`, to `stream`. Returns the trunk output
+    /// of the clip ending at it once [`CAUSAL_REACH`] frames have been fed, computing only
+    /// the newest time step of every layer: the same values as [`Self::forward_sequence`] on
     /// those 15 frames.
-    pub fn step(&self, stream: &mut Stream, frame: Tensor<4>) -> Option<[f32; 3]> {
+    pub fn step(&self, stream: &mut Stream, frame: Tensor<4>) -> Option<Vec<f32>> {
         let x = Stream::push(&mut stream.input, frame.unsqueeze_dim(2), 3)?;
         let x = Stream::push(&mut stream.conv1, kernels::conv_relu(&self.conv1, x), 3)?;
         let x = Stream::push(&mut stream.conv2, kernels::conv_relu(&self.conv2, x), 2)?;
@@ -475,12 +514,12 @@ impl CausalCnn3d {
         let x = Stream::push(&mut stream.conv3, kernels::conv_relu(&self.conv3, x), 5)?;
         let x = kernels::pool(&self.pool, kernels::conv_relu(&self.conv4, x), 0);
         let x = Stream::push(&mut stream.conv4, x, 2)?;
-        let v: Vec<f32> = self
-            .decide(x)
-            .into_data()
-            .try_to_vec()
-            .expect("logits are f32");
-        Some([v[0], v[1], v[2]])
+        Some(
+            self.decide(x)
+                .into_data()
+                .try_to_vec()
+                .expect("trunk outputs are f32"),
+        )
     }
 }
 
@@ -530,7 +569,8 @@ pub fn max_pool_2x2x2(pool: &MaxPool2d, x: Tensor<5>) -> Tensor<5> {
 }
 
 /// The 3D-CNN's 2-D twin on the most recent frame: Conv2d 3×3 ×8 twice, max-pool 2×2,
-/// Conv2d 3×3 ×16 twice, max-pool 2×2, one fully connected layer to 3 logits.
+/// Conv2d 3×3 ×16 twice, max-pool 2×2, one fully connected layer to 3 logits (or to
+/// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits).
 #[derive(Module, Debug)]
 pub struct Cnn {
     conv1: Conv2d,
@@ -540,12 +580,15 @@ pub struct Cnn {
     pool: MaxPool2d,
     fc: Linear,
     heading: Option<Linear>,
+    out: Option<Linear>,
     relu: Relu,
 }
 
 impl Cnn {
+    /// The trunk output ([`Net::trunk`]).
+    ///
     /// # Shapes
-    /// `[batch, 1, height, width]` → `[batch, 3]` (only the last frame is read).
+    /// `[batch, 1, height, width]` → `[batch, 3 or hidden]` (only the last frame is read).
     pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
         let t = frames.dims()[1];
         let x = frames.narrow(1, t - 1, 1);

@@ -601,8 +601,8 @@ fn sequence_loss(
         .iter()
         .flat_map(|w| w.headings.iter().copied())
         .collect();
-    let logits = model.add_heading(
-        net.forward_sequence(frames).reshape([n, 3]),
+    let logits = model.head(
+        net.forward_sequence(frames).reshape([n as i32, -1]),
         batcher.headings(&headings, device),
     );
     let predicted: Vec<i64> = logits.clone().argmax(1).into_data().iter::<i64>().collect();

@@ -48,7 +48,7 @@ fn one_pass_over_a_sequence_gives_each_clips_decision() {
     let all = causal(&net).forward_sequence(frames.clone());
     assert_eq!(all.dims(), [2, 40 - CAUSAL_REACH + 1, 3]);
     for s in 0..=40 - CAUSAL_REACH {
-        let clip = net.forward(frames.clone().narrow(1, s, CAUSAL_REACH));
+        let clip = net.trunk(frames.clone().narrow(1, s, CAUSAL_REACH));
         let seq = all.clone().narrow(1, s, 1).reshape([2, 3]);
         let off = worst(&values(clip), &values(seq));
         assert!(off <= 1e-5, "clip ending at frame {}: off by {off}", s + 14);
@@ -119,11 +119,12 @@ fn sequence_training_trains_and_its_policy_streams_the_full_clips_logits() {
     let root = temp_dir("sequence-stream");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     let mut settings = config(ModelKind::Cnn3d, &session, 80).with_sequence(8);
-    // With the heading, whose term each window step adds to its clip's logits.
+    // With the heading, whose term each window step adds to its clip's hidden layer.
     settings.model = settings
         .model
         .with_temporal(Temporal::Causal)
-        .with_heading(true);
+        .with_heading(true)
+        .with_hidden(16);
     let run = root.join("run");
     let eval = Trainer::create(&run, settings.clone(), Device::flex())
         .expect("trainer")
@@ -223,7 +224,8 @@ fn the_bundled_3d_cnn_flies_the_same_trials_with_one_job_or_two_and_with_burns_k
             .args([
                 "--headless",
                 "--policy",
-                "3dcnn:assets/models/3dcnn",
+                // As the main job flies it (with the mirror view).
+                kestrel::cli::BUNDLED_POLICIES[0],
                 "--trials",
                 "3",
             ])

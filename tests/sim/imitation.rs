@@ -13,10 +13,10 @@ use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, Sessio
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
-    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode,
+    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode, Temporal,
     TrainConfig, Trainer,
 };
-use kestrel::vocab::{Command, HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
 use crate::learn::{config, synthetic_session, tiny_run};
@@ -94,29 +94,47 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
 
 #[test]
 fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
-    // A network that reads the heading too, so that its input is checked as well.
     let root = temp_dir("agree");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
-    let run = root.join("run");
-    let mut c = config(ModelKind::Cnn3d, &session, 30);
-    c.model = c.model.with_heading(true);
-    Trainer::create(&run, c, Device::flex())
-        .expect("trainer")
-        .run(|_| {})
-        .expect("training");
-    let policy = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
+    // Networks that read the heading too, so that its input is checked as well: the
+    // thesis's padded 3D-CNN, and the causal one with a hidden layer, which streams in flight.
+    for (name, temporal, hidden) in [
+        ("same", Temporal::Same, 0),
+        ("causal-hidden", Temporal::Causal, 16),
+    ] {
+        let run = root.join(name);
+        let mut c = config(ModelKind::Cnn3d, &session, 30);
+        c.model = c
+            .model
+            .with_heading(true)
+            .with_temporal(temporal)
+            .with_hidden(hidden);
+        Trainer::create(&run, c, Device::flex())
+            .expect("trainer")
+            .run(|_| {})
+            .expect("training");
+        flight_and_training_agree(&run, &session);
+    }
+    std::fs::remove_dir_all(&root).ok();
+}
+
+/// Replays the first episode of `session` through the policy of `run`, whole clips and
+/// streamed, and compares each decision with the network's output on the dataset's clip.
+fn flight_and_training_agree(run: &Path, session: &Path) {
+    let mut policy = LearnedPolicy::load(run, ModelKind::Cnn3d).expect("load");
     let config = policy.config().clone();
     let device = Device::flex();
     let net = config
         .init(&device)
         .try_load_file(run.join("model.bpk"))
         .expect("weights");
-    let data = Dataset::open(&session).expect("dataset");
+    let data = Dataset::open(session).expect("dataset");
     let episode = &data.episodes[0];
     let raw = episode.frames().expect("frames");
     let frames: Vec<&[u8]> = raw.chunks_exact(WIDTH * HEIGHT).collect();
-    let recordings =
-        Recordings::load(std::slice::from_ref(&session), config.downsample).expect("load");
+    let camera =
+        crate::learn::camera_frames(&frames.iter().map(|f| f.to_vec()).collect::<Vec<_>>());
+    let recordings = Recordings::load(&[session.to_owned()], config.downsample).expect("load");
     let (all, _) = recordings.split(SplitMode::Frame, 1.0, config.frames_used(), 0);
     let batcher = ClipBatcher::new(&config);
     for i in 0..all.len() {
@@ -139,6 +157,17 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
             .try_to_vec()
             .expect("f32");
         assert_eq!(flown.to_vec(), trained, "frame {}", clip.end);
+        // Flight streams the causal network; it decides as the whole clip does.
+        let streamed: Vec<&Frame> = camera[(clip.end + 1).saturating_sub(15)..=clip.end]
+            .iter()
+            .collect();
+        let streamed = policy.flight_logits(&streamed, heading);
+        let off = streamed
+            .iter()
+            .zip(&flown)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f32::max);
+        assert!(off <= 1e-5, "frame {}: streamed {streamed:?}", clip.end);
     }
 }
 
@@ -157,8 +186,8 @@ fn the_oldest_frame_of_a_clip_reaches_the_3d_cnn_output() {
             *v = 1.0 - *v;
         }
         let changed = Tensor::<4>::from_data(TensorData::new(changed, [1, 15, h, w]), &device);
-        let a: Vec<f32> = net.forward(base).into_data().try_to_vec().expect("f32");
-        let b: Vec<f32> = net.forward(changed).into_data().try_to_vec().expect("f32");
+        let a: Vec<f32> = net.trunk(base).into_data().try_to_vec().expect("f32");
+        let b: Vec<f32> = net.trunk(changed).into_data().try_to_vec().expect("f32");
         match fc {
             FcInput::All => assert_ne!(a, b, "the oldest frame must change the logits"),
             // The latest time step alone reaches back 10 frames: documented, and checked.
@@ -218,7 +247,7 @@ fn the_3d_max_pool_substitute_equals_a_brute_force_pool() {
         .with_fc_input(FcInput::All);
     let out = config
         .init(&device)
-        .forward(Tensor::zeros([3, 15, 30, 40], &device));
+        .trunk(Tensor::zeros([3, 15, 30, 40], &device));
     assert_eq!(out.dims(), [3, 3]);
 }
 
@@ -531,10 +560,14 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
 fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
     let device = Device::flex();
     for kind in ModelKind::ALL {
-        for heading in [false, true] {
+        for (heading, hidden) in [(false, 0), (true, 0), (false, 8), (true, 8)] {
+            if hidden > 0 && kind == ModelKind::Dnn {
+                continue;
+            }
             let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
                 .with_downsample(4)
-                .with_heading(heading);
+                .with_heading(heading)
+                .with_hidden(hidden);
             let net = config.init_seeded(1, &device);
             let batcher = ClipBatcher::new(&config);
             let frames = Tensor::<4>::full(
@@ -549,14 +582,22 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
                     .expect("f32")
             };
             if heading {
-                assert_ne!(at(0.0), at(0.3), "{kind:?} reads the heading");
+                assert_ne!(
+                    at(0.0),
+                    at(0.3),
+                    "{kind:?} (hidden {hidden}) reads the heading"
+                );
                 assert_ne!(
                     at(0.3),
                     at(-0.3),
                     "{kind:?} tells left of the goal from right"
                 );
             } else {
-                assert_eq!(at(0.0), at(0.3), "{kind:?} without the heading ignores it");
+                assert_eq!(
+                    at(0.0),
+                    at(0.3),
+                    "{kind:?} (hidden {hidden}) without the heading ignores it"
+                );
             }
         }
     }
@@ -569,6 +610,7 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
         r#"{"kind":"3dcnn","clip":15,"camera_width":160,"camera_height":120,"renderer":"cpu","downsample":4,"fc_input":"all","temporal":"causal"}"#,
     )
     .expect("write");
-    assert!(!ModelConfig::read(&path).expect("reads").heading);
+    let old = ModelConfig::read(&path).expect("reads");
+    assert!(!old.heading && old.hidden == 0, "{old:?}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -10,8 +10,8 @@ use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
 use kestrel::learn::flight::View;
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
-    FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode, Temporal,
-    TrainConfig, Trainer,
+    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode,
+    Temporal, TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -112,19 +112,27 @@ pub fn tiny_run(name: &str, kind: ModelKind, renderer: RendererKind) -> PathBuf 
 fn each_model_maps_a_batch_of_clips_to_three_logits() {
     let device = Device::flex();
     for kind in ModelKind::ALL {
-        for downsample in [1, 4] {
-            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
-                .with_downsample(downsample);
-            let net = config.init(&device);
-            let input = Tensor::<4>::zeros(
-                [2, config.frames_used(), config.height(), config.width()],
-                &device,
-            );
-            assert_eq!(
-                net.forward(input).dims(),
-                [2, 3],
-                "{kind:?} at 1/{downsample}"
-            );
+        for (downsample, hidden) in [(1, 0), (4, 0), (4, 24)] {
+            if hidden > 0 && kind == ModelKind::Dnn {
+                continue;
+            }
+            for temporal in [Temporal::Same, Temporal::Causal] {
+                let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+                    .with_downsample(downsample)
+                    .with_temporal(temporal)
+                    .with_heading(true)
+                    .with_hidden(hidden);
+                let net = config.init(&device);
+                let input = Tensor::<4>::zeros(
+                    [2, config.frames_used(), config.height(), config.width()],
+                    &device,
+                );
+                let what = format!("{kind:?} {temporal:?} at 1/{downsample}, hidden {hidden}");
+                let trunk = net.trunk(input.clone());
+                assert_eq!(trunk.dims(), [2, hidden.max(3)], "{what}");
+                let headings = ClipBatcher::new(&config).headings(&[0.1, -0.1], &device);
+                assert_eq!(net.decide(input, headings).dims(), [2, 3], "{what}");
+            }
         }
     }
 }
@@ -276,7 +284,7 @@ fn a_seeded_network_is_the_same_while_other_threads_draw_weights() {
         &device,
     );
     let output = |net: &kestrel::learn::Net| -> Vec<f32> {
-        net.forward(input.clone())
+        net.trunk(input.clone())
             .into_data()
             .try_to_vec()
             .expect("f32")
@@ -311,7 +319,7 @@ fn save_then_load_gives_identical_outputs() {
     assert_eq!(a.logits(&refs, 0.2), b.logits(&refs, 0.2));
     let fresh = a.config().init(&Device::flex());
     let fresh_out: Vec<f32> = fresh
-        .forward(Tensor::zeros([1, 15, 15, 20], &Device::flex()))
+        .trunk(Tensor::zeros([1, 15, 15, 20], &Device::flex()))
         .into_data()
         .try_to_vec()
         .expect("f32");
@@ -377,18 +385,30 @@ fn bad_datasets_and_model_files_give_clear_errors() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("model.bpk"), "{e}");
-    // Found by `fuzz model`: a downsample of 0 divided by zero while building the network.
+    // Configs that name a network that cannot be built: the error names the file and field.
     let text = std::fs::read_to_string(other.join("config.json")).unwrap();
-    let zero = text.replace("\"downsample\": 8", "\"downsample\": 0");
-    assert_ne!(zero, text, "the config names its downsample");
-    std::fs::write(other.join("config.json"), zero).unwrap();
-    let e = LearnedPolicy::load(&other, ModelKind::Dnn)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("config.json") && e.contains("downsample: 1, 2, 4 or 8, not 0"),
-        "{e}"
-    );
+    for (field, bad, message) in [
+        // Found by `fuzz model`: a downsample of 0 divided by zero while building the network.
+        (
+            "\"downsample\": 8",
+            "\"downsample\": 0",
+            "downsample: 1, 2, 4 or 8, not 0",
+        ),
+        // A hidden layer on the DNN, which has its own.
+        (
+            "\"hidden\": 0",
+            "\"hidden\": 16",
+            "hidden: the dnn has three hidden layers",
+        ),
+    ] {
+        let changed = text.replace(field, bad);
+        assert_ne!(changed, text, "the config names {field}");
+        std::fs::write(other.join("config.json"), changed).unwrap();
+        let e = LearnedPolicy::load(&other, ModelKind::Dnn)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("config.json") && e.contains(message), "{e}");
+    }
     // A run folder that is not there.
     let e = LearnedPolicy::load(&dir.join("no-run"), ModelKind::Cnn)
         .unwrap_err()

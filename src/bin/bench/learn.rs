@@ -86,7 +86,7 @@ fn training_rate(row: Row, config: &ModelConfig, steps: usize, device: &Device) 
             }
             _ => {
                 let batch = batcher.batch((0..50).map(|i| clip(i + step)).collect(), &train);
-                (model.forward(batch.frames), 50)
+                (model.trunk(batch.frames), 50)
             }
         };
         let targets: Vec<i64> = (0..n as i64).map(|i| i % 3).collect();
@@ -122,10 +122,10 @@ fn latency_ms(row: Row, config: &ModelConfig, streaming: bool, device: &Device) 
         return 1e3 * start.elapsed().as_secs_f64() / runs as f64;
     }
     let one = random_frames(config, 1, config.frames_used(), device);
-    let _ = net.forward(one.clone()).into_data();
+    let _ = net.trunk(one.clone()).into_data();
     let start = Instant::now();
     for _ in 0..runs {
-        let _ = net.forward(one.clone()).into_data();
+        let _ = net.trunk(one.clone()).into_data();
     }
     1e3 * start.elapsed().as_secs_f64() / runs as f64
 }
