@@ -15,9 +15,10 @@ use crate::scene::Scene;
 use crate::trials::{self, AppExtension, Shard, TrialOptions, TrialResult, TrialSpec};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
-/// The models bundled in assets/models, flown when no `--policy` is given.
+/// The models bundled in assets/models, flown when no `--policy` is given; the 3D-CNN with
+/// the mirror view, which flew fresh layouts best (BENCHMARKS.md, "A hidden layer").
 pub const BUNDLED_POLICIES: [&str; 3] = [
-    "3dcnn:assets/models/3dcnn",
+    "3dcnn:assets/models/3dcnn@mirror",
     "cnn:assets/models/cnn",
     "dnn:assets/models/dnn",
 ];
