@@ -417,24 +417,30 @@ fn bad_datasets_and_model_files_give_clear_errors() {
 }
 
 #[test]
-fn the_train_command_names_a_missing_dataset_and_writes_nothing() {
+fn the_train_command_names_a_missing_dataset_or_a_bad_flag_and_writes_nothing() {
     let dir = temp_dir("train-cli");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
-        .args(["--model", "cnn", "--data"])
-        .arg(dir.join("no-data"))
-        .arg("--out")
-        .arg(dir.join("run"))
-        .output()
-        .expect("train runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let train = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+            .args(args)
+            .arg("--data")
+            .arg(dir.join("no-data"))
+            .arg("--out")
+            .arg(dir.join("run"))
+            .output()
+            .expect("train runs");
+        assert!(!out.status.success());
+        assert!(!dir.join("run").exists(), "nothing written for {args:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let stderr = train(&["--model", "cnn"]);
     assert!(
         stderr.contains("no-data") && stderr.contains("manifest.json"),
         "{stderr}"
     );
+    let stderr = train(&["--model", "dnn", "--hidden", "8"]);
     assert!(
-        !dir.join("run").exists(),
-        "nothing written for a bad dataset"
+        stderr.contains("--hidden 8") && stderr.contains("the dnn has three hidden layers"),
+        "{stderr}"
     );
 }
 
