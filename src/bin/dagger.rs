@@ -326,8 +326,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
             );
         }
     }
-    ModelConfig::new(model_kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
-        .with_hidden(settings.hidden)
+    round0_model(&settings)
         .check()
         .map_err(|e| anyhow::anyhow!("--hidden {}: {e}", settings.hidden))?;
     Scene::load(&settings.scene)?;
@@ -436,6 +435,22 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     Ok(())
 }
 
+/// The network round 0 trains when no `--bc-model` is given.
+fn round0_model(settings: &Settings) -> ModelConfig {
+    ModelConfig::new(
+        settings.model,
+        HISTORY_LEN,
+        WIDTH,
+        HEIGHT,
+        RendererKind::Cpu,
+    )
+    .with_downsample(settings.preset.downsample())
+    .with_fc_input(kestrel::learn::FcInput::All)
+    .with_temporal(kestrel::learn::Temporal::Causal)
+    .with_heading(settings.heading)
+    .with_hidden(settings.hidden)
+}
+
 /// Trains round `round`'s student on the data of rounds 0..=round, warm-started from the
 /// previous round's, unless it is trained; resumes a run stopped mid-training.
 fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
@@ -452,19 +467,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
         // Later rounds keep the previous round's network as it is (input size, FC input).
         let (model, iterations, init_from) = if round == 0 {
-            let model = ModelConfig::new(
-                settings.model,
-                HISTORY_LEN,
-                WIDTH,
-                HEIGHT,
-                RendererKind::Cpu,
-            )
-            .with_downsample(settings.preset.downsample())
-            .with_fc_input(kestrel::learn::FcInput::All)
-            .with_temporal(kestrel::learn::Temporal::Causal)
-            .with_heading(settings.heading)
-            .with_hidden(settings.hidden);
-            (model, settings.iterations, None)
+            (round0_model(settings), settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);
             let path = previous.join("config.json");
