@@ -53,7 +53,7 @@ struct Args {
     /// --round-iterations may change them, for the rounds they add).
     #[arg(long, conflicts_with_all = [
         "model", "minutes", "teacher", "beta", "takeover", "perturb_rate", "preset",
-        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "maps",
+        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
     ])]
     resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -113,6 +113,10 @@ struct Args {
         conflicts_with = "bc_model"
     )]
     hidden: usize,
+    /// Round 0's student (when trained here) also reads the yaw rate (see `train
+    /// --yaw-rate`); later rounds keep round 0's network.
+    #[arg(long, conflicts_with_all = ["bc_model", "no_heading"])]
+    yaw_rate: bool,
     /// Test maps flown after each round.
     #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
         "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
@@ -154,6 +158,9 @@ struct Settings {
     /// Units of round 0's hidden layer (0: none); runs saved before it read as 0.
     #[serde(default)]
     hidden: usize,
+    /// Whether round 0's network reads the yaw rate; runs saved before it read as false.
+    #[serde(default)]
+    yaw_rate: bool,
 }
 
 /// From round `from_round` on, the layouts come from `scene` and each round trains
@@ -315,6 +322,7 @@ fn settings(args: &Args) -> anyhow::Result<Settings> {
         sequence: args.sequence,
         heading: !args.no_heading,
         hidden: args.hidden,
+        yaw_rate: args.yaw_rate,
     };
     if let Some(model) = &settings.bc_model {
         let members = LearnedPolicy::load(model, model_kind)?.members();
@@ -449,6 +457,7 @@ fn round0_model(settings: &Settings) -> ModelConfig {
     .with_temporal(kestrel::learn::Temporal::Causal)
     .with_heading(settings.heading)
     .with_hidden(settings.hidden)
+    .with_yaw_rate(settings.yaw_rate)
 }
 
 /// Trains round `round`'s student on the data of rounds 0..=round, warm-started from the

@@ -89,6 +89,11 @@ struct Args {
     /// (BENCHMARKS.md).
     #[arg(long)]
     no_heading: bool,
+    /// Also read the drone's yaw rate beside the heading (a gyro reading: the heading's
+    /// change since the previous frame, radians per second), so that the network can tell
+    /// where a turn under way will carry it.
+    #[arg(long, conflicts_with = "no_heading")]
+    yaw_rate: bool,
     /// 3D-CNN and CNN: a hidden fully connected layer of N units (ReLU) between the
     /// convolutions and the logits, which the heading feeds too; 0 (default): the logits
     /// read the convolutions' features directly.
@@ -136,7 +141,8 @@ fn main() -> anyhow::Result<()> {
             .with_fc_input(args.fc_input)
             .with_temporal(args.temporal)
             .with_heading(!args.no_heading)
-            .with_hidden(args.hidden);
+            .with_hidden(args.hidden)
+            .with_yaw_rate(args.yaw_rate);
         model
             .check()
             .map_err(|e| anyhow::anyhow!("--hidden {}: {e}", args.hidden))?;

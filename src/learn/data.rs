@@ -17,7 +17,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::model::{HEADING_FEATURES, ModelConfig, heading_features};
+use super::model::{Compass, ModelConfig, heading_feature_count, heading_features, yaw_rate};
 use crate::dataset::{self, DatasetError};
 use crate::vocab::RendererKind;
 
@@ -30,6 +30,19 @@ pub struct EpisodeFrames {
     pub labels: Vec<u8>,
     /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
     pub headings: Vec<f32>,
+}
+
+impl EpisodeFrames {
+    /// The compass at frame `f`: its heading, and the yaw rate since the frame before (0 at
+    /// the first frame, as in flight).
+    pub fn compass(&self, f: usize) -> Compass {
+        Compass {
+            heading: self.headings[f],
+            yaw_rate: f
+                .checked_sub(1)
+                .map_or(0.0, |p| yaw_rate(self.headings[p], self.headings[f])),
+        }
+    }
 }
 
 /// Every readable episode of one or more recording sessions, in memory.
@@ -252,8 +265,8 @@ pub struct Clip {
     pub frames: Vec<u8>,
     /// Class index in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub label: usize,
-    /// The drone's heading at the labelled frame, radians.
-    pub heading: f32,
+    /// The drone's compass at the labelled frame.
+    pub heading: Compass,
     /// Index of the episode in [`Recordings::episodes`].
     pub episode: usize,
     /// Frame index of the labelled (newest) frame in its episode.
@@ -298,7 +311,7 @@ impl ClipDataset {
         Clip {
             frames,
             label: episode.labels[end as usize] as usize,
-            heading: episode.headings[end as usize],
+            heading: episode.compass(end as usize),
             episode: e as usize,
             end: end as usize,
         }
@@ -314,8 +327,8 @@ pub struct Window {
     /// The label of the clip ending at each of the last `steps` frames; `None` for a clip
     /// that would end before the episode's first frame (it is not trained on).
     pub labels: Vec<Option<usize>>,
-    /// The heading at the end of each of those clips, radians (the first frame's before it).
-    pub headings: Vec<f32>,
+    /// The compass at the end of each of those clips (the first frame's before it).
+    pub headings: Vec<Compass>,
 }
 
 impl Window {
@@ -324,7 +337,7 @@ impl Window {
         Window {
             frames: mirror_frames(&self.frames, width),
             labels: self.labels.iter().map(|l| l.map(mirror_label)).collect(),
-            headings: self.headings.iter().map(|h| -h).collect(),
+            headings: self.headings.iter().map(|h| h.mirrored()).collect(),
         }
     }
 }
@@ -349,7 +362,7 @@ impl ClipDataset {
             })
             .collect();
         let headings = (0..steps as isize)
-            .map(|s| episode.headings[(first + s).max(0) as usize])
+            .map(|s| episode.compass((first + s).max(0) as usize))
             .collect();
         Window {
             frames,
@@ -414,13 +427,14 @@ pub fn mirror_label(label: usize) -> usize {
 
 impl Clip {
     /// The clip seen in a mirror: every frame flipped left to right, left and right labels
-    /// swapped, the heading negated. The scenes' geometry and the camera are symmetric
-    /// across the heading, so a mirrored clip is a clip the pilot could have flown.
+    /// swapped, the heading and the yaw rate negated. The scenes' geometry and the camera
+    /// are symmetric across the heading, so a mirrored clip is a clip the pilot could have
+    /// flown.
     pub fn mirrored(&self, width: usize) -> Clip {
         Clip {
             frames: mirror_frames(&self.frames, width),
             label: mirror_label(self.label),
-            heading: -self.heading,
+            heading: self.heading.mirrored(),
             episode: self.episode,
             end: self.end,
         }
@@ -444,7 +458,7 @@ pub struct ClipBatch {
     pub frames: Tensor<4>,
     /// `[batch]` class indices.
     pub targets: Tensor<1, Int>,
-    /// `[batch, HEADING_FEATURES]`: [`heading_features`] of each clip's heading.
+    /// `[batch, heading features]`: [`heading_features`] of each clip's compass.
     pub headings: Tensor<2>,
 }
 
@@ -457,6 +471,8 @@ pub struct ClipBatcher {
     pub width: usize,
     /// Network input height, pixels.
     pub height: usize,
+    /// Whether the heading features include the yaw rate ([`ModelConfig::yaw_rate`]).
+    pub yaw_rate: bool,
 }
 
 impl ClipBatcher {
@@ -466,6 +482,7 @@ impl ClipBatcher {
             frames_used: config.frames_used(),
             width: config.width(),
             height: config.height(),
+            yaw_rate: config.yaw_rate,
         }
     }
 
@@ -480,13 +497,15 @@ impl ClipBatcher {
         )
     }
 
-    /// Headings, radians, as the network's heading input: `[n, HEADING_FEATURES]`.
-    pub fn headings(&self, headings: &[f32], device: &Device) -> Tensor<2> {
-        let features: Vec<f32> = headings.iter().flat_map(|&h| heading_features(h)).collect();
-        Tensor::from_data(
-            TensorData::new(features, [headings.len(), HEADING_FEATURES]),
-            device,
-        )
+    /// Compass readings as the network's heading input: `[n, features]`, where features
+    /// is [`ModelConfig::heading_features`].
+    pub fn headings(&self, headings: &[Compass], device: &Device) -> Tensor<2> {
+        let features: Vec<f32> = headings
+            .iter()
+            .flat_map(|&h| heading_features(h, self.yaw_rate))
+            .collect();
+        let shape = [headings.len(), heading_feature_count(self.yaw_rate)];
+        Tensor::from_data(TensorData::new(features, shape), device)
     }
 }
 
@@ -497,7 +516,7 @@ impl Batcher<Clip, ClipBatch> for ClipBatcher {
             .flat_map(|c| c.frames.iter().copied())
             .collect();
         let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
-        let headings: Vec<f32> = items.iter().map(|c| c.heading).collect();
+        let headings: Vec<Compass> = items.iter().map(|c| c.heading).collect();
         ClipBatch {
             frames: self.frames(&pixels, device),
             targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),

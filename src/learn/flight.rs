@@ -16,7 +16,7 @@ use super::data::{
 };
 use super::eval::evaluate;
 use super::kernels::{Kernels, kernels};
-use super::model::{ModelConfig, ModelKind, Net, Stream};
+use super::model::{Compass, ModelConfig, ModelKind, Net, Stream, yaw_rate};
 use crate::policy::{CameraSpec, Observation, Policy};
 use crate::vocab::{Command, Confusion, Frame};
 
@@ -80,10 +80,11 @@ pub enum View {
     /// The frames and the heading as they are.
     #[default]
     Plain,
-    /// Also their mirror image (every frame flipped left to right, the heading negated), whose
-    /// answer, left and right swapped back, is averaged in. The scenes and the camera are
-    /// mirror-symmetric and training mirrors half its clips, so the mirrored question is one
-    /// the network was trained on; the two answers differ where the network is lopsided.
+    /// Also their mirror image (every frame flipped left to right, the heading and the yaw
+    /// rate negated), whose answer, left and right swapped back, is averaged in. The scenes
+    /// and the camera are mirror-symmetric and training mirrors half its clips, so the
+    /// mirrored question is one the network was trained on; the two answers differ where
+    /// the network is lopsided.
     Mirror,
 }
 
@@ -157,6 +158,31 @@ pub struct LearnedPolicy {
     members: Vec<Member>,
     device: Device,
     actor: Actor,
+    gyro: Gyro,
+}
+
+/// The yaw rate in flight, from the headings of consecutive frames as training computes it
+/// from a recording ([`EpisodeFrames::compass`](super::data::EpisodeFrames::compass)).
+#[derive(Debug, Default)]
+struct Gyro {
+    /// The newest frame's index, its heading and the compass read at it.
+    last: Option<(u64, f32, Compass)>,
+}
+
+impl Gyro {
+    /// The compass at frame `index` with heading `heading`: the yaw rate since the previous
+    /// frame, 0 at a new episode's first frame or after a gap. Asked again about the same
+    /// frame, the same answer.
+    fn read(&mut self, index: u64, heading: f32) -> Compass {
+        let yaw_rate = match self.last {
+            Some((i, _, compass)) if i == index => return compass,
+            Some((i, previous, _)) if i + 1 == index => yaw_rate(previous, heading),
+            _ => 0.0,
+        };
+        let compass = Compass { heading, yaw_rate };
+        self.last = Some((index, heading, compass));
+        compass
+    }
 }
 
 /// One network of a policy, asked about the frames as they are or in a mirror, with its
@@ -218,6 +244,7 @@ impl LearnedPolicy {
             members,
             device,
             actor: Actor::new(Act::default()),
+            gyro: Gyro::default(),
         })
     }
 
@@ -312,11 +339,13 @@ impl LearnedPolicy {
     }
 
     /// Logits for one clip of camera frames (each `camera_width × camera_height`, oldest
-    /// first, fewer than the clip length padded with the oldest) and the drone's heading at
-    /// the newest, radians (read only by networks trained with it). An ensemble's are the
+    /// first, fewer than the clip length padded with the oldest) and the drone's compass at
+    /// the newest (read only by networks trained with it: a heading alone reads as not
+    /// turning). An ensemble's are the
     /// logarithms of its members' mean probabilities (softmax gives that mean back), and so
     /// are those of the mirror view.
-    pub fn logits(&self, frames: &[&[u8]], heading: f32) -> [f32; 3] {
+    pub fn logits(&self, frames: &[&[u8]], heading: impl Into<Compass>) -> [f32; 3] {
+        let heading = heading.into();
         let each = self
             .members
             .iter()
@@ -349,12 +378,13 @@ impl LearnedPolicy {
             .expect("trunk outputs are f32")
     }
 
-    /// The logits of the clip ending at the newest of `history` (oldest first) and
-    /// `heading`, as [`Self::logits`] gives them. A causal 3D-CNN streams: when the newest
-    /// frame follows the last one fed, only its time step is computed; at a new episode (or a
-    /// gap) the stream restarts from the padded clip. Other networks, and `--kernels burn`,
-    /// run the whole clip.
-    pub fn flight_logits(&mut self, history: &[&Frame], heading: f32) -> [f32; 3] {
+    /// The logits of the clip ending at the newest of `history` (oldest first) and the
+    /// compass `heading`, as [`Self::logits`] gives them. A causal 3D-CNN streams: when the
+    /// newest frame follows the last one fed, only its time step is computed; at a new
+    /// episode (or a gap) the stream restarts from the padded clip. Other networks, and
+    /// `--kernels burn`, run the whole clip.
+    pub fn flight_logits(&mut self, history: &[&Frame], heading: impl Into<Compass>) -> [f32; 3] {
+        let heading = heading.into();
         let mut members = std::mem::take(&mut self.members);
         let each: Vec<[f32; 3]> = members
             .iter_mut()
@@ -367,20 +397,20 @@ impl LearnedPolicy {
         combine(each)
     }
 
-    /// A member's logits from the trunk output of its frames and the heading, in the
-    /// camera's world: a mirrored member reads the negated heading, and its left and right
+    /// A member's logits from the trunk output of its frames and the compass, in the
+    /// camera's world: a mirrored member reads the mirrored compass, and its left and right
     /// swap back.
-    fn member_logits(&self, member: &Member, trunk: Vec<f32>, heading: f32) -> [f32; 3] {
+    fn member_logits(&self, member: &Member, trunk: Vec<f32>, heading: Compass) -> [f32; 3] {
         if !member.mirrored {
             return self.head(&member.net, trunk, heading);
         }
-        let mirrored = self.head(&member.net, trunk, -heading);
+        let mirrored = self.head(&member.net, trunk, heading.mirrored());
         std::array::from_fn(|k| mirrored[mirror_label(k)])
     }
 
-    /// The logits of a trunk output and the heading, computed as [`Net::decide`] does; a
+    /// The logits of a trunk output and the compass, computed as [`Net::decide`] does; a
     /// network with neither a heading input nor a hidden layer has them already.
-    fn head(&self, net: &Net, trunk: Vec<f32>, heading: f32) -> [f32; 3] {
+    fn head(&self, net: &Net, trunk: Vec<f32>, heading: Compass) -> [f32; 3] {
         let v = if !self.config.heading && self.config.hidden == 0 {
             trunk
         } else {
@@ -558,7 +588,9 @@ impl Policy for LearnedPolicy {
         if history.is_empty() {
             return Command::Straight;
         }
-        let logits = self.flight_logits(&history, observation.pose.heading);
+        let newest = history.last().expect("not empty").index;
+        let compass = self.gyro.read(newest, observation.pose.heading);
+        let logits = self.flight_logits(&history, compass);
         self.actor.choose(softmax(logits))
     }
 
@@ -599,6 +631,39 @@ impl Policy for LearnedPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::data::EpisodeFrames;
+
+    #[test]
+    fn flight_reads_the_yaw_rate_as_training_computes_it_from_the_recording() {
+        let headings = vec![0.1, 0.15, 0.12, 3.1, -3.1, -3.0];
+        let recorded = EpisodeFrames {
+            frames: Vec::new(),
+            labels: vec![1; headings.len()],
+            headings: headings.clone(),
+        };
+        let mut gyro = Gyro::default();
+        for (f, &h) in headings.iter().enumerate() {
+            let flown = gyro.read(f as u64, h);
+            assert_eq!(flown, recorded.compass(f), "frame {f}");
+            assert_eq!(gyro.read(f as u64, h), flown, "frame {f} asked again");
+        }
+        assert_eq!(recorded.compass(0).yaw_rate, 0.0, "none at the first frame");
+        assert!(
+            (recorded.compass(1).yaw_rate - 0.75).abs() < 1e-5,
+            "0.05 rad in 1/15 s"
+        );
+        let across = recorded.compass(4).yaw_rate;
+        assert!(
+            (across - (std::f32::consts::TAU - 6.2) * 15.0).abs() < 1e-3,
+            "a turn across ±π is a small one: {across}"
+        );
+        assert_eq!(
+            gyro.read(0, 0.3).yaw_rate,
+            0.0,
+            "a new episode starts still"
+        );
+        assert_eq!(gyro.read(5, 0.4).yaw_rate, 0.0, "and so does a gap");
+    }
 
     fn fly(act: Act, p: [f32; 3], ticks: usize) -> Vec<Command> {
         let mut actor = Actor::new(act);

@@ -13,7 +13,7 @@ pub mod train;
 
 pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode, Window};
 pub use flight::{LearnedPolicy, RunError};
-pub use model::{CAUSAL_REACH, FcInput, ModelConfig, ModelKind, Net, Temporal};
+pub use model::{CAUSAL_REACH, Compass, FcInput, ModelConfig, ModelKind, Net, Temporal};
 pub use train::{Preset, TrainConfig, Trainer};
 
 /// Makes glibc's allocator keep freed memory for reuse instead of handing it back to the OS,

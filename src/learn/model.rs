@@ -18,7 +18,7 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::kernels;
-use crate::vocab::RendererKind;
+use crate::vocab::{DECISION_HZ, RendererKind};
 
 /// Which network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -116,6 +116,11 @@ pub struct ModelConfig {
     /// layers). Configs written before this field existed read as 0.
     #[config(default = 0)]
     pub hidden: usize,
+    /// Whether the decision also reads the drone's yaw rate beside its heading (a gyro
+    /// reading, see [`Compass::yaw_rate`]); needs `heading`. Configs written before this
+    /// field existed read as `false`.
+    #[config(default = false)]
+    pub yaw_rate: bool,
 }
 
 impl ModelConfig {
@@ -153,7 +158,7 @@ impl ModelConfig {
 
     /// Reads a `config.json`, giving the fields that older files lack the values those files
     /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`, `heading: false`,
-    /// `hidden: 0`).
+    /// `hidden: 0`, `yaw_rate: false`).
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -173,7 +178,8 @@ impl ModelConfig {
     /// Says why this config cannot be built: a downsample other than 1, 2, 4 or 8, an image
     /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
     /// more than 64 frames, a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames, or
-    /// a hidden layer on the DNN or wider than 1024 units.
+    /// a hidden layer on the DNN or wider than 1024 units, or the yaw rate without the
+    /// heading.
     pub fn check(&self) -> Result<(), String> {
         if ![1, 2, 4, 8].contains(&self.downsample) {
             return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
@@ -206,7 +212,17 @@ impl ModelConfig {
         if self.hidden > 1024 {
             return Err(format!("hidden: at most 1024 units, not {}", self.hidden));
         }
+        if self.yaw_rate && !self.heading {
+            return Err(
+                "yaw_rate: the yaw rate is read beside the heading; it needs heading: true".into(),
+            );
+        }
         Ok(())
+    }
+
+    /// Numbers per decision that describe the [`Compass`]: see [`heading_features`].
+    pub fn heading_features(&self) -> usize {
+        heading_feature_count(self.yaw_rate)
     }
 
     /// Width of the convolutions' fully connected layer: the hidden layer's, else the
@@ -220,7 +236,7 @@ impl ModelConfig {
         let width = self.trunk_width();
         let heading = |width| {
             self.heading
-                .then(|| LinearConfig::new(HEADING_FEATURES, width).init(device))
+                .then(|| LinearConfig::new(self.heading_features(), width).init(device))
         };
         let out = || (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device));
         match self.kind {
@@ -305,6 +321,7 @@ pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
             ("temporal", serde_json::json!("same")),
             ("heading", serde_json::json!(false)),
             ("hidden", serde_json::json!(0)),
+            ("yaw_rate", serde_json::json!(false)),
         ];
         for (name, value) in defaults {
             fields.entry(name).or_insert(value);
@@ -372,15 +389,17 @@ impl Net {
     }
 
     /// The logits for left, straight, right: [`Self::trunk`]'s output plus the heading's
-    /// term where the network reads the heading (`features`: `[batch, HEADING_FEATURES]`
-    /// from [`heading_features`]; other networks ignore it), through the hidden layer's
-    /// ReLU and output layer where it has one. What training, evaluation and flight all call.
+    /// term where the network reads the heading (`features`: `[batch,
+    /// ModelConfig::heading_features]` from [`heading_features`]; other networks ignore
+    /// it), through the hidden layer's ReLU and output layer where it has one. What
+    /// training, evaluation and flight all call.
     pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
         self.head(self.trunk(frames), features)
     }
 
     /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
-    /// heading's features (`[..., HEADING_FEATURES]`), as [`Self::decide`] computes them.
+    /// heading's features (`[..., ModelConfig::heading_features]`), as [`Self::decide`]
+    /// computes them.
     pub fn head<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let (heading, out) = match self {
             Net::Cnn3d(m) => (&m.heading, &m.out),
@@ -399,15 +418,59 @@ impl Net {
     }
 }
 
-/// Numbers per decision that describe the heading: [`heading_features`].
-pub const HEADING_FEATURES: usize = 2;
+/// What the drone's own sensors say beside its camera at one decision.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Compass {
+    /// Heading, radians: 0 faces the goal, positive is left.
+    pub heading: f32,
+    /// Yaw rate, radians per second (positive turns left): the heading's change since the
+    /// previous frame over one decision period ([`yaw_rate`]), 0 at an episode's first frame.
+    pub yaw_rate: f32,
+}
 
-/// What a heading-reading network sees of the heading (radians, 0 facing the goal, positive
-/// to the left): the heading and its magnitude, so that one linear layer can steer back
-/// towards the goal and turn more often the farther it has strayed. Mirroring a clip negates
-/// the heading, which swaps the first feature's sign and keeps the second.
-pub fn heading_features(heading: f32) -> [f32; HEADING_FEATURES] {
-    [heading, heading.abs()]
+impl Compass {
+    /// The reading in a mirror: heading and yaw rate negated.
+    pub fn mirrored(self) -> Self {
+        Self {
+            heading: -self.heading,
+            yaw_rate: -self.yaw_rate,
+        }
+    }
+}
+
+impl From<f32> for Compass {
+    /// A heading, with the drone not turning.
+    fn from(heading: f32) -> Self {
+        Self {
+            heading,
+            yaw_rate: 0.0,
+        }
+    }
+}
+
+/// The yaw rate between two consecutive frames' headings, radians per second: their
+/// difference (wrapped to ±π) times [`DECISION_HZ`]. Training and flight both compute it here.
+pub fn yaw_rate(previous: f32, heading: f32) -> f32 {
+    use std::f32::consts::{PI, TAU};
+    let d = (heading - previous + PI).rem_euclid(TAU) - PI;
+    d * DECISION_HZ as f32
+}
+
+/// How many numbers [`heading_features`] gives.
+pub const fn heading_feature_count(yaw_rate: bool) -> usize {
+    if yaw_rate { 3 } else { 2 }
+}
+
+/// What a heading-reading network sees of the [`Compass`]: the heading and its magnitude,
+/// so that one linear layer can steer back towards the goal and turn more often the farther
+/// it has strayed, then, with `yaw_rate`, the yaw rate, so that it can tell where a turn
+/// under way will carry the heading. Mirroring negates the heading and the yaw rate, which
+/// swaps the signs of the first and third features and keeps the second.
+pub fn heading_features(compass: Compass, yaw_rate: bool) -> impl Iterator<Item = f32> {
+    let rate = yaw_rate.then_some(compass.yaw_rate);
+    [compass.heading, compass.heading.abs()]
+        .into_iter()
+        .chain(rate)
 }
 
 /// Conv3d 3×3×3 ×8 twice, max-pool 2×2×2, Conv3d 3×3×3 ×16 twice, max-pool 2×2×2, one fully

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode, Window};
 use super::eval::evaluate;
-use super::model::{ModelConfig, Net};
+use super::model::{Compass, ModelConfig, Net};
 use crate::vocab::Confusion;
 
 /// Hyper-parameter sets.
@@ -597,7 +597,7 @@ fn sequence_loss(
         .collect();
     let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
     let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
-    let headings: Vec<f32> = windows
+    let headings: Vec<Compass> = windows
         .iter()
         .flat_map(|w| w.headings.iter().copied())
         .collect();

@@ -13,8 +13,8 @@ use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, Sessio
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
-    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode, Temporal,
-    TrainConfig, Trainer,
+    ClipBatcher, Compass, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode,
+    Temporal, TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -77,17 +77,26 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
         let expected: Vec<usize> = (0..15).map(|k| (t + k).saturating_sub(14)).collect();
         assert_eq!(levels, expected, "clip ending at {t}");
         assert_eq!(clip.label, t % 3, "the label is labels[{t}]");
-        assert_eq!(
-            clip.heading,
-            t as f32 / 100.0,
-            "the heading is headings[{t}]"
+        // The compass: headings[t], and the yaw rate since frame t − 1 (0.01 rad a frame at
+        // 15 Hz), none at the first frame, as flight reads it.
+        let compass = |f: usize| (f as f32 / 100.0, if f == 0 { 0.0 } else { 0.15 });
+        let close = |c: Compass, (heading, rate): (f32, f32)| {
+            c.heading == heading && (c.yaw_rate - rate).abs() < 1e-4
+        };
+        assert!(
+            close(clip.heading, compass(t)),
+            "the compass is frame {t}'s: {:?}",
+            clip.heading
         );
-        // Sequence training's window of 5 clips ending at t: each clip's own heading.
+        // Sequence training's window of 5 clips ending at t: each clip's own compass.
         let window = all.window(i, 5);
-        let ends: Vec<f32> = (0..5)
-            .map(|s| (t + s).saturating_sub(4) as f32 / 100.0)
-            .collect();
-        assert_eq!(window.headings, ends, "window ending at {t}");
+        for (s, c) in window.headings.iter().enumerate() {
+            let end = (t + s).saturating_sub(4);
+            assert!(
+                close(*c, compass(end)),
+                "window ending at {t}, clip {s}: {c:?}"
+            );
+        }
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -97,10 +106,12 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
     let root = temp_dir("agree");
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     // Networks that read the heading too, so that its input is checked as well: the
-    // thesis's padded 3D-CNN, and the causal one with a hidden layer, which streams in flight.
-    for (name, temporal, hidden) in [
-        ("same", Temporal::Same, 0),
-        ("causal-hidden", Temporal::Causal, 16),
+    // thesis's padded 3D-CNN, and the causal one with a hidden layer, which streams in flight,
+    // without and with the yaw rate.
+    for (name, temporal, hidden, yaw_rate) in [
+        ("same", Temporal::Same, 0, false),
+        ("causal-hidden", Temporal::Causal, 16, false),
+        ("causal-yaw-rate", Temporal::Causal, 16, true),
     ] {
         let run = root.join(name);
         let mut c = config(ModelKind::Cnn3d, &session, 30);
@@ -108,7 +119,8 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
             .model
             .with_heading(true)
             .with_temporal(temporal)
-            .with_hidden(hidden);
+            .with_hidden(hidden)
+            .with_yaw_rate(yaw_rate);
         Trainer::create(&run, c, Device::flex())
             .expect("trainer")
             .run(|_| {})
@@ -144,12 +156,19 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
         }
         // What the policy sees in flight: the history up to this frame, at most 15.
         let history = &frames[(clip.end + 1).saturating_sub(15)..=clip.end];
+        // The compass as flight reads it: the newest frame's heading, and the yaw rate from
+        // the heading one frame before.
         let heading = episode.labels[clip.end].heading;
+        let yaw_rate = match clip.end {
+            0 => 0.0,
+            t => kestrel::learn::model::yaw_rate(episode.labels[t - 1].heading, heading),
+        };
+        let compass = Compass { heading, yaw_rate };
         assert_eq!(
-            clip.heading, heading,
-            "the clip's heading is its newest frame's"
+            clip.heading, compass,
+            "the clip's compass is its newest frame's"
         );
-        let flown = policy.logits(history, heading);
+        let flown = policy.logits(history, compass);
         let batch = batcher.batch(vec![clip.clone()], &device);
         let trained: Vec<f32> = net
             .decide(batch.frames, batch.headings)
@@ -161,7 +180,7 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
         let streamed: Vec<&Frame> = camera[(clip.end + 1).saturating_sub(15)..=clip.end]
             .iter()
             .collect();
-        let streamed = policy.flight_logits(&streamed, heading);
+        let streamed = policy.flight_logits(&streamed, compass);
         let off = streamed
             .iter()
             .zip(&flown)
@@ -258,15 +277,22 @@ fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() 
     let clip = Clip {
         frames,
         label: 0,
-        heading: 0.3,
+        heading: Compass {
+            heading: 0.3,
+            yaw_rate: 0.5,
+        },
         episode: 3,
         end: 9,
     };
     let mirrored = clip.mirrored(w);
     assert_eq!(mirrored.label, 2, "left becomes right");
     assert_eq!(
-        mirrored.heading, -0.3,
-        "a heading left of the goal becomes one right of it"
+        mirrored.heading,
+        Compass {
+            heading: -0.3,
+            yaw_rate: -0.5
+        },
+        "a heading left of the goal becomes one right of it, turning the other way"
     );
     assert_eq!(&mirrored.frames[..w], &[5, 4, 3, 2, 1, 0], "rows reversed");
     assert_eq!(mirrored.mirrored(w), clip);
@@ -576,7 +602,7 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
                 &device,
             );
             let at = |h: f32| -> Vec<f32> {
-                net.decide(frames.clone(), batcher.headings(&[h], &device))
+                net.decide(frames.clone(), batcher.headings(&[h.into()], &device))
                     .into_data()
                     .try_to_vec()
                     .expect("f32")
@@ -611,6 +637,53 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
     )
     .expect("write");
     let old = ModelConfig::read(&path).expect("reads");
-    assert!(!old.heading && old.hidden == 0, "{old:?}");
+    assert!(!old.heading && old.hidden == 0 && !old.yaw_rate, "{old:?}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn only_a_network_trained_with_the_yaw_rate_reads_it_and_it_needs_the_heading() {
+    let device = Device::flex();
+    for (kind, hidden) in [
+        (ModelKind::Cnn3d, 8),
+        (ModelKind::Cnn3d, 0),
+        (ModelKind::Cnn, 0),
+    ] {
+        for yaw_rate in [false, true] {
+            let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+                .with_downsample(4)
+                .with_temporal(Temporal::Causal)
+                .with_heading(true)
+                .with_hidden(hidden)
+                .with_yaw_rate(yaw_rate);
+            let net = config.init_seeded(1, &device);
+            let batcher = ClipBatcher::new(&config);
+            let frames = Tensor::<4>::full(
+                [1, config.frames_used(), config.height(), config.width()],
+                0.5,
+                &device,
+            );
+            let at = |heading: f32, yaw_rate: f32| -> Vec<f32> {
+                let compass = Compass { heading, yaw_rate };
+                net.decide(frames.clone(), batcher.headings(&[compass], &device))
+                    .into_data()
+                    .try_to_vec()
+                    .expect("f32")
+            };
+            let what = format!("{kind:?}, hidden {hidden}, yaw rate {yaw_rate}");
+            assert_eq!(
+                at(0.2, 0.5) != at(0.2, -0.5),
+                yaw_rate,
+                "{what}: reads the yaw rate exactly when trained with it"
+            );
+        }
+    }
+    let bad = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
+        .with_downsample(4)
+        .with_yaw_rate(true);
+    let error = bad.check().expect_err("the yaw rate without the heading");
+    assert!(
+        error.contains("yaw_rate") && error.contains("heading"),
+        "{error}"
+    );
 }

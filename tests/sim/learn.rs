@@ -130,7 +130,8 @@ fn each_model_maps_a_batch_of_clips_to_three_logits() {
                 let what = format!("{kind:?} {temporal:?} at 1/{downsample}, hidden {hidden}");
                 let trunk = net.trunk(input.clone());
                 assert_eq!(trunk.dims(), [2, hidden.max(3)], "{what}");
-                let headings = ClipBatcher::new(&config).headings(&[0.1, -0.1], &device);
+                let headings =
+                    ClipBatcher::new(&config).headings(&[0.1.into(), (-0.1).into()], &device);
                 assert_eq!(net.decide(input, headings).dims(), [2, 3], "{what}");
             }
         }
@@ -440,6 +441,12 @@ fn the_train_command_names_a_missing_dataset_or_a_bad_flag_and_writes_nothing() 
     let stderr = train(&["--model", "dnn", "--hidden", "8"]);
     assert!(
         stderr.contains("--hidden 8") && stderr.contains("the dnn has three hidden layers"),
+        "{stderr}"
+    );
+    // The yaw rate is read beside the heading.
+    let stderr = train(&["--model", "3dcnn", "--yaw-rate", "--no-heading"]);
+    assert!(
+        stderr.contains("--yaw-rate") && stderr.contains("--no-heading"),
         "{stderr}"
     );
 }
