@@ -498,7 +498,7 @@ impl ClipBatcher {
     }
 
     /// Compass readings as the network's heading input: `[n, features]`, where features
-    /// is [`ModelConfig::heading_features`].
+    /// is [`heading_feature_count`].
     pub fn headings(&self, headings: &[Compass], device: &Device) -> Tensor<2> {
         let features: Vec<f32> = headings
             .iter()

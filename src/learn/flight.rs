@@ -165,8 +165,8 @@ pub struct LearnedPolicy {
 /// from a recording ([`EpisodeFrames::compass`](super::data::EpisodeFrames::compass)).
 #[derive(Debug, Default)]
 struct Gyro {
-    /// The newest frame's index, its heading and the compass read at it.
-    last: Option<(u64, f32, Compass)>,
+    /// The newest frame's index and the compass read at it.
+    last: Option<(u64, Compass)>,
 }
 
 impl Gyro {
@@ -175,12 +175,12 @@ impl Gyro {
     /// frame, the same answer.
     fn read(&mut self, index: u64, heading: f32) -> Compass {
         let yaw_rate = match self.last {
-            Some((i, _, compass)) if i == index => return compass,
-            Some((i, previous, _)) if i + 1 == index => yaw_rate(previous, heading),
+            Some((i, compass)) if i == index => return compass,
+            Some((i, previous)) if i + 1 == index => yaw_rate(previous.heading, heading),
             _ => 0.0,
         };
         let compass = Compass { heading, yaw_rate };
-        self.last = Some((index, heading, compass));
+        self.last = Some((index, compass));
         compass
     }
 }
@@ -341,9 +341,8 @@ impl LearnedPolicy {
     /// Logits for one clip of camera frames (each `camera_width × camera_height`, oldest
     /// first, fewer than the clip length padded with the oldest) and the drone's compass at
     /// the newest (read only by networks trained with it: a heading alone reads as not
-    /// turning). An ensemble's are the
-    /// logarithms of its members' mean probabilities (softmax gives that mean back), and so
-    /// are those of the mirror view.
+    /// turning). An ensemble's are the logarithms of its members' mean probabilities
+    /// (softmax gives that mean back), and so are those of the mirror view.
     pub fn logits(&self, frames: &[&[u8]], heading: impl Into<Compass>) -> [f32; 3] {
         let heading = heading.into();
         let each = self

@@ -220,11 +220,6 @@ impl ModelConfig {
         Ok(())
     }
 
-    /// Numbers per decision that describe the [`Compass`]: see [`heading_features`].
-    pub fn heading_features(&self) -> usize {
-        heading_feature_count(self.yaw_rate)
-    }
-
     /// Width of the convolutions' fully connected layer: the hidden layer's, else the
     /// three logits.
     fn trunk_width(&self) -> usize {
@@ -235,8 +230,9 @@ impl ModelConfig {
         let (w, h) = (self.width(), self.height());
         let width = self.trunk_width();
         let heading = |width| {
-            self.heading
-                .then(|| LinearConfig::new(self.heading_features(), width).init(device))
+            self.heading.then(|| {
+                LinearConfig::new(heading_feature_count(self.yaw_rate), width).init(device)
+            })
         };
         let out = || (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device));
         match self.kind {
@@ -390,15 +386,15 @@ impl Net {
 
     /// The logits for left, straight, right: [`Self::trunk`]'s output plus the heading's
     /// term where the network reads the heading (`features`: `[batch,
-    /// ModelConfig::heading_features]` from [`heading_features`]; other networks ignore
-    /// it), through the hidden layer's ReLU and output layer where it has one. What
-    /// training, evaluation and flight all call.
+    /// heading_feature_count]` from [`heading_features`]; other networks ignore it),
+    /// through the hidden layer's ReLU and output layer where it has one. What training,
+    /// evaluation and flight all call.
     pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
         self.head(self.trunk(frames), features)
     }
 
     /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
-    /// heading's features (`[..., ModelConfig::heading_features]`), as [`Self::decide`]
+    /// heading's features (`[..., heading_feature_count]`), as [`Self::decide`]
     /// computes them.
     pub fn head<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let (heading, out) = match self {

@@ -582,9 +582,27 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The logits of `config`'s network (weights from seed 1) on a clip of flat mid-gray frames,
+/// as a function of the compass it reads.
+fn on_gray_frames(config: &ModelConfig) -> impl Fn(Compass) -> Vec<f32> {
+    let device = Device::flex();
+    let net = config.init_seeded(1, &device);
+    let batcher = ClipBatcher::new(config);
+    let frames = Tensor::<4>::full(
+        [1, config.frames_used(), config.height(), config.width()],
+        0.5,
+        &device,
+    );
+    move |compass| {
+        net.decide(frames.clone(), batcher.headings(&[compass], &device))
+            .into_data()
+            .try_to_vec()
+            .expect("f32")
+    }
+}
+
 #[test]
 fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
-    let device = Device::flex();
     for kind in ModelKind::ALL {
         for (heading, hidden) in [(false, 0), (true, 0), (false, 8), (true, 8)] {
             if hidden > 0 && kind == ModelKind::Dnn {
@@ -594,19 +612,8 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
                 .with_downsample(4)
                 .with_heading(heading)
                 .with_hidden(hidden);
-            let net = config.init_seeded(1, &device);
-            let batcher = ClipBatcher::new(&config);
-            let frames = Tensor::<4>::full(
-                [1, config.frames_used(), config.height(), config.width()],
-                0.5,
-                &device,
-            );
-            let at = |h: f32| -> Vec<f32> {
-                net.decide(frames.clone(), batcher.headings(&[h.into()], &device))
-                    .into_data()
-                    .try_to_vec()
-                    .expect("f32")
-            };
+            let decide = on_gray_frames(&config);
+            let at = |h: f32| decide(h.into());
             if heading {
                 assert_ne!(
                     at(0.0),
@@ -643,7 +650,6 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
 
 #[test]
 fn only_a_network_trained_with_the_yaw_rate_reads_it_and_it_needs_the_heading() {
-    let device = Device::flex();
     for (kind, hidden) in [
         (ModelKind::Cnn3d, 8),
         (ModelKind::Cnn3d, 0),
@@ -656,20 +662,8 @@ fn only_a_network_trained_with_the_yaw_rate_reads_it_and_it_needs_the_heading() 
                 .with_heading(true)
                 .with_hidden(hidden)
                 .with_yaw_rate(yaw_rate);
-            let net = config.init_seeded(1, &device);
-            let batcher = ClipBatcher::new(&config);
-            let frames = Tensor::<4>::full(
-                [1, config.frames_used(), config.height(), config.width()],
-                0.5,
-                &device,
-            );
-            let at = |heading: f32, yaw_rate: f32| -> Vec<f32> {
-                let compass = Compass { heading, yaw_rate };
-                net.decide(frames.clone(), batcher.headings(&[compass], &device))
-                    .into_data()
-                    .try_to_vec()
-                    .expect("f32")
-            };
+            let decide = on_gray_frames(&config);
+            let at = |heading: f32, yaw_rate: f32| decide(Compass { heading, yaw_rate });
             let what = format!("{kind:?}, hidden {hidden}, yaw rate {yaw_rate}");
             assert_eq!(
                 at(0.2, 0.5) != at(0.2, -0.5),
