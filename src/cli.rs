@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::policy::CameraSpec;
 use crate::report::{self, Failure};
 use crate::scene::Scene;
-use crate::trials::{self, AppExtension, Shard, TrialOptions, TrialResult, TrialSpec};
+use crate::trials::{self, AppExtension, Shard, Suite, TrialOptions, TrialResult, TrialSpec};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// The models bundled in assets/models, flown when no `--policy` is given; the 3D-CNN with
@@ -31,11 +31,16 @@ struct Args {
     /// the flag is accepted so scripts can say so.
     #[arg(long)]
     headless: bool,
-    /// Scene files to fly, one column each in the report.
-    #[arg(long = "map", value_name = "SCENE.ron", num_args = 1.., default_values = [
-        "scenes/test_1.ron", "scenes/test_2.ron", "scenes/test_3.ron", "scenes/test_4.ron",
-    ])]
+    /// Scene files to fly, one column each in the report. Default: the four test maps,
+    /// unless --suite is given (then only what is named flies).
+    #[arg(long = "map", value_name = "SCENE.ron", num_args = 1..)]
     maps: Vec<PathBuf>,
+    /// A suite of generated layouts: the generator scene SCENE flown on N layouts (default
+    /// 100), one trial each, layout i drawn with generator seed `generator.seed + i` of the
+    /// file. Its success is reported over layouts. Repeat for several; e.g.
+    /// `--suite scenes/validation.ron`.
+    #[arg(long = "suite", value_name = "SCENE.ron[:N]")]
+    suites: Vec<SuiteArg>,
     /// Trials per policy and map; trial i starts with the jitter of seed SEED+i.
     #[arg(long, default_value_t = 10)]
     trials: u32,
@@ -103,10 +108,64 @@ enum RendererArg {
     None,
 }
 
+/// The test maps: what `trials` flies when neither --map nor --suite is given.
+pub const TEST_MAPS: [&str; 4] = [
+    "scenes/test_1.ron",
+    "scenes/test_2.ron",
+    "scenes/test_3.ron",
+    "scenes/test_4.ron",
+];
+
+/// Layouts of a `--suite` that names no count.
+pub const DEFAULT_SUITE_LAYOUTS: u32 = 100;
+
+/// `--suite SCENE.ron[:N]`: a generator scene and how many of its layouts to fly.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SuiteArg {
+    /// The generator scene.
+    pub scene: PathBuf,
+    /// Layouts flown, one trial each.
+    pub layouts: u32,
+}
+
+impl std::str::FromStr for SuiteArg {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.rsplit_once(':') {
+            Some((scene, n)) if !n.contains(['/', '\\']) => {
+                let layouts: u32 = n.trim().parse().map_err(|_| {
+                    format!("`{s}`: expected SCENE.ron or SCENE.ron:N with N a count of layouts")
+                })?;
+                if layouts == 0 {
+                    return Err(format!("`{s}`: a suite needs at least one layout"));
+                }
+                Ok(Self {
+                    scene: scene.into(),
+                    layouts,
+                })
+            }
+            _ => Ok(Self {
+                scene: s.into(),
+                layouts: DEFAULT_SUITE_LAYOUTS,
+            }),
+        }
+    }
+}
+
+impl std::fmt::Display for SuiteArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}", self.scene.display(), self.layouts)
+    }
+}
+
 /// What a run folder's `run.json` keeps, so `--resume` flies the same suite.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSettings {
     maps: Vec<PathBuf>,
+    /// Suites of generated layouts; runs from before suites have none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    suites: Vec<SuiteArg>,
     trials: u32,
     seed: u64,
     policies: Vec<String>,
@@ -128,6 +187,11 @@ impl RunSettings {
                 "maps",
                 format!("{:?}", self.maps),
                 format!("{:?}", other.maps),
+            ),
+            (
+                "suites",
+                format!("{:?}", self.suites),
+                format!("{:?}", other.suites),
             ),
             ("trials", self.trials.to_string(), other.trials.to_string()),
             ("seed", self.seed.to_string(), other.seed.to_string()),
@@ -184,7 +248,7 @@ where
     for (name, description) in registry.entries() {
         listing.push_str(&format!("  {name:<10} {description}\n"));
     }
-    listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts).\n\nSharded runs: `trials --shard I/N --out PART` flies part I of N; `trials merge --out DIR PART...`\nbuilds the one report (see `trials merge --help`).");
+    listing.push_str("\nMaps: any scene file; the shipped ones are scenes/test_1.ron … test_4.ron (test maps)\nand scenes/train.ron (training layouts). Suites: scenes/validation.ron (the validation layouts\nthat every choice is made on; see EVALUATION.md).\n\nSharded runs: `trials --shard I/N --out PART` flies part I of N; `trials merge --out DIR PART...`\nbuilds the one report (see `trials merge --help`).");
     let matches = Args::command()
         .after_help(listing)
         .try_get_matches_from(argv)
@@ -193,12 +257,8 @@ where
     crate::learn::kernels::set_kernels(args.kernels);
 
     let (out, settings) = settings(&args)?;
-    let scenes = settings
-        .maps
-        .iter()
-        .map(|p| Scene::load(p).map(Arc::new))
-        .collect::<Result<Vec<_>, _>>()?;
-    let renderer = renderer(settings.renderer, &scenes)?;
+    let plan = RunPlan::new(&settings)?;
+    let renderer = renderer(settings.renderer, &plan.all_scenes())?;
     if renderer.is_none() && args.dump_frames.is_some() {
         bail!("--dump-frames needs a camera: use --renderer cpu");
     }
@@ -225,13 +285,13 @@ where
         dump_frames: args.dump_frames.clone(),
     };
     let shard = settings.shard.unwrap_or(Shard::WHOLE);
-    let specs: Vec<TrialSpec> =
-        trials::suite(&scenes, &settings.policies, settings.trials, settings.seed)
-            .into_iter()
-            .enumerate()
-            .filter(|(k, _)| shard.takes(*k))
-            .map(|(_, spec)| spec)
-            .collect();
+    let specs: Vec<TrialSpec> = plan
+        .specs
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| shard.takes(*k))
+        .map(|(_, spec)| spec.clone())
+        .collect();
     let mut finished: Vec<Option<TrialResult>> =
         specs.iter().map(|s| read_finished(&out, s)).collect();
     let todo: Vec<TrialSpec> = specs
@@ -286,7 +346,7 @@ where
         *slot = fresh.next().and_then(Result::ok);
     }
     let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
-    write_tables(&out, &scenes, &settings, &done, &failures)?;
+    write_tables(&out, &plan, &settings, &done, &failures)?;
     if done.len() < specs.len() {
         bail!(
             "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
@@ -298,18 +358,68 @@ where
     Ok(())
 }
 
+/// The maps, the suites and every trial of a run, maps first, in the order `--shard` and
+/// `trials merge` number them.
+struct RunPlan {
+    scenes: Vec<Arc<Scene>>,
+    suites: Vec<Suite>,
+    specs: Vec<TrialSpec>,
+}
+
+impl RunPlan {
+    fn new(settings: &RunSettings) -> anyhow::Result<Self> {
+        let scenes = settings
+            .maps
+            .iter()
+            .map(|p| Scene::load(p).map(Arc::new))
+            .collect::<Result<Vec<_>, _>>()?;
+        let suites = settings
+            .suites
+            .iter()
+            .map(|s| {
+                let scene = Arc::new(Scene::load(&s.scene)?);
+                Suite::new(scene, s.layouts)
+                    .map_err(|e| anyhow::anyhow!("--suite {}: {e}", s.scene.display()))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let mut specs = trials::suite(&scenes, &settings.policies, settings.trials, settings.seed);
+        for suite in &suites {
+            specs.extend(suite.trials(&settings.policies));
+        }
+        Ok(Self {
+            scenes,
+            suites,
+            specs,
+        })
+    }
+
+    /// The maps, then each suite's generator scene.
+    fn all_scenes(&self) -> Vec<Arc<Scene>> {
+        let suites = self.suites.iter().map(|s| s.scene.clone());
+        self.scenes.iter().cloned().chain(suites).collect()
+    }
+}
+
 /// Writes `trials.csv` and the report of `done` into `out`, and prints the summary.
 fn write_tables(
     out: &Path,
-    scenes: &[Arc<Scene>],
+    plan: &RunPlan,
     settings: &RunSettings,
     done: &[TrialResult],
     failures: &[Failure],
 ) -> anyhow::Result<()> {
     trials::write_trials_csv(out, done)
         .with_context(|| format!("writing {}", out.join("trials.csv").display()))?;
-    let summary = report::write_report(out, scenes, &settings.policies, done, failures)
-        .map_err(|e| anyhow::anyhow!("writing the report in {}: {e}", out.display()))?;
+    let suites: Vec<Arc<Scene>> = plan.suites.iter().map(|s| s.scene.clone()).collect();
+    let summary = report::write_report(
+        out,
+        &plan.scenes,
+        &suites,
+        &settings.policies,
+        done,
+        failures,
+    )
+    .map_err(|e| anyhow::anyhow!("writing the report in {}: {e}", out.display()))?;
     println!("{summary}");
     println!("Report: {}", out.join("index.html").display());
     Ok(())
@@ -384,14 +494,9 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
         );
     }
     ensure_empty(&args.out)?;
-    let scenes = first
-        .maps
-        .iter()
-        .map(|p| Scene::load(p).map(Arc::new))
-        .collect::<Result<Vec<_>, _>>()?;
-    let specs = trials::suite(&scenes, &first.policies, first.trials, first.seed);
-    let mut done = Vec::with_capacity(specs.len());
-    for (k, spec) in specs.iter().enumerate() {
+    let plan = RunPlan::new(first)?;
+    let mut done = Vec::with_capacity(plan.specs.len());
+    for (k, spec) in plan.specs.iter().enumerate() {
         let dir = by_index[k % count as usize].expect("every part is there");
         let result = read_finished(dir, spec).with_context(|| {
             format!(
@@ -412,7 +517,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
         trials::write_trial_json(&args.out, result)
             .with_context(|| format!("writing trial results to {}", args.out.display()))?;
     }
-    write_tables(&args.out, &scenes, &settings, &done, &[])
+    write_tables(&args.out, &plan, &settings, &done, &[])
 }
 
 /// The results folder and the suite to fly: from the flags, or from `run.json` on resume.
@@ -436,10 +541,16 @@ fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
     if !policies.iter().any(|p| p == "expert") {
         policies.push("expert".to_owned());
     }
+    let maps = if args.maps.is_empty() && args.suites.is_empty() {
+        TEST_MAPS.map(PathBuf::from).to_vec()
+    } else {
+        args.maps.clone()
+    };
     Ok((
         out,
         RunSettings {
-            maps: args.maps.clone(),
+            maps,
+            suites: args.suites.clone(),
             trials: args.trials,
             seed: args.seed,
             policies,

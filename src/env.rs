@@ -26,7 +26,8 @@ use crate::vocab::{
     Command, Frame, FrameHistory, HEIGHT, HISTORY_LEN, Outcome, RendererKind, WIDTH,
 };
 
-/// Reward lost on a collision, on top of the progress reward (metres-equivalent).
+/// Reward lost on a collision or on leaving the corridor, on top of the progress reward
+/// (metres-equivalent).
 pub const COLLISION_PENALTY: f32 = 10.0;
 
 /// The state of an episode at a decision tick, or where it ended.
@@ -55,9 +56,9 @@ pub struct Tick {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
     /// Progress along x since the previous tick, metres, less [`COLLISION_PENALTY`] on a
-    /// collision.
+    /// collision or on leaving the corridor.
     pub reward: f32,
-    /// The episode ended by collision or success.
+    /// The episode ended by collision, by leaving the corridor, or by success.
     pub terminated: bool,
     /// The episode ended by running out of time.
     pub truncated: bool,
@@ -222,10 +223,16 @@ impl Env {
             unreachable!("a flying pilot replies with its next tick")
         };
         let previous_x = self.tick.as_ref().map_or(tick.pose.x, |t| t.pose.x);
-        let collided = tick.outcome == Some(Outcome::Collision);
+        let failed = matches!(
+            tick.outcome,
+            Some(Outcome::Collision | Outcome::OutOfBounds)
+        );
         let step = Step {
-            reward: tick.pose.x - previous_x - if collided { COLLISION_PENALTY } else { 0.0 },
-            terminated: matches!(tick.outcome, Some(Outcome::Collision | Outcome::Success)),
+            reward: tick.pose.x - previous_x - if failed { COLLISION_PENALTY } else { 0.0 },
+            terminated: matches!(
+                tick.outcome,
+                Some(Outcome::Collision | Outcome::OutOfBounds | Outcome::Success)
+            ),
             truncated: tick.outcome == Some(Outcome::Timeout),
         };
         if let Some(frame) = tick.frame.as_ref().filter(|_| tick.outcome.is_none()) {

@@ -66,7 +66,17 @@ pub enum RecordError {
     /// The session to resume was recorded with other settings.
     #[error("{0}")]
     Mismatch(String),
+    /// An episode's seed lies in the range kept for evaluation suites.
+    #[error(
+        "episode seed {0} is {EVALUATION_SEEDS_FROM} or more: those layouts are kept for the \
+         validation and test suites (EVALUATION.md); record with a lower --seed"
+    )]
+    EvaluationSeed(u64),
 }
+
+/// Layout seeds from this one on belong to evaluation suites (`scenes/validation.ron` draws
+/// from 5 000 000 000): no recording, and so no training set, may use them.
+pub const EVALUATION_SEEDS_FROM: u64 = 1_000_000_000;
 
 /// Records `plan` into a new session folder `out` (or, with `plan.resume`, goes on with the
 /// one there: episode i always has seed `plan.seed + i`, so the result equals an
@@ -80,6 +90,9 @@ pub fn record_session(
     student: &dyn Fn() -> Result<Option<Student>, String>,
     mut progress: impl FnMut(&RecordSummary, Option<Outcome>),
 ) -> Result<RecordSummary, RecordError> {
+    if plan.episode_seed(0) >= EVALUATION_SEEDS_FROM {
+        return Err(RecordError::EvaluationSeed(plan.episode_seed(0)));
+    }
     let manifest = Manifest::new(
         RendererKind::Cpu,
         plan.scene_file,
@@ -126,6 +139,9 @@ pub fn record_session(
     };
     while summary.seconds < plan.seconds {
         let seed = plan.episode_seed(summary.episodes);
+        if seed >= EVALUATION_SEEDS_FROM {
+            return Err(RecordError::EvaluationSeed(seed));
+        }
         let layout = plan.scene.with_generator_seed(seed);
         let tape = Arc::new(Mutex::new(Tape {
             writer: Some(session.begin_episode()?),

@@ -74,10 +74,13 @@ pub fn floor_plan(scene: &Scene) -> FloorPlan {
 }
 
 /// Writes `summary.md`, `figures/*.png` and `index.html` into `dir`; returns the Markdown
-/// summary. `specs` are the policy specs in row order.
+/// summary. `scenes` are the maps and `suites` the generator scenes of the suites of
+/// generated layouts, in column order; `specs` are the policy specs in row order. A suite's trials each fly
+/// another layout, so it has farthest-point box plots but no trajectory or density plots.
 pub fn write_report(
     dir: &Path,
     scenes: &[Arc<Scene>],
+    suites: &[Arc<Scene>],
     specs: &[String],
     results: &[TrialResult],
     failures: &[Failure],
@@ -116,8 +119,9 @@ pub fn write_report(
 
     let figures = dir.join("figures");
     std::fs::create_dir_all(&figures)?;
-    let maps: Vec<String> = scenes.iter().map(|s| s.name.clone()).collect();
-    let goal = scenes.iter().map(|s| s.length).fold(0.0, f32::max);
+    let columns: Vec<&Arc<Scene>> = scenes.iter().chain(suites).collect();
+    let maps: Vec<String> = columns.iter().map(|s| s.name.clone()).collect();
+    let goal = columns.iter().map(|s| s.length).fold(0.0, f32::max);
     let of = |p: usize, m: usize| -> Vec<&TrialResult> {
         results
             .iter()

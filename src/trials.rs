@@ -96,6 +96,9 @@ pub struct TrialSpec {
     pub seed: u64,
     /// `NAME[:ARG]` as given to `--policy`.
     pub policy: String,
+    /// Set on the trials of a [`Suite`]: the generator seed `scene`'s layout was drawn with
+    /// (equal to `seed`). `None` on a map, whose trials all fly its one layout.
+    pub layout_seed: Option<u64>,
 }
 
 impl TrialSpec {
@@ -130,6 +133,10 @@ pub struct TrialResult {
     pub time_s: f64,
     /// Smallest clearance to any obstacle or wall, metres.
     pub min_clearance: f32,
+    /// The generator seed of the layout flown, on a suite's trials; absent on a map's (and in
+    /// results written before suites).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout_seed: Option<u64>,
     /// Pose and command at every decision tick, then at the end.
     pub trajectory: Vec<TrajectoryPoint>,
 }
@@ -177,6 +184,7 @@ pub fn run_trial(
         farthest_x: episode.farthest_x.clamp(0.0, spec.scene.length),
         time_s: episode.time_s,
         min_clearance: episode.min_clearance,
+        layout_seed: spec.layout_seed,
         trajectory: episode.trajectory,
     })
 }
@@ -233,7 +241,7 @@ pub fn run_trials(
         .collect()
 }
 
-/// The trials of one suite: every policy on every map, `trials` each, seeds `seed..`.
+/// The trials of a run on maps: every policy on every map, `trials` each, seeds `seed..`.
 /// Trial i uses seed `seed + i` on every map and for every policy, so policies are compared
 /// from the same starts.
 pub fn suite(scenes: &[Arc<Scene>], policies: &[String], trials: u32, seed: u64) -> Vec<TrialSpec> {
@@ -246,11 +254,74 @@ pub fn suite(scenes: &[Arc<Scene>], policies: &[String], trials: u32, seed: u64)
                     trial,
                     seed: seed.wrapping_add(trial as u64),
                     policy: policy.clone(),
+                    layout_seed: None,
                 });
             }
         }
     }
     specs
+}
+
+/// A suite of generated layouts: a generator scene flown on `layouts` layouts, one trial
+/// each. Layout i is drawn with generator seed `first_seed + i` (the scene's own
+/// `generator.seed` is the first), and its trial starts with the jitter of the same seed, as
+/// `record` draws an episode. Its success is a share of layouts, not of starts of one layout.
+#[derive(Debug, Clone)]
+pub struct Suite {
+    /// The generator scene; its name names the suite in reports.
+    pub scene: Arc<Scene>,
+    /// Layouts flown.
+    pub layouts: u32,
+}
+
+impl Suite {
+    /// A suite of `layouts` layouts of `scene`, which must have a generator.
+    pub fn new(scene: Arc<Scene>, layouts: u32) -> Result<Self, String> {
+        if scene.generator.is_none() {
+            return Err(format!(
+                "scene `{}` has no generator: a suite draws its layouts from one",
+                scene.name
+            ));
+        }
+        Ok(Self { scene, layouts })
+    }
+
+    /// The generator seed of layout 0.
+    pub fn first_seed(&self) -> u64 {
+        self.scene
+            .generator
+            .as_ref()
+            .expect("Suite::new checks for a generator")
+            .seed
+    }
+
+    /// Layout i of the suite, drawn.
+    pub fn layout(&self, i: u32) -> Arc<Scene> {
+        Arc::new(
+            self.scene
+                .with_generator_seed(self.first_seed().wrapping_add(i as u64)),
+        )
+    }
+
+    /// Every policy on every layout, one trial each, policies in the outer loop as
+    /// [`suite`] orders them.
+    pub fn trials(&self, policies: &[String]) -> Vec<TrialSpec> {
+        let layouts: Vec<Arc<Scene>> = (0..self.layouts).map(|i| self.layout(i)).collect();
+        let mut specs = Vec::new();
+        for policy in policies {
+            for (i, scene) in layouts.iter().enumerate() {
+                let seed = self.first_seed().wrapping_add(i as u64);
+                specs.push(TrialSpec {
+                    scene: scene.clone(),
+                    trial: i as u32,
+                    seed,
+                    policy: policy.clone(),
+                    layout_seed: Some(seed),
+                });
+            }
+        }
+        specs
+    }
 }
 
 /// The code a run was made with: the crate version and the commit it was built from.
@@ -385,6 +456,8 @@ pub struct Cell {
     pub collisions: usize,
     /// Trials that timed out.
     pub timeouts: usize,
+    /// Trials that left the corridor.
+    pub out_of_bounds: usize,
     /// Mean farthest point, metres.
     pub mean_farthest_x: f32,
 }
@@ -392,7 +465,7 @@ pub struct Cell {
 impl Cell {
     /// Trials in the cell.
     pub fn trials(&self) -> usize {
-        self.successes + self.collisions + self.timeouts
+        self.successes + self.collisions + self.timeouts + self.out_of_bounds
     }
 
     /// Successes over trials, 0–1.
@@ -401,7 +474,8 @@ impl Cell {
     }
 
     /// 95% Wilson score interval of the success rate, 0–1: honest at 10 trials, where the
-    /// normal approximation gives intervals outside 0–1.
+    /// normal approximation gives intervals outside 0–1. On a map it is an interval over
+    /// starts of that one layout; on a suite, over layouts (one trial each).
     pub fn success_interval(&self) -> (f64, f64) {
         wilson_interval(self.successes, self.trials())
     }
@@ -418,13 +492,17 @@ pub fn wilson_interval(successes: usize, n: usize) -> (f64, f64) {
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
-/// Policy × map table of a suite, in first-seen order of policies and maps.
+/// Policy × map table of a run, in first-seen order of policies and maps (a suite is one
+/// column, like a map).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
     /// Row labels.
     pub policies: Vec<String>,
-    /// Column labels.
+    /// Column labels: map and suite names.
     pub maps: Vec<String>,
+    /// Per column: whether it is a suite of generated layouts (its trials carry a layout
+    /// seed) rather than one map.
+    pub suites: Vec<bool>,
     /// `cells[policy][map]`; `None` where no trial of that pair finished.
     pub cells: Vec<Vec<Option<Cell>>>,
 }
@@ -442,6 +520,14 @@ impl Summary {
                 maps.push(r.map.clone());
             }
         }
+        let suites = maps
+            .iter()
+            .map(|m| {
+                results
+                    .iter()
+                    .any(|r| &r.map == m && r.layout_seed.is_some())
+            })
+            .collect();
         let cells = policies
             .iter()
             .map(|p| {
@@ -456,6 +542,7 @@ impl Summary {
                             successes: count(Outcome::Success),
                             collisions: count(Outcome::Collision),
                             timeouts: count(Outcome::Timeout),
+                            out_of_bounds: count(Outcome::OutOfBounds),
                             mean_farthest_x: rs.iter().map(|r| r.farthest_x).sum::<f32>()
                                 / rs.len() as f32,
                         })
@@ -466,6 +553,7 @@ impl Summary {
         Self {
             policies,
             maps,
+            suites,
             cells,
         }
     }
@@ -477,53 +565,84 @@ impl Summary {
         self.cells[p][m].as_ref()
     }
 
-    /// The two tables as Markdown: success rate (Table 7) and mean farthest point (Table 8).
+    /// The tables as Markdown. Maps: success rate (the thesis's Table 7) with intervals over
+    /// starts of one layout, and mean farthest point (Table 8). Suites: success over
+    /// layouts, and mean farthest point.
     pub fn to_markdown(&self) -> String {
+        let maps: Vec<usize> = (0..self.maps.len()).filter(|&m| !self.suites[m]).collect();
+        let suites: Vec<usize> = (0..self.maps.len()).filter(|&m| self.suites[m]).collect();
+        let success = |c: &Cell| {
+            let (lo, hi) = c.success_interval();
+            format!(
+                "{:.0}% ({}/{}) [{:.0}–{:.0}]",
+                100.0 * c.success_rate(),
+                c.successes,
+                c.trials(),
+                100.0 * lo,
+                100.0 * hi
+            )
+        };
+        let farthest = |c: &Cell| format!("{:.2}", c.mean_farthest_x);
         let mut out = String::new();
-        let header = |out: &mut String, title: &str| {
-            writeln!(out, "{title}\n").ok();
-            write!(out, "| policy |").ok();
-            for m in &self.maps {
-                write!(out, " {m} |").ok();
-            }
-            write!(out, "\n|---|").ok();
-            for _ in &self.maps {
-                write!(out, "---:|").ok();
-            }
-            writeln!(out).ok();
-        };
-        let table = |out: &mut String, title: &str, cell: &dyn Fn(&Cell) -> String| {
-            header(out, title);
-            for (p, row) in self.policies.iter().zip(&self.cells) {
-                write!(out, "| {p} |").ok();
-                for c in row {
-                    let text = c.as_ref().map_or_else(|| "–".to_owned(), cell);
-                    write!(out, " {text} |").ok();
-                }
-                writeln!(out).ok();
-            }
-            writeln!(out).ok();
-        };
-        table(
-            &mut out,
-            "Success rate (thesis Table 7): successes / trials [95% Wilson interval]",
-            &|c| {
-                let (lo, hi) = c.success_interval();
-                format!(
-                    "{:.0}% ({}/{}) [{:.0}–{:.0}]",
-                    100.0 * c.success_rate(),
-                    c.successes,
-                    c.trials(),
-                    100.0 * lo,
-                    100.0 * hi
-                )
-            },
-        );
-        table(
-            &mut out,
-            "Mean farthest point along x, m (thesis Table 8)",
-            &|c| format!("{:.2}", c.mean_farthest_x),
-        );
+        if !maps.is_empty() {
+            self.table(
+                &mut out,
+                "Success rate (thesis Table 7): successes / trials [95% Wilson interval over \
+                 starts of one layout]",
+                &maps,
+                &success,
+            );
+            self.table(
+                &mut out,
+                "Mean farthest point along x, m (thesis Table 8)",
+                &maps,
+                &farthest,
+            );
+        }
+        if !suites.is_empty() {
+            self.table(
+                &mut out,
+                "Success on suites of generated layouts, one trial each: successes / layouts \
+                 [95% Wilson interval over layouts]",
+                &suites,
+                &success,
+            );
+            self.table(
+                &mut out,
+                "Mean farthest point along x on the suites, m",
+                &suites,
+                &farthest,
+            );
+        }
         out
+    }
+
+    /// One Markdown table of `columns`, a row per policy, each cell written by `cell`.
+    fn table(
+        &self,
+        out: &mut String,
+        title: &str,
+        columns: &[usize],
+        cell: &dyn Fn(&Cell) -> String,
+    ) {
+        writeln!(out, "{title}\n").ok();
+        write!(out, "| policy |").ok();
+        for &m in columns {
+            write!(out, " {} |", self.maps[m]).ok();
+        }
+        write!(out, "\n|---|").ok();
+        for _ in columns {
+            write!(out, "---:|").ok();
+        }
+        writeln!(out).ok();
+        for (p, row) in self.policies.iter().zip(&self.cells) {
+            write!(out, "| {p} |").ok();
+            for &m in columns {
+                let text = row[m].as_ref().map_or_else(|| "–".to_owned(), cell);
+                write!(out, " {text} |").ok();
+            }
+            writeln!(out).ok();
+        }
+        writeln!(out).ok();
     }
 }

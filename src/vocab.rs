@@ -139,6 +139,9 @@ pub enum Outcome {
     Collision,
     /// Neither happened within the scene's timeout.
     Timeout,
+    /// The drone's centre left the corridor: behind the back ends of the side walls, or
+    /// outside them. A failure, so that rounding the end of a wall is no way to the goal.
+    OutOfBounds,
 }
 
 impl Outcome {
@@ -148,7 +151,21 @@ impl Outcome {
             Outcome::Success => "success",
             Outcome::Collision => "collision",
             Outcome::Timeout => "timeout",
+            Outcome::OutOfBounds => "out_of_bounds",
         }
+    }
+
+    /// Every outcome, in the order of the report's columns.
+    pub const ALL: [Outcome; 4] = [
+        Outcome::Success,
+        Outcome::Collision,
+        Outcome::Timeout,
+        Outcome::OutOfBounds,
+    ];
+
+    /// The outcome named `name` in files ([`Self::as_str`]).
+    pub fn from_name(name: &str) -> Option<Outcome> {
+        Outcome::ALL.into_iter().find(|o| o.as_str() == name)
     }
 }
 

@@ -46,7 +46,7 @@ __all__ = [
 
 #: Action index -> command name (the dataset's label order).
 ACTIONS = ("left", "straight", "right")
-#: Reward lost on a collision, on top of the progress reward.
+#: Reward lost on a collision or on leaving the corridor, on top of the progress reward.
 COLLISION_PENALTY = 10.0
 HEIGHT, WIDTH, HISTORY = 120, 160, 15
 
@@ -106,11 +106,14 @@ class DroneEnv(_Native, gym.Env):
     change held until the next step (1/15 s of simulated time).
 
     Reward: the progress along x since the previous step in metres, minus
-    ``COLLISION_PENALTY`` (10) on a collision. Flying the whole map earns about its length.
+    ``COLLISION_PENALTY`` (10) on a collision or on leaving the corridor. Flying the whole map
+    earns about its length.
 
-    ``terminated`` on a collision (within 0.05 m of an obstacle or wall) or on crossing the
-    goal line; ``truncated`` when the scene's timeout runs out. ``info`` holds ``outcome``
-    (``None`` while flying, then ``"success"``, ``"collision"`` or ``"timeout"``),
+    ``terminated`` on a collision (within 0.05 m of an obstacle or wall), on leaving the
+    corridor (behind the back ends of the side walls, or outside them: rounding a wall's end
+    is no way to the goal) or on crossing the goal line; ``truncated`` when the scene's
+    timeout runs out. ``info`` holds ``outcome`` (``None`` while flying, then ``"success"``,
+    ``"collision"``, ``"out_of_bounds"`` or ``"timeout"``),
     ``time_s``, ``clearance`` (metres between the body and the nearest surface now),
     ``min_clearance`` and ``farthest_x`` (the thesis's farthest point, metres).
 

@@ -331,6 +331,7 @@ fn trial<'py>(
         trial: 0,
         seed,
         policy: policy.to_owned(),
+        layout_seed: None,
     };
     let options = TrialOptions {
         renderer: self::renderer(renderer)?,
@@ -355,14 +356,11 @@ fn summary(results: Vec<(String, String, String, f32)>) -> PyResult<String> {
     let results = results
         .into_iter()
         .map(|(policy, map, outcome, farthest_x)| {
-            let outcome = [Outcome::Success, Outcome::Collision, Outcome::Timeout]
-                .into_iter()
-                .find(|o| o.as_str() == outcome)
-                .ok_or_else(|| {
-                    PyValueError::new_err(format!(
-                        "outcome must be success, collision or timeout, not {outcome:?}"
-                    ))
-                })?;
+            let outcome = Outcome::from_name(&outcome).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "outcome must be success, collision, timeout or out_of_bounds, not {outcome:?}"
+                ))
+            })?;
             Ok(TrialResult {
                 map,
                 trial: 0,
@@ -373,6 +371,7 @@ fn summary(results: Vec<(String, String, String, f32)>) -> PyResult<String> {
                 farthest_x,
                 time_s: 0.0,
                 min_clearance: 0.0,
+                layout_seed: None,
                 trajectory: Vec::new(),
             })
         })

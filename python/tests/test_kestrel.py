@@ -75,14 +75,35 @@ def test_rewards_sum_to_progress_and_the_episode_ends_as_documented():
         total += reward
         if terminated or truncated:
             break
-    penalty = kestrel.COLLISION_PENALTY if info["outcome"] == "collision" else 0.0
+    failed = info["outcome"] in ("collision", "out_of_bounds")
+    penalty = kestrel.COLLISION_PENALTY if failed else 0.0
     assert total == pytest.approx(float(obs["pose"][0]) - start_x - penalty, abs=1e-3)
-    assert terminated == (info["outcome"] in ("collision", "success"))
+    assert terminated == (info["outcome"] in ("collision", "out_of_bounds", "success"))
     assert truncated == (info["outcome"] == "timeout")
     if info["outcome"] == "collision":
         assert info["clearance"] < 0.05
     with pytest.raises(RuntimeError, match="reset"):
         env.step(1)
+
+
+def test_rounding_the_end_of_a_wall_is_out_of_bounds_not_success(tmp_path):
+    # Turn round (3 s of left at 60 deg/s), fly back past the walls' back ends at x = -3,
+    # turn round again outside them and fly to the goal line along the wall's outer side.
+    scene = tmp_path / "open.ron"
+    scene.write_text('(name: "open", start: (jitter_z: 0.0, jitter_yaw_deg: 0.0))')
+    env = kestrel.DroneEnv(scene, renderer=None)
+    actions = [0] * 45 + [1] * 53 + [2] * 45 + [1] * 2000
+    env.reset(seed=0)
+    total = 0.0
+    for action in actions:
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "out_of_bounds", info
+    assert terminated and not truncated
+    assert -3.2 < float(obs["pose"][0]) <= -3.0, "ends where it leaves, behind the walls"
+    assert total == pytest.approx(float(obs["pose"][0]) - kestrel.COLLISION_PENALTY, abs=1e-3)
 
 
 @pytest.mark.parametrize("scene", [TEST_1, TEST_3])

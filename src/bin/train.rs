@@ -58,7 +58,8 @@ struct Args {
     /// Clips per batch (the thesis: 50); with --sequence, ⌈N/sequence⌉ windows.
     #[arg(long, default_value_t = 50, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     batch_size: usize,
-    /// Seed of weights, split and batch order.
+    /// Seed of the weights and the batch order (and of the frame split: the episode split is
+    /// a function of the episodes alone, recorded in the run's split.json).
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// `episode`: whole flights on one side (default); `frame`: random clips as the thesis

@@ -6,6 +6,7 @@
 //! repeating the episode's first frame, which is also what the learned policy sees during the
 //! first second of a flight.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -30,6 +31,14 @@ pub struct EpisodeFrames {
     pub labels: Vec<u8>,
     /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
     pub headings: Vec<f32>,
+    /// What the episode flew, independent of where its files lie: the scene's name, the
+    /// layout seed and the start seed (`SCENE/LAYOUT/START`); for an episode that did not
+    /// end cleanly, the session's scene and pilot and the episode's folder. An episode's
+    /// side of the split is a function of this alone (see [`Recordings::split_episodes`]),
+    /// so flights of one layout and start always land on the same side.
+    pub key: String,
+    /// Where it was read: `SESSION/episodes/NAME`.
+    pub origin: String,
 }
 
 impl EpisodeFrames {
@@ -132,6 +141,16 @@ impl Recordings {
                         continue;
                     }
                 };
+                let key = match &episode.summary {
+                    Some(s) => format!(
+                        "{}/{}/{}",
+                        m.scene_name,
+                        s.layout_seed
+                            .map_or_else(|| "-".to_owned(), |l| l.to_string()),
+                        s.seed
+                    ),
+                    None => format!("{}/{}/unfinished {}", m.scene_name, m.pilot, episode.name),
+                };
                 rec.episodes.push(EpisodeFrames {
                     frames: shrink(&frames, m.width, m.height, downsample),
                     labels: episode
@@ -140,6 +159,12 @@ impl Recordings {
                         .map(|l| l.label.index() as u8)
                         .collect(),
                     headings: episode.labels.iter().map(|l| l.heading).collect(),
+                    key,
+                    origin: dir
+                        .join("episodes")
+                        .join(&episode.name)
+                        .display()
+                        .to_string(),
                 });
             }
         }
@@ -162,57 +187,160 @@ impl Recordings {
         self.camera_height / self.downsample
     }
 
-    /// Splits into training and test clips. `Episode` puts whole episodes on one side (no
-    /// neighbouring frames leak); `Frame` shuffles single clips as the thesis did.
-    pub fn split(
+    /// Splits single clips at random into training and the rest, as the thesis did:
+    /// neighbouring frames of one flight land on both sides. Seeded.
+    pub fn split_frames(
         self,
-        mode: SplitMode,
         train_fraction: f64,
         frames_used: usize,
         seed: u64,
     ) -> (ClipDataset, ClipDataset) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let all_items = |episodes: &[usize]| -> Vec<(u32, u32)> {
-            episodes
-                .iter()
-                .flat_map(|&e| {
-                    (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32))
-                })
-                .collect()
-        };
-        let (train, test) = match mode {
-            SplitMode::Episode => {
-                let mut order: Vec<usize> = (0..self.episodes.len()).collect();
-                order.shuffle(&mut rng);
-                // Both sides get an episode whenever there are two.
-                let n = order.len();
-                let cut = if n < 2 {
-                    n
-                } else {
-                    ((n as f64 * train_fraction).round() as usize).clamp(1, n - 1)
-                };
-                let (a, b) = order.split_at(cut);
-                let (mut a, mut b) = (a.to_vec(), b.to_vec());
-                a.sort_unstable();
-                b.sort_unstable();
-                (all_items(&a), all_items(&b))
-            }
-            SplitMode::Frame => {
-                let mut items = all_items(&(0..self.episodes.len()).collect::<Vec<_>>());
-                items.shuffle(&mut rng);
-                let cut = ((items.len() as f64) * train_fraction).round() as usize;
-                let test = items.split_off(cut.min(items.len()));
-                (items, test)
-            }
-        };
+        let mut items: Vec<(u32, u32)> = (0..self.episodes.len())
+            .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
+            .collect();
+        items.shuffle(&mut rng);
+        let cut = ((items.len() as f64) * train_fraction).round() as usize;
+        let test = items.split_off(cut.min(items.len()));
         let shared = Arc::new(self);
         let make = |items| ClipDataset {
             recordings: shared.clone(),
             items,
             frames_used,
         };
-        (make(train), make(test))
+        (make(items), make(test))
     }
+
+    /// Splits whole episodes into training, validation and test. An episode's side is a
+    /// function of its [`EpisodeFrames::key`] alone: a hash of it, read as a number in
+    /// [0, 1), below `train_fraction` trains, below `train_fraction + (1 − train_fraction) ·
+    /// validation_fraction` validates, and the rest tests. So the split does not depend on
+    /// the training seed or on which other sessions are read. An episode whose key is in
+    /// `before` (the sides a warm start's ancestors gave their episodes) keeps that side, so
+    /// one held out once stays held out in every later round and retraining, whatever the
+    /// fractions. With few episodes, the lowest-hashed free one trains and the highest-hashed
+    /// tests, so each side gets one when there are three.
+    pub fn split_episodes(
+        self,
+        train_fraction: f64,
+        validation_fraction: f64,
+        frames_used: usize,
+        before: &HashMap<String, Role>,
+    ) -> EpisodeSplit {
+        let held_from = train_fraction;
+        let test_from = train_fraction + (1.0 - train_fraction) * validation_fraction;
+        let mut roles: Vec<Role> = self
+            .episodes
+            .iter()
+            .map(|e| {
+                let u = unit_hash(&e.key);
+                if let Some(&role) = before.get(&e.key) {
+                    role
+                } else if u < held_from {
+                    Role::Train
+                } else if u < test_from {
+                    Role::Validation
+                } else {
+                    Role::Test
+                }
+            })
+            .collect();
+        // Small sets: move the lowest- or highest-hashed free episode of the given sides.
+        let free: Vec<usize> = (0..roles.len())
+            .filter(|&e| !before.contains_key(&self.episodes[e].key))
+            .collect();
+        let hash_of = |e: usize| unit_hash(&self.episodes[e].key);
+        let pick = |roles: &[Role], sides: &[Role], lowest: bool| -> Option<usize> {
+            let mut on: Vec<usize> = free
+                .iter()
+                .copied()
+                .filter(|&e| sides.contains(&roles[e]))
+                .collect();
+            on.sort_by(|&a, &b| hash_of(a).total_cmp(&hash_of(b)));
+            if lowest { on.first() } else { on.last() }.copied()
+        };
+        let count = |roles: &[Role], side: Role| roles.iter().filter(|&&r| r == side).count();
+        if free.len() >= 2 {
+            if count(&roles, Role::Train) == 0 {
+                let e = pick(&roles, &[Role::Validation, Role::Test], true);
+                roles[e.expect("free episodes are held out")] = Role::Train;
+            }
+            if count(&roles, Role::Validation) + count(&roles, Role::Test) == 0 {
+                let e = pick(&roles, &[Role::Train], false);
+                roles[e.expect("free episodes train")] = Role::Test;
+            }
+        }
+        if count(&roles, Role::Validation) + count(&roles, Role::Test) >= 2 {
+            if count(&roles, Role::Test) == 0 {
+                let e = pick(&roles, &[Role::Validation], false);
+                roles[e.expect("held-out episodes validate")] = Role::Test;
+            } else if count(&roles, Role::Validation) == 0 {
+                let e = pick(&roles, &[Role::Test], true);
+                roles[e.expect("held-out episodes test")] = Role::Validation;
+            }
+        }
+        let items = |role: Role| -> Vec<(u32, u32)> {
+            (0..self.episodes.len())
+                .filter(|&e| roles[e] == role)
+                .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
+                .collect()
+        };
+        let (train, validation, test) = (
+            items(Role::Train),
+            items(Role::Validation),
+            items(Role::Test),
+        );
+        let shared = Arc::new(self);
+        let make = |items| ClipDataset {
+            recordings: shared.clone(),
+            items,
+            frames_used,
+        };
+        EpisodeSplit {
+            train: make(train),
+            validation: make(validation),
+            test: make(test),
+            roles,
+        }
+    }
+}
+
+/// Which part of a training run's data an episode is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Trained on.
+    Train,
+    /// Held out; picks the checkpoint.
+    Validation,
+    /// Held out; never used for a choice.
+    Test,
+}
+
+/// The three sides of [`Recordings::split_episodes`].
+#[derive(Debug, Clone)]
+pub struct EpisodeSplit {
+    /// Training clips.
+    pub train: ClipDataset,
+    /// Validation clips.
+    pub validation: ClipDataset,
+    /// Test clips.
+    pub test: ClipDataset,
+    /// Each episode's side, in [`Recordings::episodes`] order.
+    pub roles: Vec<Role>,
+}
+
+/// A stable hash of `key` as a number in [0, 1): FNV-1a, then a SplitMix64 finaliser; the
+/// same on every platform and Rust version, so a split never moves.
+fn unit_hash(key: &str) -> f64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in key.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^= h >> 31;
+    (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// How clips are divided between training and test.

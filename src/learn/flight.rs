@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use burn::prelude::*;
 
 use super::data::{
-    ClipBatcher, DataError, Recordings, SplitMode, clip_frames, mirror_frames, mirror_label, shrink,
+    ClipBatcher, DataError, Recordings, clip_frames, mirror_frames, mirror_label, shrink,
 };
 use super::eval::evaluate;
 use super::kernels::{Kernels, kernels};
@@ -314,7 +314,7 @@ impl LearnedPolicy {
             });
         }
         let episodes = recordings.episodes.len();
-        let (all, _) = recordings.split(SplitMode::Frame, 1.0, c.frames_used(), 0);
+        let (all, _) = recordings.split_frames(1.0, c.frames_used(), 0);
         let nets: Vec<&Net> = self
             .members
             .iter()
@@ -588,7 +588,7 @@ impl Policy for LearnedPolicy {
             return Command::Straight;
         }
         let newest = history.last().expect("not empty").index;
-        let compass = self.gyro.read(newest, observation.pose.heading);
+        let compass = self.gyro.read(newest, observation.compass);
         let logits = self.flight_logits(&history, compass);
         self.actor.choose(softmax(logits))
     }
@@ -639,6 +639,8 @@ mod tests {
             frames: Vec::new(),
             labels: vec![1; headings.len()],
             headings: headings.clone(),
+            key: String::new(),
+            origin: String::new(),
         };
         let mut gyro = Gyro::default();
         for (f, &h) in headings.iter().enumerate() {

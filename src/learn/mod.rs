@@ -11,10 +11,10 @@ pub mod kernels;
 pub mod model;
 pub mod train;
 
-pub use data::{Clip, ClipBatcher, ClipDataset, Recordings, SplitMode, Window};
+pub use data::{Clip, ClipBatcher, ClipDataset, EpisodeSplit, Recordings, Role, SplitMode, Window};
 pub use flight::{LearnedPolicy, RunError};
 pub use model::{CAUSAL_REACH, Compass, FcInput, ModelConfig, ModelKind, Net, Temporal};
-pub use train::{Preset, TrainConfig, Trainer};
+pub use train::{Preset, SplitFile, TrainConfig, Trained, Trainer};
 
 /// Makes glibc's allocator keep freed memory for reuse instead of handing it back to the OS,
 /// for the rest of the process; the binaries that train call it first.

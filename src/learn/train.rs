@@ -3,6 +3,8 @@
 //!
 //! A run folder holds:
 //! - `train.json` (the [`TrainConfig`]) and `config.json` (the [`ModelConfig`]),
+//! - `split.json` (each episode's side, train, validation or test, and what the run and its
+//!   warm-start ancestors trained on: [`SplitFile`]),
 //! - `loss.csv` (one row per iteration) and `loss.png`,
 //! - `checkpoint/` (weights and optimizer state every `checkpoint_every` iterations),
 //! - `validation.csv` (balanced accuracy on held-out validation episodes at every
@@ -10,6 +12,7 @@
 //! - after the last iteration: `model.bpk`, `eval.json`, `confusion_{train,test}.csv` and
 //!   `confusion.png`.
 
+use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -23,7 +26,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, SplitMode, Window};
+use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, Role, SplitMode, Window};
 use super::eval::evaluate;
 use super::model::{Compass, ModelConfig, Net};
 use crate::vocab::Confusion;
@@ -96,13 +99,15 @@ pub struct TrainConfig {
     pub batch_size: usize,
     /// Batches to train on.
     pub iterations: usize,
-    /// Seeds the weights, the split and the batch order.
+    /// Seeds the weights and the batch order (and the frame split; the episode split depends
+    /// on the episodes alone).
     #[config(default = 0)]
     pub seed: u64,
     /// How clips are split between training and test.
     #[config(default = "SplitMode::Episode")]
     pub split: SplitMode,
-    /// Share of episodes (or clips, with `split: frame`) used for training.
+    /// Share of episodes (or clips, with `split: frame`) used for training: with the episode
+    /// split, the share of the hash range that trains, so about this share of episodes.
     #[config(default = 0.7)]
     pub train_fraction: f64,
     /// Weight each class's loss by the inverse of its frequency in the training clips.
@@ -225,6 +230,88 @@ pub struct Evaluation {
     pub samples_per_s: f64,
 }
 
+/// The file in a run folder that records its split: [`SplitFile`] as JSON.
+pub const SPLIT_FILE: &str = "split.json";
+
+/// One episode's line in `split.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SplitEntry {
+    /// The episode's [`EpisodeFrames::key`](super::data::EpisodeFrames::key).
+    pub key: String,
+    /// Its side in this run.
+    pub role: Role,
+    /// Where it was read, `SESSION/episodes/NAME`.
+    pub origin: String,
+}
+
+/// `split.json`: each episode's side in a run, then the sides a warm start's ancestors gave
+/// episodes this run does not read, so that a run warm-started from it keeps every side.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SplitFile {
+    /// The run's episodes in reading order, then its ancestors' other episodes.
+    pub episodes: Vec<SplitEntry>,
+}
+
+impl SplitFile {
+    fn new(origins: &[(String, String)], roles: &[Role], before: Vec<SplitEntry>) -> Self {
+        let mut episodes: Vec<SplitEntry> = origins
+            .iter()
+            .zip(roles)
+            .map(|((key, origin), &role)| SplitEntry {
+                key: key.clone(),
+                role,
+                origin: origin.clone(),
+            })
+            .collect();
+        let ours: HashSet<String> = episodes.iter().map(|e| e.key.clone()).collect();
+        episodes.extend(before.into_iter().filter(|e| !ours.contains(&e.key)));
+        Self { episodes }
+    }
+
+    /// Reads a run folder's `split.json`.
+    pub fn read(dir: &Path) -> Result<Self, String> {
+        let path = dir.join(SPLIT_FILE);
+        let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a split file: {e}", path.display()))
+    }
+
+    /// Keys of the episodes on `role`'s side, ancestors' included.
+    pub fn keys(&self, role: Role) -> impl Iterator<Item = &str> {
+        self.episodes
+            .iter()
+            .filter(move |e| e.role == role)
+            .map(|e| e.key.as_str())
+    }
+}
+
+/// The sides the warm start `init_from` (a run's `model.bpk`) and its ancestors gave their
+/// episodes, from that run's `split.json`; with a note when the run has none (trained before
+/// splits were recorded), whose sides are then unknown.
+fn ancestors_split(init_from: Option<&Path>) -> (Vec<SplitEntry>, Option<String>) {
+    let Some(dir) = init_from.and_then(Path::parent) else {
+        return (Vec::new(), None);
+    };
+    match SplitFile::read(dir) {
+        Ok(split) => (split.episodes, None),
+        Err(e) => (
+            Vec::new(),
+            Some(format!(
+                "warning: the warm start's split is unknown, so held-out figures may include \
+                 episodes it trained on ({e})"
+            )),
+        ),
+    }
+}
+
+/// What [`Trainer::train`] returns: the network kept, in memory, and its evaluation.
+pub struct Trained {
+    /// The best checkpoint's network, on the run's (non-autodiff) device.
+    pub net: Net,
+    /// What was written to `eval.json`.
+    pub evaluation: Evaluation,
+}
+
 /// A training run in a folder, ready to start or resume.
 pub struct Trainer {
     /// The run folder.
@@ -237,7 +324,10 @@ pub struct Trainer {
     pub validation: ClipDataset,
     /// Test clips: held-out episodes never used for a choice.
     pub test: ClipDataset,
-    /// Lines about skipped episodes.
+    /// Each episode's side, and what this run and its warm-start ancestors trained on: the
+    /// run folder's `split.json`.
+    pub split: SplitFile,
+    /// Lines about skipped episodes (and an ancestor whose training episodes are unknown).
     pub skipped: Vec<String>,
     device: Device,
 }
@@ -265,6 +355,9 @@ impl Trainer {
             .model
             .save(&path)
             .map_err(|e| file_error(&path)(e.to_string()))?;
+        let path = dir.join(SPLIT_FILE);
+        let json = serde_json::to_string_pretty(&trainer.split).expect("the split serializes");
+        fs::write(&path, json).map_err(|e| file_error(&path)(e.to_string()))?;
         Ok(trainer)
     }
 
@@ -295,14 +388,44 @@ impl Trainer {
         config.model.renderer = recordings.renderer;
         config.model.camera_width = recordings.camera_width;
         config.model.camera_height = recordings.camera_height;
-        let skipped = recordings.skipped.clone();
-        let (train, held_out) = recordings.split(
-            config.split,
-            config.train_fraction,
-            config.model.frames_used(),
-            config.seed,
-        );
-        let (test, validation) = held_out.split_off(config.validation_fraction, config.seed);
+        let mut skipped = recordings.skipped.clone();
+        let (before, ancestry_note) = ancestors_split(config.init_from.as_deref());
+        skipped.extend(ancestry_note);
+        let before_roles: HashMap<String, Role> =
+            before.iter().map(|e| (e.key.clone(), e.role)).collect();
+        let frames_used = config.model.frames_used();
+        let (train, validation, test, split) = match config.split {
+            SplitMode::Episode => {
+                let origins: Vec<(String, String)> = recordings
+                    .episodes
+                    .iter()
+                    .map(|e| (e.key.clone(), e.origin.clone()))
+                    .collect();
+                let s = recordings.split_episodes(
+                    config.train_fraction,
+                    config.validation_fraction,
+                    frames_used,
+                    &before_roles,
+                );
+                let split = SplitFile::new(&origins, &s.roles, before);
+                (s.train, s.validation, s.test, split)
+            }
+            SplitMode::Frame => {
+                // Clips of every episode train: all of them count as trained on.
+                let origins: Vec<(String, String)> = recordings
+                    .episodes
+                    .iter()
+                    .map(|e| (e.key.clone(), e.origin.clone()))
+                    .collect();
+                let (train, held_out) =
+                    recordings.split_frames(config.train_fraction, frames_used, config.seed);
+                let (test, validation) =
+                    held_out.split_off(config.validation_fraction, config.seed);
+                let roles = vec![Role::Train; origins.len()];
+                let split = SplitFile::new(&origins, &roles, before);
+                (train, validation, test, split)
+            }
+        };
         if train.is_empty() {
             return Err(TrainError::Data(DataError::Unusable {
                 path: config.sessions[0].clone(),
@@ -315,6 +438,7 @@ impl Trainer {
             train,
             validation,
             test,
+            split,
             skipped,
             device,
         })
@@ -322,7 +446,13 @@ impl Trainer {
 
     /// Trains to the last iteration (from the last checkpoint, if any), calling `progress`
     /// after every iteration, then evaluates and writes the results.
-    pub fn run(&self, mut progress: impl FnMut(&LossRow)) -> Result<Evaluation, TrainError> {
+    pub fn run(&self, progress: impl FnMut(&LossRow)) -> Result<Evaluation, TrainError> {
+        self.train(progress).map(|trained| trained.evaluation)
+    }
+
+    /// [`Self::run`], also returning the network kept (the best checkpoint) as it is in
+    /// memory, the one `model.bpk` holds.
+    pub fn train(&self, mut progress: impl FnMut(&LossRow)) -> Result<Trained, TrainError> {
         let config = &self.config;
         let device = self.device.clone().autodiff();
         let mut model = config.model.init_seeded(config.seed, &device);
@@ -364,6 +494,8 @@ impl Trainer {
         let began = std::time::Instant::now();
         let sequence_weights = class_weights(counts);
         let mut samples = 0;
+        // The best checkpoint's weights while they are in memory (not after a resume).
+        let mut best_model = None;
         for iteration in start + 1..=config.iterations {
             let (loss, correct, count) = if config.sequence > 0 {
                 let windows = draw_windows(config, iteration, &self.train, batcher.width);
@@ -423,19 +555,27 @@ impl Trainer {
                     best_score: best.1,
                 };
                 write_checkpoint(&self.dir, &next, &model, &optim)?;
+                if best.0 == iteration {
+                    best_model = Some(model.clone());
+                }
                 state = Some(next);
             }
         }
         let samples_per_s = samples as f64 / began.elapsed().as_secs_f64();
 
         let state = state.expect("the last iteration writes a checkpoint");
-        let best = self
-            .dir
-            .join("checkpoint")
-            .join(format!("best-{:06}.bpk", state.best_iteration));
-        let model = model
-            .try_load_file(&best)
-            .map_err(|e| file_error(&best)(e.to_string()))?;
+        let model = match best_model {
+            Some(best) => best,
+            None => {
+                let best = self
+                    .dir
+                    .join("checkpoint")
+                    .join(format!("best-{:06}.bpk", state.best_iteration));
+                model
+                    .try_load_file(&best)
+                    .map_err(|e| file_error(&best)(e.to_string()))?
+            }
+        };
         let path = self.dir.join("model.bpk");
         model
             .clone()
@@ -475,7 +615,10 @@ impl Trainer {
             samples_per_s,
         };
         self.write_results(&eval)?;
-        Ok(eval)
+        Ok(Trained {
+            net,
+            evaluation: eval,
+        })
     }
 
     fn write_results(&self, eval: &Evaluation) -> Result<(), TrainError> {

@@ -42,6 +42,9 @@ pub struct Observation<'a> {
     pub time_s: f64,
     /// Where the drone is.
     pub pose: Pose,
+    /// The heading as the drone's compass reads it, radians: `pose.heading` plus the scene's
+    /// compass errors (exactly `pose.heading` by default). What a learned policy reads.
+    pub compass: f32,
     /// Current yaw rate, radians per second (positive = turning left).
     pub yaw_rate: f32,
     /// Forward speed, metres per second.
@@ -104,6 +107,7 @@ pub(crate) fn observe_at_origin(
             z: 0.0,
             heading,
         },
+        compass: heading,
         yaw_rate: 0.0,
         speed: 1.5,
         max_yaw_rate: 1.0,

@@ -134,6 +134,7 @@ impl Scene {
             ("start.x".to_owned(), s.x),
             ("start.z".to_owned(), s.z),
             ("start.yaw_deg".to_owned(), s.yaw_deg),
+            ("compass.bias_deg".to_owned(), self.compass.bias_deg),
             ("lighting.sun_azimuth_deg".to_owned(), l.sun_azimuth_deg),
             ("lighting.sun_elevation_deg".to_owned(), l.sun_elevation_deg),
         ];

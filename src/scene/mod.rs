@@ -51,6 +51,9 @@ pub struct Scene {
     /// The drone's camera.
     #[serde(default)]
     pub camera: CameraParams,
+    /// The drone's compass: the heading the learned policies read. Exact by default.
+    #[serde(default)]
+    pub compass: CompassParams,
     /// Seeded per-episode and per-frame variation of what the camera sees. All zero (off)
     /// by default.
     #[serde(default)]
@@ -208,6 +211,20 @@ impl Default for CameraParams {
     fn default() -> Self {
         Self { hfov_deg: 90.0 }
     }
+}
+
+/// The compass's errors: what a learned policy reads as its heading is the true heading plus
+/// `bias_deg` plus Gaussian noise of standard deviation `noise_deg`, drawn afresh at every
+/// decision from the episode seed and the decision's index. Scripted pilots (the expert, the
+/// teacher) read the true pose.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompassParams {
+    /// Constant error of every reading, degrees (positive reads further left).
+    pub bias_deg: f32,
+    /// Standard deviation of each reading's random error, degrees.
+    #[serde(deserialize_with = "non_negative")]
+    pub noise_deg: f32,
 }
 
 /// Randomization half-widths: each value is drawn uniformly in ±half-width around the

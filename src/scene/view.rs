@@ -77,9 +77,22 @@ pub const WALL_THICKNESS: f32 = 0.2;
 /// Walls start this far behind the start line and end this far past the goal, metres.
 pub const WALL_OVERHANG: f32 = 3.0;
 
+/// Where the side walls begin along x, metres: [`WALL_OVERHANG`] behind the start line (or
+/// the start, if that lies behind it).
+pub fn walls_begin_x(scene: &Scene) -> f32 {
+    scene.start.x.min(0.0) - WALL_OVERHANG
+}
+
+/// Whether a point (x, z, metres) lies inside the corridor: between the side walls' inner
+/// faces, and not behind the walls' back ends. (Past the goal line an episode has already
+/// succeeded.)
+pub fn in_corridor(scene: &Scene, x: f32, z: f32) -> bool {
+    x >= walls_begin_x(scene) && z.abs() <= 0.5 * scene.width
+}
+
 /// The two side walls of a scene as (centre x, centre z, half length, half thickness).
 pub fn walls(scene: &Scene) -> [(f32, f32, f32, f32); 2] {
-    let x0 = scene.start.x.min(0.0) - WALL_OVERHANG;
+    let x0 = walls_begin_x(scene);
     let x1 = scene.length + WALL_OVERHANG;
     let z = 0.5 * scene.width + 0.5 * WALL_THICKNESS;
     let (cx, hx, hz) = (0.5 * (x0 + x1), 0.5 * (x1 - x0), 0.5 * WALL_THICKNESS);

@@ -1,5 +1,6 @@
 //! The episode rules, judged after every physics step on the true geometry: clearance below
-//! 0.05 m fails, crossing the goal line succeeds, running out of time is a timeout.
+//! 0.05 m fails, leaving the corridor (round the end of a wall) fails, crossing the goal line
+//! succeeds, running out of time is a timeout.
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
@@ -9,6 +10,7 @@ use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::{Episode, FAILURE_CLEARANCE_M, SimClock, TrajectoryPoint};
 use crate::policy::FreeSpace;
 use crate::scene::Scene;
+use crate::scene::view::in_corridor;
 use crate::vocab::Outcome;
 
 pub(crate) fn plugin(app: &mut App) {
@@ -57,6 +59,8 @@ pub fn judge_episode(
         episode.farthest_x = episode.farthest_x.max(position.x);
         let outcome = if gap < FAILURE_CLEARANCE_M {
             Some(Outcome::Collision)
+        } else if !in_corridor(&scene, position.x, position.z) {
+            Some(Outcome::OutOfBounds)
         } else if position.x >= scene.length {
             Some(Outcome::Success)
         } else if episode.time_s >= scene.timeout_s as f64 {

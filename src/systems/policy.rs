@@ -8,9 +8,10 @@ use bevy_rapier3d::prelude::ReadRapierContext;
 use crate::SimSystems;
 use crate::components::camera::{DroneCamera, Frames};
 use crate::components::drone::{Drone, HeadingCommand, heading};
-use crate::components::episode::SimClock;
+use crate::components::episode::{EpisodeSeed, SimClock};
 use crate::components::policy::{Pilot, PolicyRegistry};
 use crate::policy::{Observation, Pose};
+use crate::render::sensor::compass_reading;
 use crate::scene::Scene;
 use crate::systems::episode::RapierFreeSpace;
 use crate::systems::scripted::BuiltinPoliciesPlugin;
@@ -41,6 +42,7 @@ pub fn policy_registry(extend: &dyn Fn(&mut App)) -> PolicyRegistry {
 pub fn decide_heading(
     clock: Res<SimClock>,
     scene: Res<Scene>,
+    seed: Option<Res<EpisodeSeed>>,
     rapier: ReadRapierContext,
     mut drones: Query<(Entity, &Drone, &Transform, &mut Pilot, &mut HeadingCommand)>,
     cameras: Query<(&ChildOf, &Frames), With<DroneCamera>>,
@@ -56,18 +58,22 @@ pub fn decide_heading(
         altitude: scene.altitude,
     };
     const NO_FRAMES: &FrameHistory = &FrameHistory::new();
+    let seed = seed.map_or(0, |s| s.0);
     for (entity, drone, transform, mut pilot, mut command) in &mut drones {
         let frames = cameras
             .iter()
             .find(|(parent, _)| parent.parent() == entity)
             .map_or(NO_FRAMES, |(_, frames)| &frames.0);
+        let pose = Pose {
+            x: transform.translation.x,
+            z: transform.translation.z,
+            heading: heading(transform),
+        };
+        let tick = clock.step / clock.steps_per_decision as u64;
         let observation = Observation {
             time_s: clock.time_s(),
-            pose: Pose {
-                x: transform.translation.x,
-                z: transform.translation.z,
-                heading: heading(transform),
-            },
+            pose,
+            compass: compass_reading(&scene.compass, pose.heading, seed, tick),
             yaw_rate: drone.yaw_rate,
             speed: drone.speed,
             max_yaw_rate: drone.max_yaw_rate,

@@ -35,6 +35,7 @@ fn the_expert_asked_each_step_flies_the_trial() {
             trial: 0,
             seed,
             policy: "expert".into(),
+            layout_seed: None,
         };
         let options = TrialOptions {
             renderer: Some(RendererKind::Cpu),

@@ -73,6 +73,59 @@ fn crossing_the_goal_line_succeeds_at_length_over_speed() {
     assert!(episode.farthest_x >= 24.0);
 }
 
+/// Flies `Left` for `left_s`, `Straight` for `straight_s`, `Right` for `right_s`, then
+/// `Straight` to the end: time in seconds of simulated flight.
+struct Script {
+    left_s: f64,
+    straight_s: f64,
+    right_s: f64,
+}
+
+impl kestrel::policy::Policy for Script {
+    fn decide(&mut self, observation: &kestrel::policy::Observation) -> Command {
+        let t = observation.time_s;
+        if t < self.left_s {
+            Command::Left
+        } else if t < self.left_s + self.straight_s {
+            Command::Straight
+        } else if t < self.left_s + self.straight_s + self.right_s {
+            Command::Right
+        } else {
+            Command::Straight
+        }
+    }
+}
+
+#[test]
+fn rounding_the_end_of_a_wall_to_the_goal_line_is_out_of_bounds_not_success() {
+    // Turn round (3 s at 60°/s), fly back past the walls' back ends at x = −3, turn round
+    // again outside them, and fly to x = 24 along the outer side of the left wall.
+    let script = || {
+        Box::new(Script {
+            left_s: 3.0,
+            straight_s: 3.5,
+            right_s: 3.0,
+        })
+    };
+    let episode = fly(&corridor(8.0, ""), 0, script());
+    assert_eq!(episode.outcome, Some(Outcome::OutOfBounds));
+    let end = episode.trajectory.last().expect("a trajectory");
+    assert!(
+        (-3.05..-3.0).contains(&end.x),
+        "ends where it leaves, behind the walls' back ends at x = −3: x = {}",
+        end.x
+    );
+    assert!(episode.farthest_x < 24.0);
+    // Started 30 m down a longer corridor, the same script stays between the walls' ends
+    // and its second turn meets the left wall: the path crosses the wall's line, so above it
+    // went round the wall's end.
+    let long = crate::common::scene(
+        "(name: \"long\", length: 54.0, start: (x: 30.0, jitter_z: 0.0, jitter_yaw_deg: 0.0))",
+    );
+    let inside = fly(&long, 0, script());
+    assert_eq!(inside.outcome, Some(Outcome::Collision));
+}
+
 #[test]
 fn an_episode_that_runs_out_of_time_is_a_timeout() {
     // Circling forever in a wide hall never reaches the goal.

@@ -13,8 +13,8 @@ use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, Sessio
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
-    ClipBatcher, Compass, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, SplitMode,
-    Temporal, TrainConfig, Trainer,
+    ClipBatcher, Compass, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, Temporal,
+    TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -60,7 +60,7 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
     let dir = temp_dir("clip-ramp");
     let session = gray_ramp_session(&dir, 40);
     let recordings = Recordings::load(&[session], 8).expect("load");
-    let (all, _) = recordings.split(SplitMode::Frame, 1.0, 15, 0);
+    let (all, _) = recordings.split_frames(1.0, 15, 0);
     assert_eq!(all.len(), 40);
     let size = (WIDTH / 8) * (HEIGHT / 8);
     for i in 0..all.len() {
@@ -147,7 +147,7 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
     let camera =
         crate::learn::camera_frames(&frames.iter().map(|f| f.to_vec()).collect::<Vec<_>>());
     let recordings = Recordings::load(&[session.to_owned()], config.downsample).expect("load");
-    let (all, _) = recordings.split(SplitMode::Frame, 1.0, config.frames_used(), 0);
+    let (all, _) = recordings.split_frames(1.0, config.frames_used(), 0);
     let batcher = ClipBatcher::new(&config);
     for i in 0..all.len() {
         let clip = all.clip(i);

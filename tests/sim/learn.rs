@@ -2,16 +2,18 @@
 //! evaluation on held-out sessions, ensembles, the mirror view, and clear errors for bad datasets and model
 //! files.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use burn::data::dataloader::batcher::Batcher;
 use burn::data::dataset::Dataset;
 use burn::prelude::*;
 use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
 use kestrel::learn::flight::View;
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
-    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, SplitMode,
-    Temporal, TrainConfig, Trainer,
+    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, Role,
+    SplitFile, Temporal, TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -42,6 +44,19 @@ pub fn synthetic_session(
     frames: usize,
     renderer: RendererKind,
     constant: bool,
+) -> PathBuf {
+    seeded_session(dir, episodes, frames, renderer, constant, 0)
+}
+
+/// [`synthetic_session`] whose episode e has seed `first_seed + e`: another recording of
+/// other flights.
+fn seeded_session(
+    dir: &Path,
+    episodes: usize,
+    frames: usize,
+    renderer: RendererKind,
+    constant: bool,
+    first_seed: u64,
 ) -> PathBuf {
     let manifest = Manifest::new(
         renderer,
@@ -77,7 +92,7 @@ pub fn synthetic_session(
                 outcome: None,
                 frames: written,
                 expected_frames: expected,
-                seed: e as u64,
+                seed: first_seed + e as u64,
                 layout_seed: None,
                 time_s: frames as f64 / 15.0,
             })
@@ -174,7 +189,7 @@ fn clips_stay_inside_their_episode_and_pad_with_its_first_frame() {
     let dir = temp_dir("clips");
     let session = synthetic_session(&dir, 4, 20, RendererKind::Cpu, true);
     let recordings = Recordings::load(&[session], 4).expect("load");
-    let (train, test) = recordings.split(SplitMode::Frame, 0.7, 15, 1);
+    let (train, test) = recordings.split_frames(0.7, 15, 1);
     for data in [&train, &test] {
         for i in 0..data.len() {
             let clip = data.clip(i);
@@ -191,18 +206,104 @@ fn clips_stay_inside_their_episode_and_pad_with_its_first_frame() {
 }
 
 #[test]
-fn split_by_episode_shares_no_episode_and_keeps_seventy_percent() {
+fn the_episode_split_shares_no_episode_keeps_about_seventy_percent_and_ignores_the_seed() {
     let dir = temp_dir("split");
-    let session = synthetic_session(&dir, 10, 12, RendererKind::Cpu, false);
-    let recordings = Recordings::load(&[session], 8).expect("load");
-    let (train, test) = recordings.clone().split(SplitMode::Episode, 0.7, 1, 3);
-    let (a, b) = (train.episodes(), test.episodes());
-    assert_eq!((a.len(), b.len()), (7, 3));
-    assert!(a.iter().all(|e| !b.contains(e)), "{a:?} vs {b:?}");
-    assert_eq!(train.len(), 7 * 12);
+    let a = seeded_session(&dir.join("a"), 60, 3, RendererKind::Cpu, false, 0);
+    let b = seeded_session(&dir.join("b"), 20, 3, RendererKind::Cpu, false, 500);
+    let keys = |sessions: &[PathBuf]| {
+        let recordings = Recordings::load(sessions, 8).expect("load");
+        let keys: Vec<String> = recordings.episodes.iter().map(|e| e.key.clone()).collect();
+        let split = recordings.split_episodes(0.7, 0.5, 1, &HashMap::new());
+        let side = |d: &kestrel::learn::ClipDataset| -> Vec<String> {
+            d.episodes().iter().map(|&e| keys[e].clone()).collect()
+        };
+        [
+            side(&split.train),
+            side(&split.validation),
+            side(&split.test),
+        ]
+    };
+    let [train, validation, test] = keys(std::slice::from_ref(&a));
+    assert_eq!(train.len() + validation.len() + test.len(), 60);
+    assert!(
+        train
+            .iter()
+            .all(|k| !validation.contains(k) && !test.contains(k))
+    );
+    assert!(validation.iter().all(|k| !test.contains(k)));
+    assert!(
+        (30..=54).contains(&train.len()),
+        "{} of 60 train",
+        train.len()
+    );
+    assert!(!validation.is_empty() && !test.is_empty());
+    // Another session read beside it leaves every episode of the first where it was.
+    let [train2, validation2, test2] = keys(&[b, a]);
+    for (before, after) in [
+        (&train, &train2),
+        (&validation, &validation2),
+        (&test, &test2),
+    ] {
+        assert!(
+            before.iter().all(|k| after.contains(k)),
+            "{before:?} vs {after:?}"
+        );
+    }
     // The frame split, for comparison, puts clips of one episode on both sides.
-    let (train, test) = recordings.split(SplitMode::Frame, 0.7, 1, 3);
+    let session = synthetic_session(&dir.join("frames"), 10, 12, RendererKind::Cpu, false);
+    let recordings = Recordings::load(&[session], 8).expect("load");
+    let (train, test) = recordings.split_frames(0.7, 1, 3);
     assert!(train.episodes().iter().any(|e| test.episodes().contains(e)));
+}
+
+#[test]
+fn an_episode_held_out_in_one_round_is_never_trained_on_in_the_next() {
+    let dir = temp_dir("held-out");
+    let round0_data = seeded_session(&dir.join("data-0"), 30, 3, RendererKind::Cpu, false, 0);
+    let round1_data = seeded_session(&dir.join("data-1"), 30, 3, RendererKind::Cpu, false, 100);
+    let round0 = dir.join("round-0");
+    Trainer::create(
+        &round0,
+        config(ModelKind::Dnn, &round0_data, 5),
+        Device::flex(),
+    )
+    .expect("round 0");
+    let first = SplitFile::read(&round0).expect("round 0's split.json");
+    let held: Vec<&str> = first
+        .keys(Role::Validation)
+        .chain(first.keys(Role::Test))
+        .collect();
+    assert!(!held.is_empty());
+    // Round 1 pools both sessions, warm-starts from round 0, with another seed and a larger
+    // training share: round 0's held-out episodes keep their sides all the same.
+    let round1 = |name: &str, init_from: Option<PathBuf>| {
+        let mut config = config(ModelKind::Dnn, &round0_data, 5)
+            .with_seed(7)
+            .with_train_fraction(0.95)
+            .with_init_from(init_from);
+        config.sessions = vec![round0_data.clone(), round1_data.clone()];
+        Trainer::create(&dir.join(name), config, Device::flex()).expect("round 1");
+        SplitFile::read(&dir.join(name)).expect("round 1's split.json")
+    };
+    let second = round1("round-1", Some(round0.join("model.bpk")));
+    let trained: Vec<&str> = second.keys(Role::Train).collect();
+    for key in &held {
+        assert!(
+            !trained.contains(key),
+            "{key}: held out in round 0, trained in round 1"
+        );
+    }
+    for role in [Role::Train, Role::Validation, Role::Test] {
+        let kept: Vec<&str> = second.keys(role).collect();
+        assert!(
+            first.keys(role).all(|k| kept.contains(&k)),
+            "{role:?} moved"
+        );
+    }
+    // Without the warm start's split, that training share would train some of them.
+    let fresh = round1("fresh", None);
+    let fresh_trained: Vec<&str> = fresh.keys(Role::Train).collect();
+    assert!(held.iter().any(|k| fresh_trained.contains(k)));
 }
 
 #[test]
@@ -309,27 +410,41 @@ fn a_seeded_network_is_the_same_while_other_threads_draw_weights() {
 }
 
 #[test]
-fn save_then_load_gives_identical_outputs() {
-    let run = tiny_run("roundtrip", ModelKind::Cnn3d, RendererKind::Cpu);
-    let a = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
-    let b = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load again");
-    let frames: Vec<Vec<u8>> = (0..15)
-        .map(|i| synthetic_frame(Command::ALL[i % 3], i as u8))
-        .collect();
-    let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
-    assert_eq!(a.logits(&refs, 0.2), b.logits(&refs, 0.2));
-    let fresh = a.config().init(&Device::flex());
-    let fresh_out: Vec<f32> = fresh
-        .trunk(Tensor::zeros([1, 15, 15, 20], &Device::flex()))
-        .into_data()
-        .try_to_vec()
-        .expect("f32");
-    let loaded_out = a.logits(&vec![&[0u8; WIDTH * HEIGHT][..]; 15], 0.0);
-    assert_ne!(
-        fresh_out,
-        loaded_out.to_vec(),
-        "the loaded weights are the trained ones"
+fn the_saved_model_is_the_trained_model_in_memory() {
+    let root = temp_dir("roundtrip");
+    let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
+    let run = root.join("run");
+    let mut c = config(ModelKind::Cnn3d, &session, 30);
+    c.model = c.model.with_heading(true).with_hidden(8);
+    let trained = Trainer::create(&run, c, Device::flex())
+        .expect("trainer")
+        .train(|_| {})
+        .expect("training");
+    let policy = LearnedPolicy::load(&run, ModelKind::Cnn3d).expect("load");
+    let config = policy.config().clone();
+    let device = Device::flex();
+    let loaded = config
+        .init(&device)
+        .try_load_file(run.join("model.bpk"))
+        .expect("weights");
+    let fresh = config.init_seeded(99, &device);
+    let recordings = Recordings::load(&[session], config.downsample).expect("load");
+    let (clips, _) = recordings.split_frames(1.0, config.frames_used(), 0);
+    let batch = ClipBatcher::new(&config).batch((0..40).map(|i| clips.clip(i)).collect(), &device);
+    let logits = |net: &kestrel::learn::Net| -> Vec<f32> {
+        net.decide(batch.frames.clone(), batch.headings.clone())
+            .into_data()
+            .try_to_vec()
+            .expect("f32")
+    };
+    let in_memory = logits(&trained.net);
+    assert_eq!(
+        in_memory,
+        logits(&loaded),
+        "model.bpk holds the network as trained"
     );
+    assert_ne!(in_memory, logits(&fresh), "and not an untrained one");
+    std::fs::remove_dir_all(&root).ok();
 }
 
 #[test]

@@ -57,6 +57,7 @@ fn a_plugin_policy_is_flown_by_name_and_unknown_names_are_listed() {
         trial: 0,
         seed: 0,
         policy: "left".to_owned(),
+        layout_seed: None,
     };
     let result = trials::run_trial(&spec, &TrialOptions::default(), &|app| {
         app.add_plugins(AlwaysLeftPlugin);
@@ -142,6 +143,7 @@ fn the_core_registers_only_the_scripted_policies_and_binaries_add_the_learned_on
         trial: 0,
         seed: 0,
         policy: "cnn:assets/models/cnn".to_owned(),
+        layout_seed: None,
     };
     let result = trials::run_trial(&spec, &TrialOptions::default(), &|_| {});
     let error = result
