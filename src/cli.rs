@@ -179,6 +179,31 @@ pub struct RunSettings {
 }
 
 impl RunSettings {
+    /// A whole run of `policies` (and the expert, the reference row, if they lack it) with
+    /// the CPU camera: on `maps`, `trials` trials each with start seeds `seed..`, and on
+    /// `suites`.
+    pub fn new(
+        mut policies: Vec<String>,
+        maps: Vec<PathBuf>,
+        trials: u32,
+        seed: u64,
+        suites: Vec<SuiteArg>,
+    ) -> Self {
+        if !policies.iter().any(|p| p == "expert") {
+            policies.push("expert".to_owned());
+        }
+        Self {
+            maps,
+            suites,
+            trials,
+            seed,
+            policies,
+            renderer: RendererArg::Cpu,
+            version: trials::code_version(),
+            shard: None,
+        }
+    }
+
     /// The first setting in which `other` differs from this run (the shard aside), named.
     fn difference(&self, other: &RunSettings) -> Option<String> {
         let fields = [
@@ -257,9 +282,39 @@ where
     crate::learn::kernels::set_kernels(args.kernels);
 
     let (out, settings) = settings(&args)?;
-    let plan = RunPlan::new(&settings)?;
+    let flight = Flight {
+        jobs: args.jobs,
+        dump_frames: args.dump_frames.clone(),
+        allow_camera_mismatch: args.allow_camera_mismatch,
+    };
+    fly(&out, &settings, &flight, extend)
+}
+
+/// How [`fly`] flies a run, beside what `run.json` keeps.
+#[derive(Debug, Clone, Default)]
+pub struct Flight {
+    /// Trials run in parallel, one per thread (at least 1); results do not depend on it.
+    pub jobs: usize,
+    /// Where each trial writes its camera frames, if anywhere (`--dump-frames`).
+    pub dump_frames: Option<PathBuf>,
+    /// Fly learned policies whose training camera differs, with a warning.
+    pub allow_camera_mismatch: bool,
+}
+
+/// Flies the run `settings` into `out` (keeping the trials already there, as `--resume`
+/// does), writes `run.json`, `trials.csv` and the report, and prints the summary: the
+/// `trials` command after its flags are read, for programs such as `dagger`. `extend` adds
+/// plugins (the learned policies, user policies) to every trial app.
+pub fn fly(
+    out: &Path,
+    settings: &RunSettings,
+    flight: &Flight,
+    extend: &AppExtension,
+) -> anyhow::Result<()> {
+    let registry = crate::systems::policy::policy_registry(extend);
+    let plan = RunPlan::new(settings)?;
     let renderer = renderer(settings.renderer, &plan.all_scenes())?;
-    if renderer.is_none() && args.dump_frames.is_some() {
+    if renderer.is_none() && flight.dump_frames.is_some() {
         bail!("--dump-frames needs a camera: use --renderer cpu");
     }
     let camera = CameraSpec {
@@ -271,18 +326,18 @@ where
     for spec in &settings.policies {
         let policy = registry.create(spec)?;
         if let Err(why) = policy.check_camera(&camera) {
-            if args.allow_camera_mismatch {
+            if flight.allow_camera_mismatch {
                 eprintln!("warning: --policy {spec}: {why}");
             } else {
                 bail!("--policy {spec}: {why} (--allow-camera-mismatch flies it anyway)");
             }
         }
     }
-    write_run_settings(&out, &settings)?;
+    write_run_settings(out, settings)?;
 
     let options = TrialOptions {
         renderer,
-        dump_frames: args.dump_frames.clone(),
+        dump_frames: flight.dump_frames.clone(),
     };
     let shard = settings.shard.unwrap_or(Shard::WHOLE);
     let specs: Vec<TrialSpec> = plan
@@ -293,7 +348,7 @@ where
         .map(|(_, spec)| spec.clone())
         .collect();
     let mut finished: Vec<Option<TrialResult>> =
-        specs.iter().map(|s| read_finished(&out, s)).collect();
+        specs.iter().map(|s| read_finished(out, s)).collect();
     let todo: Vec<TrialSpec> = specs
         .iter()
         .zip(&finished)
@@ -313,7 +368,7 @@ where
     );
     let mut write_error = None;
     let mut failures = Vec::new();
-    let results = trials::run_trials(&todo, args.jobs, &options, extend, |spec, result| {
+    let results = trials::run_trials(&todo, flight.jobs, &options, extend, |spec, result| {
         bar.inc(1);
         match result {
             Ok(r) => {
@@ -324,7 +379,7 @@ where
                     r.trial,
                     r.outcome.as_str()
                 ));
-                if let Err(e) = trials::write_trial_json(&out, r) {
+                if let Err(e) = trials::write_trial_json(out, r) {
                     write_error.get_or_insert(e);
                 }
             }
@@ -346,7 +401,7 @@ where
         *slot = fresh.next().and_then(Result::ok);
     }
     let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
-    write_tables(&out, &plan, &settings, &done, &failures)?;
+    write_tables(out, &plan, settings, &done, &failures)?;
     if done.len() < specs.len() {
         bail!(
             "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
@@ -538,27 +593,17 @@ fn settings(args: &Args) -> anyhow::Result<(PathBuf, RunSettings)> {
     if policies.is_empty() {
         policies.extend(BUNDLED_POLICIES.map(String::from));
     }
-    if !policies.iter().any(|p| p == "expert") {
-        policies.push("expert".to_owned());
-    }
     let maps = if args.maps.is_empty() && args.suites.is_empty() {
         TEST_MAPS.map(PathBuf::from).to_vec()
     } else {
         args.maps.clone()
     };
-    Ok((
-        out,
-        RunSettings {
-            maps,
-            suites: args.suites.clone(),
-            trials: args.trials,
-            seed: args.seed,
-            policies,
-            renderer: args.renderer,
-            version: trials::code_version(),
-            shard: args.shard,
-        },
-    ))
+    let settings = RunSettings {
+        renderer: args.renderer,
+        shard: args.shard,
+        ..RunSettings::new(policies, maps, args.trials, args.seed, args.suites.clone())
+    };
+    Ok((out, settings))
 }
 
 fn renderer(arg: RendererArg, scenes: &[Arc<Scene>]) -> anyhow::Result<Option<RendererKind>> {

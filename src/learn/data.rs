@@ -218,8 +218,8 @@ impl Recordings {
     /// the training seed or on which other sessions are read. An episode whose key is in
     /// `before` (the sides a warm start's ancestors gave their episodes) keeps that side, so
     /// one held out once stays held out in every later round and retraining, whatever the
-    /// fractions. With few episodes, the lowest-hashed free one trains and the highest-hashed
-    /// tests, so each side gets one when there are three.
+    /// fractions. With few episodes, the lowest-hashed free one trains, the highest-hashed
+    /// tests and the next validates, so each side gets one when there are three.
     pub fn split_episodes(
         self,
         train_fraction: f64,
@@ -245,39 +245,24 @@ impl Recordings {
                 }
             })
             .collect();
-        // Small sets: move the lowest- or highest-hashed free episode of the given sides.
-        let free: Vec<usize> = (0..roles.len())
+        // Small sets: sides follow the hash (training lowest, test highest), so the
+        // lowest-hashed free episode trains, the highest tests and the next validates.
+        let mut free: Vec<usize> = (0..roles.len())
             .filter(|&e| !before.contains_key(&self.episodes[e].key))
             .collect();
-        let hash_of = |e: usize| unit_hash(&self.episodes[e].key);
-        let pick = |roles: &[Role], sides: &[Role], lowest: bool| -> Option<usize> {
-            let mut on: Vec<usize> = free
-                .iter()
-                .copied()
-                .filter(|&e| sides.contains(&roles[e]))
-                .collect();
-            on.sort_by(|&a, &b| hash_of(a).total_cmp(&hash_of(b)));
-            if lowest { on.first() } else { on.last() }.copied()
-        };
-        let count = |roles: &[Role], side: Role| roles.iter().filter(|&&r| r == side).count();
-        if free.len() >= 2 {
-            if count(&roles, Role::Train) == 0 {
-                let e = pick(&roles, &[Role::Validation, Role::Test], true);
-                roles[e.expect("free episodes are held out")] = Role::Train;
-            }
-            if count(&roles, Role::Validation) + count(&roles, Role::Test) == 0 {
-                let e = pick(&roles, &[Role::Train], false);
-                roles[e.expect("free episodes train")] = Role::Test;
-            }
+        free.sort_by(|&a, &b| {
+            unit_hash(&self.episodes[a].key).total_cmp(&unit_hash(&self.episodes[b].key))
+        });
+        let n = free.len();
+        let lacks = |roles: &[Role], side: Role| !free.iter().any(|&e| roles[e] == side);
+        if n >= 2 && lacks(&roles, Role::Train) {
+            roles[free[0]] = Role::Train;
         }
-        if count(&roles, Role::Validation) + count(&roles, Role::Test) >= 2 {
-            if count(&roles, Role::Test) == 0 {
-                let e = pick(&roles, &[Role::Validation], false);
-                roles[e.expect("held-out episodes validate")] = Role::Test;
-            } else if count(&roles, Role::Validation) == 0 {
-                let e = pick(&roles, &[Role::Test], true);
-                roles[e.expect("held-out episodes test")] = Role::Validation;
-            }
+        if n >= 2 && lacks(&roles, Role::Test) {
+            roles[free[n - 1]] = Role::Test;
+        }
+        if n >= 3 && lacks(&roles, Role::Validation) {
+            roles[free[n - 2]] = Role::Validation;
         }
         let items = |role: Role| -> Vec<(u32, u32)> {
             (0..self.episodes.len())

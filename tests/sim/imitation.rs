@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
+use std::sync::Arc;
 
 use burn::data::dataloader::batcher::Batcher;
 use burn::data::dataset::Dataset as _;
@@ -331,6 +332,8 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
             "4",
             "--trials",
             "1",
+            "--validation",
+            "scenes/validation.ron:2",
             "--map",
             "scenes/test_1.ron",
             "--out",
@@ -346,6 +349,18 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
         3,
         "header and two rounds:\n{rounds}"
     );
+    assert!(
+        rounds.starts_with(
+            "round,beta,frames,validation_success,validation_farthest_m,\
+             report_only_test_1_success,report_only_test_1_farthest_m\n"
+        ),
+        "the validation suite's columns, then the map's marked report-only:\n{rounds}"
+    );
+    let chosen: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("chosen.json")).expect("chosen.json"),
+    )
+    .expect("json");
+    assert_eq!(chosen["chosen_on"], "validation", "{chosen}");
     assert!(dir.join("rounds.png").exists());
     let train = TrainConfig::load(dir.join("round-1/model/train.json")).expect("train.json");
     assert_eq!(
@@ -501,27 +516,91 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
 }
 
 #[test]
-fn the_bundled_models_load_and_each_flies_a_trial() {
+fn the_bundled_models_load_and_the_3d_cnn_still_flies_validation_layouts_and_test_maps() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let scene = crate::common::shipped("test_1.ron");
     for kind in ModelKind::ALL {
         let run = root.join("assets/models").join(kind.as_str());
         let policy = LearnedPolicy::load(&run, kind).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(policy.config().kind, kind);
-        let mut app = kestrel::trials::trial_app(
-            &scene,
-            0,
-            Some(kestrel::components::camera::CameraConfig::default()),
-            &|_| {},
-        );
-        kestrel::trials::attach_pilot(&mut app, Box::new(policy));
-        let episode = kestrel::trials::run_episode(&mut app);
-        assert!(
-            episode.outcome.is_some() && episode.farthest_x > 1.0,
-            "{kind:?}: {episode:?}"
-        );
     }
+    // The bundled 3D-CNN as `trials` flies it, on the first 20 validation layouts and 2
+    // starts of each test map. Outcomes are deterministic; the floor sits just under what
+    // the bundle reaches (BENCHMARKS.md, "The evaluation protocol"), so a regression fails.
+    let policy = vec![kestrel::cli::BUNDLED_POLICIES[0].to_owned()];
+    let validation = Arc::new(crate::common::shipped("validation.ron"));
+    let mut specs = kestrel::trials::Suite::new(validation, 20)
+        .expect("a generator scene")
+        .trials(&policy);
+    let maps: Vec<_> = (1..=4)
+        .map(|i| Arc::new(crate::common::shipped(&format!("test_{i}.ron"))))
+        .collect();
+    specs.extend(kestrel::trials::suite(&maps, &policy, 2, 0));
+    let options = kestrel::trials::TrialOptions {
+        renderer: Some(RendererKind::Cpu),
+        dump_frames: None,
+    };
+    let results = kestrel::trials::run_trials(
+        &specs,
+        2,
+        &options,
+        &kestrel::systems::learned::with_learned_policies,
+        |_, _| {},
+    );
+    let failed: Vec<String> = results
+        .iter()
+        .map(|r| r.as_ref().expect("the bundle flies"))
+        .filter(|r| r.outcome != kestrel::vocab::Outcome::Success)
+        .map(|r| format!("{} #{}: {}", r.map, r.trial, r.outcome.as_str()))
+        .collect();
+    let reached = specs.len() - failed.len();
+    assert!(
+        reached >= BUNDLE_FLOOR,
+        "the bundled 3D-CNN reached the goal in {reached} of {} trials, below {BUNDLE_FLOOR}; \
+         failed: {failed:?}",
+        specs.len()
+    );
 }
+
+#[test]
+fn an_exact_compass_flies_bit_for_bit_as_before_and_a_biased_one_changes_the_flight() {
+    // The bundled 3D-CNN reads the heading through the scene's compass.
+    let layout = crate::common::shipped("validation.ron").with_generator_seed(5_000_000_003);
+    let fly = |compass: Option<&str>| {
+        let mut scene = layout.clone();
+        if let Some(text) = compass {
+            scene.compass = ron::from_str(text).expect("compass");
+        }
+        let spec = kestrel::trials::TrialSpec {
+            scene: Arc::new(scene),
+            trial: 0,
+            seed: 3,
+            policy: kestrel::cli::BUNDLED_POLICIES[0].to_owned(),
+            layout_seed: None,
+        };
+        let options = kestrel::trials::TrialOptions {
+            renderer: Some(RendererKind::Cpu),
+            dump_frames: None,
+        };
+        let result = kestrel::trials::run_trial(
+            &spec,
+            &options,
+            &kestrel::systems::learned::with_learned_policies,
+        )
+        .expect("the bundle flies");
+        result
+            .trajectory
+            .iter()
+            .map(|p| (p.x.to_bits(), p.z.to_bits(), p.command))
+            .collect::<Vec<_>>()
+    };
+    let default = fly(None);
+    assert_eq!(fly(Some("(bias_deg: 0.0, noise_deg: 0.0)")), default);
+    assert_ne!(fly(Some("(bias_deg: 10.0, noise_deg: 0.0)")), default);
+}
+
+/// Trials of the bundle regression test that must reach the goal: what the bundle reaches
+/// (27 of 28: validation layout 6 fails), less one.
+const BUNDLE_FLOOR: usize = 26;
 
 #[test]
 fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
@@ -531,8 +610,8 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     run_ok(
         dagger()
             .args(["--model", "dnn", "--rounds", "1", "--minutes", "0.2"])
-            .args(["--round-iterations", "2", "--trials", "1"])
-            .args(["--map", "scenes/test_1.ron", "--bc-data"])
+            .args(["--round-iterations", "2"])
+            .args(["--validation", "scenes/validation.ron:1", "--bc-data"])
             .arg(&data)
             .arg("--bc-model")
             .arg(&run)
@@ -553,6 +632,15 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     assert_eq!(train.model.downsample, 8, "the BC run's network is kept");
     let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
     assert_eq!(rounds.lines().count(), 3, "{rounds}");
+    // Without --map, no test map flies.
+    let flown = std::fs::read_to_string(dir.join("round-1/trials/trials.csv")).expect("trials");
+    assert!(
+        flown
+            .lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(1) == Some("validation")),
+        "{flown}"
+    );
 
     // An ensemble cannot be warm-started from: refused before anything is written.
     let ensemble = dir.join("ensemble");

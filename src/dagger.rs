@@ -1,0 +1,501 @@
+//! DAgger (Ross, Gordon & Bagnell 2011), the loop behind the `dagger` command. Round 0 is behaviour
+//! cloning: the teacher flies fresh training layouts (with recovery perturbations) and the
+//! student is trained on its labels. In every later round the current student flies fresh
+//! layouts, mixed with the teacher (β = BETA^round) and with the teacher taking over near a
+//! collision; the teacher labels every frame, the data of all rounds so far is pooled, and
+//! the student is retrained from the previous round's weights. Each round's data, model and
+//! trials report are kept. Each round's student flies the validation suite
+//! (`scenes/validation.ron`, 100 generated layouts no recording uses); `rounds.csv` and
+//! `rounds.png` show its success per round, and `chosen.json` names the round with the best
+//! validation success, the one to keep. Test maps fly only when `--map` names them, and their
+//! columns in `rounds.csv` are marked `report_only_`: no choice may read them (EVALUATION.md).
+//!
+//! [`run`] resumes an interrupted run where it stopped: every finished step is kept.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use burn::data::dataset::Dataset;
+use burn::prelude::Device;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::cli::{Flight, RunSettings, SuiteArg};
+use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset, TrainConfig, Trainer};
+use crate::policy::mixing::{Perturbations, Student};
+use crate::record::{RecordPlan, record_session};
+use crate::scene::Scene;
+use crate::systems::learned::with_learned_policies;
+use crate::systems::policy::policy_registry;
+use crate::trials::Shard;
+use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+
+/// A DAgger run folder's settings file.
+pub const SETTINGS_FILE: &str = "dagger.json";
+
+/// Everything that determines a DAgger run; saved as `dagger.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// The student network.
+    pub model: ModelKind,
+    /// Rounds after round 0 (behaviour cloning).
+    pub rounds: usize,
+    /// Simulated minutes recorded per round.
+    pub minutes: f64,
+    /// The labelling pilot, `NAME[:ARG]`.
+    pub teacher: String,
+    /// Round k flies the teacher's own command on a tick with probability `beta^k`.
+    pub beta: f32,
+    /// The teacher takes over while the body clearance is below this, metres.
+    pub takeover: f32,
+    /// Recovery perturbations per simulated second in round 0.
+    pub perturb_rate: f32,
+    /// Training preset of every round.
+    pub preset: Preset,
+    /// Training iterations of round 0.
+    pub iterations: usize,
+    /// Training iterations of each later round (warm-started), unless `later` says otherwise.
+    pub round_iterations: usize,
+    /// Scene whose generator makes the training layouts, unless `later` says otherwise.
+    pub scene: PathBuf,
+    /// Rounds added by extending the run, with their own generator and iterations; runs
+    /// saved before it have none.
+    #[serde(default)]
+    pub later: Vec<LaterRounds>,
+    /// First layout seed; round k uses seeds from `seed + 100000·k`.
+    pub seed: u64,
+    /// Trials per report-only map after each round.
+    pub trials: u32,
+    /// Report-only maps flown after each round (runs from before the validation suite flew
+    /// the test maps here).
+    pub maps: Vec<PathBuf>,
+    /// The validation suite flown after each round; runs from before it have none.
+    #[serde(default)]
+    pub validation: Option<SuiteArg>,
+    /// Round 0's data: an existing session instead of recording one.
+    #[serde(default)]
+    pub bc_data: Option<PathBuf>,
+    /// Round 0's student: an existing run instead of training one.
+    #[serde(default)]
+    pub bc_model: Option<PathBuf>,
+    /// Sequence training's window (0: clips); runs saved before it read as 0.
+    #[serde(default)]
+    pub sequence: usize,
+    /// Whether round 0's network reads the heading; runs saved before it read as false.
+    #[serde(default)]
+    pub heading: bool,
+    /// Units of round 0's hidden layer (0: none); runs saved before it read as 0.
+    #[serde(default)]
+    pub hidden: usize,
+    /// Whether round 0's network reads the yaw rate; runs saved before it read as false.
+    #[serde(default)]
+    pub yaw_rate: bool,
+}
+
+/// From round `from_round` on, the layouts come from `scene` and each round trains
+/// `round_iterations` iterations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LaterRounds {
+    /// The first round it applies to.
+    pub from_round: usize,
+    /// The generator scene of those rounds.
+    pub scene: PathBuf,
+    /// Training iterations of each of those rounds.
+    pub round_iterations: usize,
+}
+
+impl Settings {
+    /// The scene whose generator makes round `round`'s layouts.
+    pub fn scene(&self, round: usize) -> &Path {
+        self.later_of(round)
+            .map_or(&self.scene, |later| &later.scene)
+    }
+
+    /// Training iterations of round `round` (> 0).
+    pub fn round_iterations(&self, round: usize) -> usize {
+        self.later_of(round)
+            .map_or(self.round_iterations, |later| later.round_iterations)
+    }
+
+    fn later_of(&self, round: usize) -> Option<&LaterRounds> {
+        self.later.iter().rfind(|later| later.from_round <= round)
+    }
+
+    /// The probability that round `round` flies the teacher's command on a tick.
+    pub fn beta(&self, round: usize) -> f32 {
+        self.beta.powi(round as i32)
+    }
+
+    /// The session of round `round`.
+    pub fn data(&self, out: &Path, round: usize) -> PathBuf {
+        match (&self.bc_data, round) {
+            (Some(dir), 0) => dir.clone(),
+            _ => round_dir(out, round).join("data"),
+        }
+    }
+
+    /// The trained run of round `round`.
+    pub fn model(&self, out: &Path, round: usize) -> PathBuf {
+        match (&self.bc_model, round) {
+            (Some(dir), 0) => dir.clone(),
+            _ => round_dir(out, round).join("model"),
+        }
+    }
+
+    /// The settings a run folder's `dagger.json` holds.
+    pub fn load(out: &Path) -> anyhow::Result<Self> {
+        let path = out.join(SETTINGS_FILE);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: not a dagger run to resume", path.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a dagger settings file", path.display()))
+    }
+
+    /// Writes `dagger.json` into `out`.
+    pub fn save(&self, out: &Path) -> anyhow::Result<()> {
+        let path = out.join(SETTINGS_FILE);
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(self).expect("settings serialize"),
+        )
+        .with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// The network round 0 trains when no `bc_model` is given.
+    pub fn round0_model(&self) -> ModelConfig {
+        ModelConfig::new(self.model, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_downsample(self.preset.downsample())
+            .with_fc_input(crate::learn::FcInput::All)
+            .with_temporal(crate::learn::Temporal::Causal)
+            .with_heading(self.heading)
+            .with_hidden(self.hidden)
+            .with_yaw_rate(self.yaw_rate)
+    }
+}
+
+/// Runs (or resumes) the DAgger run `settings` in `out`: every round not yet finished is
+/// recorded, trained, flown and tallied, in order, and `dagger.json` is `settings`. Each step
+/// of a round that finished is skipped, so an interrupted run resumes where it stopped.
+pub fn run(settings: &Settings, out: &Path) -> anyhow::Result<()> {
+    policy_registry(&with_learned_policies).create(&settings.teacher)?;
+    settings.save(out)?;
+    for round in 0..=settings.rounds {
+        let dir = round_dir(out, round);
+        println!(
+            "== round {round} of {} (β = {:.3}, data {}): {}",
+            settings.rounds,
+            settings.beta(round),
+            match (&settings.bc_data, round) {
+                (Some(data), 0) => data.display().to_string(),
+                _ => format!("from layouts of {}", settings.scene(round).display()),
+            },
+            dir.display()
+        );
+        record_round(settings, out, round)?;
+        train_round(settings, out, round)?;
+        trials_round(settings, out, round)?;
+        write_rounds(settings, out)?;
+    }
+    println!("Rounds: {}", out.join("rounds.csv").display());
+    Ok(())
+}
+
+/// The folder of round `round` in the run folder `out`.
+pub fn round_dir(out: &Path, round: usize) -> PathBuf {
+    out.join(format!("round-{round}"))
+}
+
+/// The policy spec of round `round`'s student.
+fn student_spec(settings: &Settings, out: &Path, round: usize) -> String {
+    format!(
+        "{}:{}",
+        settings.model.as_str(),
+        settings.model(out, round).display()
+    )
+}
+
+/// Records round `round`'s data, unless it is complete. A half-written recording is
+/// recorded again from its start: its seeds make it the same flights.
+fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
+    let dir = round_dir(out, round);
+    let data = settings.data(out, round);
+    let done = dir.join("data.done");
+    if done.exists() || (round == 0 && settings.bc_data.is_some()) {
+        return Ok(());
+    }
+    if data.exists() {
+        std::fs::remove_dir_all(&data)
+            .with_context(|| format!("removing the unfinished {}", data.display()))?;
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let registry = policy_registry(&with_learned_policies);
+    let scene = Scene::load(settings.scene(round))?;
+    let plan = RecordPlan {
+        scene: &scene,
+        scene_file: settings.scene(round),
+        pilot_name: &settings.teacher,
+        seconds: settings.minutes * 60.0,
+        seed: settings.seed + 100_000 * round as u64,
+        shard: Shard::WHOLE,
+        perturbations: Perturbations {
+            rate_hz: if round == 0 {
+                settings.perturb_rate
+            } else {
+                0.0
+            },
+            ..Perturbations::default()
+        },
+        resume: false,
+    };
+    let previous = (round > 0).then(|| settings.model(out, round - 1));
+    if let Some(model) = &previous {
+        // Fail before recording anything if the student cannot fly.
+        LearnedPolicy::load(model, settings.model)?;
+    }
+    let student = || -> Result<Option<Student>, String> {
+        let Some(model) = &previous else {
+            return Ok(None);
+        };
+        let policy = LearnedPolicy::load(model, settings.model).map_err(|e| e.to_string())?;
+        Ok(Some(Student {
+            policy: Box::new(policy),
+            beta: settings.beta(round),
+            takeover_clearance: settings.takeover,
+        }))
+    };
+    let pilot = || {
+        registry
+            .create(&settings.teacher)
+            .map_err(|e| e.to_string())
+    };
+    let bar = ProgressBar::new(plan.seconds.ceil() as u64).with_style(
+        ProgressStyle::with_template("recording {bar:40} {pos}/{len} simulated s  {elapsed} {msg}")
+            .expect("the template is valid"),
+    );
+    let summary = record_session(&plan, &data, &pilot, &student, |so_far, _| {
+        bar.set_position(so_far.seconds.min(plan.seconds) as u64);
+        bar.set_message(format!(
+            "{} episodes, {} reached the goal",
+            so_far.episodes, so_far.successes
+        ));
+    })
+    .with_context(|| format!("recording {}", data.display()))?;
+    bar.finish_and_clear();
+    println!(
+        "recorded {}: {} episodes, {} reached the goal, {:.1} simulated minutes",
+        data.display(),
+        summary.episodes,
+        summary.successes,
+        summary.seconds / 60.0
+    );
+    std::fs::write(&done, "").with_context(|| format!("writing {}", done.display()))?;
+    Ok(())
+}
+
+/// Trains round `round`'s student on the data of rounds 0..=round, warm-started from the
+/// previous round's, unless it is trained; resumes a run stopped mid-training.
+fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
+    let dir = settings.model(out, round);
+    if dir.join("eval.json").exists() || (round == 0 && settings.bc_model.is_some()) {
+        check_kind(settings, &dir)?;
+        return Ok(());
+    }
+    let device = Device::default();
+    let trainer = if dir.join("train.json").exists() {
+        check_kind(settings, &dir)?;
+        Trainer::resume(&dir, device)?
+    } else {
+        let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
+        // Later rounds keep the previous round's network as it is (input size, FC input).
+        let (model, iterations, init_from) = if round == 0 {
+            (settings.round0_model(), settings.iterations, None)
+        } else {
+            let previous = settings.model(out, round - 1);
+            let path = previous.join("config.json");
+            let model =
+                ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            (
+                model,
+                settings.round_iterations(round),
+                Some(previous.join("model.bpk")),
+            )
+        };
+        let sequence = if model.is_causal() {
+            settings.sequence
+        } else {
+            0
+        };
+        let config = TrainConfig::new(model, settings.preset, sessions, iterations)
+            .with_learning_rate(settings.preset.learning_rate())
+            .with_seed(settings.seed + round as u64)
+            .with_init_from(init_from)
+            .with_sequence(sequence);
+        Trainer::create(&dir, config, device)?
+    };
+    let c = &trainer.config;
+    println!(
+        "training {} on {} clips of rounds 0..={round} ({} iterations)",
+        c.model.kind.as_str(),
+        trainer.train.len(),
+        c.iterations
+    );
+    let bar = ProgressBar::new(c.iterations as u64).with_style(
+        ProgressStyle::with_template(
+            "training  {bar:40} {pos}/{len} it  {elapsed}/{duration}  {msg}",
+        )
+        .expect("the template is valid"),
+    );
+    let eval = trainer.run(|row| {
+        bar.set_position(row.iteration as u64);
+        bar.set_message(format!("loss {:.3}", row.loss));
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "trained {}: test balanced accuracy {:.1}% (recall left {:.1}%, right {:.1}%)",
+        dir.display(),
+        100.0 * eval.test_balanced_accuracy,
+        100.0 * eval.test_recall[0],
+        100.0 * eval.test_recall[2]
+    );
+    Ok(())
+}
+
+/// Refuses a round folder whose model is of another kind than this run's.
+fn check_kind(settings: &Settings, dir: &Path) -> anyhow::Result<()> {
+    let path = dir.join("config.json");
+    let config =
+        ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if config.kind != settings.model {
+        bail!(
+            "{}: this round's model is a `{}`, but the run in dagger.json trains a `{}`; \
+             use another --out",
+            path.display(),
+            config.kind.as_str(),
+            settings.model.as_str()
+        );
+    }
+    Ok(())
+}
+
+/// Flies round `round`'s student on the validation suite and the report-only maps
+/// (resuming an interrupted report).
+fn trials_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
+    let dir = round_dir(out, round).join("trials");
+    if dir.join("trials.csv").exists() {
+        return Ok(());
+    }
+    let run = if dir.join("run.json").exists() {
+        crate::cli::read_run_settings(&dir)?
+    } else {
+        RunSettings::new(
+            vec![student_spec(settings, out, round)],
+            settings.maps.clone(),
+            settings.trials,
+            0,
+            settings.validation.iter().cloned().collect(),
+        )
+    };
+    let flight = Flight {
+        jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        ..Flight::default()
+    };
+    crate::cli::fly(&dir, &run, &flight, &with_learned_policies)
+}
+
+/// `rounds.csv`, `rounds.png` and `chosen.json` from every round with a finished report.
+fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
+    let validation = settings
+        .validation
+        .as_ref()
+        .map(|suite| Scene::load(&suite.scene).map(|s| s.name))
+        .transpose()?;
+    let maps: Vec<String> = settings
+        .maps
+        .iter()
+        .map(|m| Scene::load(m).map(|s| s.name))
+        .collect::<Result<_, _>>()?;
+    // Runs from before the validation suite flew the test maps as their only columns; those
+    // are report-only too.
+    let mut csv = String::from("round,beta,frames");
+    let columns: Vec<(String, &str)> = validation
+        .iter()
+        .map(|v| (v.clone(), ""))
+        .chain(maps.iter().map(|m| (m.clone(), "report_only_")))
+        .collect();
+    for (name, mark) in &columns {
+        write!(csv, ",{mark}{name}_success,{mark}{name}_farthest_m").expect("writing to a String");
+    }
+    csv.push('\n');
+    let mut rows = Vec::new();
+    let mut frames = 0;
+    let mut chosen: Option<(usize, f64, f32)> = None;
+    // Each round's student, found by kind: the folder may have moved since it flew.
+    let kind = format!("{}:", settings.model.as_str());
+    for round in 0..=settings.rounds {
+        let dir = round_dir(out, round);
+        let report = dir.join("trials");
+        if !report.join("trials.csv").exists() {
+            break;
+        }
+        let summary = crate::trials::Summary::new(
+            &crate::trials::read_results(&report).map_err(anyhow::Error::msg)?,
+        );
+        frames += crate::dataset::Dataset::open(&settings.data(out, round))?
+            .episodes
+            .iter()
+            .map(|e| e.labels.len())
+            .sum::<usize>();
+        let Some(student) = summary.policies.iter().find(|p| p.starts_with(&kind)) else {
+            bail!("{}: no trials of a {kind} student", report.display());
+        };
+        let mut rates = Vec::new();
+        write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
+        for (name, _) in &columns {
+            let (rate, far) = summary
+                .cell(student, name)
+                .map_or((0.0, 0.0), |c| (c.success_rate(), c.mean_farthest_x));
+            write!(csv, ",{rate:.3},{far:.2}").expect("writing to a String");
+            rates.push(rate);
+        }
+        csv.push('\n');
+        if let Some(name) = &validation
+            && let Some(cell) = summary.cell(student, name)
+        {
+            let score = (round, cell.success_rate(), cell.mean_farthest_x);
+            // Best success, then farthest point; a later round wins a tie (more data).
+            if chosen.is_none_or(|(_, rate, far)| (score.1, score.2) >= (rate, far)) {
+                chosen = Some(score);
+            }
+        }
+        rows.push((round, rates));
+    }
+    let path = out.join("rounds.csv");
+    std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
+    if let Some((round, rate, far)) = chosen {
+        let path = out.join("chosen.json");
+        let json = serde_json::json!({
+            "round": round,
+            "model": settings.model(out, round),
+            "validation_success": rate,
+            "validation_mean_farthest_m": far,
+            "chosen_on": validation,
+        });
+        std::fs::write(&path, serde_json::to_string_pretty(&json).expect("json"))
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!(
+            "chosen on {}: round {round} ({:.1}% of its layouts), {}",
+            validation.as_deref().unwrap_or("validation"),
+            100.0 * rate,
+            settings.model(out, round).display()
+        );
+    }
+    let names: Vec<String> = columns
+        .into_iter()
+        .map(|(name, mark)| format!("{mark}{name}"))
+        .collect();
+    let title = format!("DAgger: {} success per round", settings.model.as_str());
+    crate::plot::rounds_curve(&out.join("rounds.png"), &title, &names, &rows)
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
+}
