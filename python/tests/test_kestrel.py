@@ -93,8 +93,8 @@ def test_rounding_the_end_of_a_wall_is_out_of_bounds_not_success(tmp_path):
     scene.write_text('(name: "open", start: (jitter_z: 0.0, jitter_yaw_deg: 0.0))')
     env = kestrel.DroneEnv(scene, renderer=None)
     actions = [0] * 45 + [1] * 53 + [2] * 45 + [1] * 2000
-    env.reset(seed=0)
-    total = 0.0
+    obs, _ = env.reset(seed=0)
+    start_x, total = float(obs["pose"][0]), 0.0
     for action in actions:
         obs, reward, terminated, truncated, info = env.step(action)
         total += reward
@@ -103,7 +103,8 @@ def test_rounding_the_end_of_a_wall_is_out_of_bounds_not_success(tmp_path):
     assert info["outcome"] == "out_of_bounds", info
     assert terminated and not truncated
     assert -3.2 < float(obs["pose"][0]) <= -3.0, "ends where it leaves, behind the walls"
-    assert total == pytest.approx(float(obs["pose"][0]) - kestrel.COLLISION_PENALTY, abs=1e-3)
+    progress = float(obs["pose"][0]) - start_x
+    assert total == pytest.approx(progress - kestrel.COLLISION_PENALTY, abs=1e-3)
 
 
 @pytest.mark.parametrize("scene", [TEST_1, TEST_3])

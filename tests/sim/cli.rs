@@ -201,3 +201,97 @@ fn every_binary_answers_help_and_bench_names_a_bad_section() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("frobnicate"), "{err}");
 }
+
+#[test]
+fn a_suite_flies_one_trial_per_generated_layout_and_reports_success_over_layouts() {
+    let dir = temp_dir("suite");
+    let run = |dir: &std::path::Path, extra: &[&str]| {
+        trials()
+            .args(["--headless", "--policy", "straight", "--renderer", "none"])
+            .args(extra)
+            .arg("--out")
+            .arg(dir)
+            .output()
+            .expect("trials runs")
+    };
+    let out = crate::common::ok(run(&dir, &["--suite", "scenes/validation.ron:4"]));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("one trial each: successes / layouts [95% Wilson interval over layouts]"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("Table 7"), "no map was named: {stdout}");
+    let results = kestrel::trials::read_results(&dir).expect("results");
+    assert_eq!(results.len(), 8, "straight and the expert, 4 layouts each");
+    let validation = crate::common::shipped("validation.ron");
+    let first = validation.generator.as_ref().expect("a generator").seed;
+    for r in &results {
+        assert_eq!(r.map, "validation");
+        assert_eq!(r.layout_seed, Some(first + r.trial as u64), "{r:?}");
+        assert_eq!(
+            r.seed,
+            first + r.trial as u64,
+            "the start jitter of the same seed"
+        );
+    }
+    let layouts: std::collections::HashSet<String> = (0..4)
+        .map(|i| format!("{:?}", validation.with_generator_seed(first + i).layout))
+        .collect();
+    assert_eq!(layouts.len(), 4, "each trial flies its own layout");
+    let summary = kestrel::trials::Summary::new(&results);
+    let expert = summary
+        .cell("expert", "validation")
+        .expect("the expert's cell");
+    assert_eq!(expert.trials(), 4);
+    let (lo, hi) = expert.success_interval();
+    assert_eq!(
+        (lo, hi),
+        kestrel::trials::wilson_interval(expert.successes, 4),
+        "the interval is over the 4 layouts"
+    );
+    // Maps and suites together: both tables, and a resumed run keeps the suite.
+    let both = temp_dir("suite-and-map");
+    let out = crate::common::ok(run(
+        &both,
+        &[
+            "--suite",
+            "scenes/validation.ron:2",
+            "--map",
+            "scenes/test_1.ron",
+            "--trials",
+            "1",
+        ],
+    ));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("[95% Wilson interval over starts of one layout]")
+            && stdout.contains("over layouts]"),
+        "{stdout}"
+    );
+    let trial = both.join("trials/straight__validation__001.json");
+    std::fs::remove_file(&trial).expect("a suite trial");
+    crate::common::ok(
+        trials()
+            .args(["--headless", "--resume", "--out"])
+            .arg(&both)
+            .output()
+            .expect("trials runs"),
+    );
+    assert!(trial.exists(), "the resumed run flies the missing layout");
+    // A scene without a generator, or no layouts, is refused naming the file or the flag.
+    for (suite, named) in [
+        ("scenes/test_1.ron", "no generator"),
+        ("scenes/validation.ron:0", "at least one layout"),
+    ] {
+        let out = run(&temp_dir("suite-bad"), &["--suite", suite]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success()
+                && stderr.contains(suite.split(':').next().unwrap_or(suite))
+                && stderr.contains(named),
+            "{stderr}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_dir_all(&both).ok();
+}

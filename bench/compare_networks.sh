@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# The controlled comparison of the three networks (EVALUATION.md): the 3D-CNN, the CNN and
+# the DNN trained through one pipeline, with the same sessions, inputs and budget, over
+# several training seeds, then flown once on the validation suite and the test maps.
+#
+#     bench/compare_networks.sh thesis  WORK [SEEDS] [TRIALS]
+#     bench/compare_networks.sh kestrel WORK [SEEDS] [TRIALS]
+#
+# thesis:  the thesis's setting: frames only (no heading), no hidden layer, the thesis's
+#          padded 3D-CNN (`--temporal same`), behaviour cloning on one session of the
+#          teacher (60 simulated minutes, seed 1000), plain view.
+# kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
+#          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour
+#          cloning on that session and DAgger rounds 1-4 of 15 minutes, the round kept the
+#          one `dagger` chooses on the validation suite (chosen.json), mirror view.
+#
+# SEEDS (default "1 2 3") are the training seeds (kestrel: also DAgger's layout seeds,
+# 1000·SEED); TRIALS (default 10) the trials per test map. Everything else is equal across
+# networks. Results: WORK/MODE/report (one `trials` run of every network and seed, with the
+# expert), and the table `bench/compare_networks.py WORK/MODE/report` prints. Run from the
+# repository root after `cargo build --release`; resumable (finished steps are kept).
+set -euo pipefail
+mode="${1:?thesis or kestrel}"
+work="${2:?a work folder}"
+seeds="${3:-1 2 3}"
+trials="${4:-10}"
+bin="${CARGO_TARGET_DIR:-target}/release"
+data="$work/data/teacher-60m"
+[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 60 \
+    --seed 1000 --out "$data"
+policies=()
+for seed in $seeds; do
+    for model in 3dcnn cnn dnn; do
+        run="$work/$mode/$model-s$seed"
+        case "$mode" in
+        thesis)
+            flags=(--no-heading)
+            [ "$model" = 3dcnn ] && flags+=(--temporal same)
+            [ -f "$run/eval.json" ] || "$bin/train" --model "$model" "${flags[@]}" \
+                --seed "$seed" --data "$data" --out "$run"
+            policies+=(--policy "$model:$run")
+            ;;
+        kestrel)
+            hidden=(--hidden 256)
+            [ "$model" = dnn ] && hidden=()
+            bc="$work/$mode/$model-bc-s$seed"
+            [ -f "$bc/eval.json" ] || "$bin/train" --model "$model" "${hidden[@]}" \
+                --seed "$seed" --data "$data" --out "$bc"
+            if [ -f "$run/dagger.json" ]; then
+                "$bin/dagger" --resume --out "$run"
+            else
+                "$bin/dagger" --model "$model" --rounds 4 --minutes 15 --round-iterations 500 \
+                    --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc" --out "$run"
+            fi
+            chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$run/chosen.json")"
+            policies+=(--policy "$model:$chosen@mirror")
+            ;;
+        *)
+            echo "mode: thesis or kestrel, not $mode" >&2
+            exit 2
+            ;;
+        esac
+    done
+done
+report="$work/$mode/report"
+if [ -f "$report/run.json" ]; then
+    "$bin/trials" --headless --resume --out "$report"
+else
+    "$bin/trials" --headless "${policies[@]}" --suite scenes/validation.ron \
+        --map scenes/test_1.ron scenes/test_2.ron scenes/test_3.ron scenes/test_4.ron \
+        --trials "$trials" --out "$report"
+fi
+python3 bench/compare_networks.py "$report"
