@@ -3,12 +3,13 @@
 # the DNN trained through one pipeline, with the same sessions, inputs and budget, over
 # several training seeds, then flown once on the validation suite and the test maps.
 #
-#     bench/compare_networks.sh thesis  WORK [SEEDS] [TRIALS]
-#     bench/compare_networks.sh kestrel WORK [SEEDS] [TRIALS]
+#     bench/compare_networks.sh MODE WORK [SEEDS] [TRIALS]
 #
 # thesis:  the thesis's setting: frames only (no heading), no hidden layer, the thesis's
 #          padded 3D-CNN (`--temporal same`), behaviour cloning on one session of the
 #          teacher (60 simulated minutes, seed 1000), plain view.
+# thesis-causal: the same with kestrel's causal 3D-CNN (the padded one trains about 7×
+#          slower here); the CNN and DNN runs are the thesis mode's own, shared.
 # kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
 #          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour
 #          cloning on that session and DAgger rounds 1-4 of 15 minutes, the round kept the
@@ -20,7 +21,7 @@
 # expert), and the table `bench/compare_networks.py WORK/MODE/report` prints. Run from the
 # repository root after `cargo build --release`; resumable (finished steps are kept).
 set -euo pipefail
-mode="${1:?thesis or kestrel}"
+mode="${1:?thesis, thesis-causal or kestrel}"
 work="${2:?a work folder}"
 seeds="${3:-1 2 3}"
 trials="${4:-10}"
@@ -29,23 +30,39 @@ data="$work/data/teacher-60m"
 [ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 60 \
     --seed 1000 --out "$data"
 policies=()
+# Trains (or finishes) run $1 with the flags after it, unless it is trained.
+train() {
+    local run="$1"
+    shift
+    if [ -f "$run/eval.json" ]; then
+        return
+    elif [ -f "$run/train.json" ]; then
+        "$bin/train" --resume --out "$run"
+    else
+        "$bin/train" "$@" --out "$run"
+    fi
+}
 for seed in $seeds; do
     for model in 3dcnn cnn dnn; do
         run="$work/$mode/$model-s$seed"
         case "$mode" in
-        thesis)
+        thesis | thesis-causal)
+            run="$work/thesis/$model-s$seed"
             flags=(--no-heading)
-            [ "$model" = 3dcnn ] && flags+=(--temporal same)
-            [ -f "$run/eval.json" ] || "$bin/train" --model "$model" "${flags[@]}" \
-                --seed "$seed" --data "$data" --out "$run"
+            if [ "$model" = 3dcnn ] && [ "$mode" = thesis ]; then
+                run="$work/thesis/3dcnn-padded-s$seed"
+                flags+=(--temporal same)
+            elif [ "$model" = 3dcnn ]; then
+                run="$work/thesis/3dcnn-causal-s$seed"
+            fi
+            train "$run" --model "$model" "${flags[@]}" --seed "$seed" --data "$data"
             policies+=(--policy "$model:$run")
             ;;
         kestrel)
             hidden=(--hidden 256)
             [ "$model" = dnn ] && hidden=()
             bc="$work/$mode/$model-bc-s$seed"
-            [ -f "$bc/eval.json" ] || "$bin/train" --model "$model" "${hidden[@]}" \
-                --seed "$seed" --data "$data" --out "$bc"
+            train "$bc" --model "$model" "${hidden[@]}" --seed "$seed" --data "$data"
             if [ -f "$run/dagger.json" ]; then
                 "$bin/dagger" --resume --out "$run"
             else
@@ -56,7 +73,7 @@ for seed in $seeds; do
             policies+=(--policy "$model:$chosen@mirror")
             ;;
         *)
-            echo "mode: thesis or kestrel, not $mode" >&2
+            echo "mode: thesis, thesis-causal or kestrel, not $mode" >&2
             exit 2
             ;;
         esac

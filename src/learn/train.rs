@@ -394,13 +394,13 @@ impl Trainer {
         let before_roles: HashMap<String, Role> =
             before.iter().map(|e| (e.key.clone(), e.role)).collect();
         let frames_used = config.model.frames_used();
+        let origins: Vec<(String, String)> = recordings
+            .episodes
+            .iter()
+            .map(|e| (e.key.clone(), e.origin.clone()))
+            .collect();
         let (train, validation, test, split) = match config.split {
             SplitMode::Episode => {
-                let origins: Vec<(String, String)> = recordings
-                    .episodes
-                    .iter()
-                    .map(|e| (e.key.clone(), e.origin.clone()))
-                    .collect();
                 let s = recordings.split_episodes(
                     config.train_fraction,
                     config.validation_fraction,
@@ -412,11 +412,6 @@ impl Trainer {
             }
             SplitMode::Frame => {
                 // Clips of every episode train: all of them count as trained on.
-                let origins: Vec<(String, String)> = recordings
-                    .episodes
-                    .iter()
-                    .map(|e| (e.key.clone(), e.origin.clone()))
-                    .collect();
                 let (train, held_out) =
                     recordings.split_frames(config.train_fraction, frames_used, config.seed);
                 let (test, validation) =

@@ -535,20 +535,8 @@ fn the_bundled_models_load_and_the_3d_cnn_still_flies_validation_layouts_and_tes
         .map(|i| Arc::new(crate::common::shipped(&format!("test_{i}.ron"))))
         .collect();
     specs.extend(kestrel::trials::suite(&maps, &policy, 2, 0));
-    let options = kestrel::trials::TrialOptions {
-        renderer: Some(RendererKind::Cpu),
-        dump_frames: None,
-    };
-    let results = kestrel::trials::run_trials(
-        &specs,
-        2,
-        &options,
-        &kestrel::systems::learned::with_learned_policies,
-        |_, _| {},
-    );
-    let failed: Vec<String> = results
+    let failed: Vec<String> = fly_with_camera(&specs)
         .iter()
-        .map(|r| r.as_ref().expect("the bundle flies"))
         .filter(|r| r.outcome != kestrel::vocab::Outcome::Success)
         .map(|r| format!("{} #{}: {}", r.map, r.trial, r.outcome.as_str()))
         .collect();
@@ -577,17 +565,7 @@ fn an_exact_compass_flies_bit_for_bit_as_before_and_a_biased_one_changes_the_fli
             policy: kestrel::cli::BUNDLED_POLICIES[0].to_owned(),
             layout_seed: None,
         };
-        let options = kestrel::trials::TrialOptions {
-            renderer: Some(RendererKind::Cpu),
-            dump_frames: None,
-        };
-        let result = kestrel::trials::run_trial(
-            &spec,
-            &options,
-            &kestrel::systems::learned::with_learned_policies,
-        )
-        .expect("the bundle flies");
-        result
+        fly_with_camera(&[spec])[0]
             .trajectory
             .iter()
             .map(|p| (p.x.to_bits(), p.z.to_bits(), p.command))
@@ -596,6 +574,19 @@ fn an_exact_compass_flies_bit_for_bit_as_before_and_a_biased_one_changes_the_fli
     let default = fly(None);
     assert_eq!(fly(Some("(bias_deg: 0.0, noise_deg: 0.0)")), default);
     assert_ne!(fly(Some("(bias_deg: 10.0, noise_deg: 0.0)")), default);
+}
+
+/// Runs `specs` as `trials` does (CPU camera, the learned policies, two jobs).
+fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials::TrialResult> {
+    let options = kestrel::trials::TrialOptions {
+        renderer: Some(RendererKind::Cpu),
+        dump_frames: None,
+    };
+    let extend = kestrel::systems::learned::with_learned_policies;
+    kestrel::trials::run_trials(specs, 2, &options, &extend, |_, _| {})
+        .into_iter()
+        .map(|r| r.expect("the bundle flies"))
+        .collect()
 }
 
 /// Trials of the bundle regression test that must reach the goal: what the bundle reaches
