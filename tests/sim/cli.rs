@@ -295,3 +295,21 @@ fn a_suite_flies_one_trial_per_generated_layout_and_reports_success_over_layouts
     std::fs::remove_dir_all(&dir).ok();
     std::fs::remove_dir_all(&both).ok();
 }
+
+#[test]
+fn recording_refuses_the_seeds_kept_for_the_evaluation_suites_and_writes_nothing() {
+    let dir = temp_dir("record-eval-seed");
+    let out = Command::new(env!("CARGO_BIN_EXE_record"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["--headless", "--policy", "expert", "--minutes", "0.1"])
+        .args(["--seed", "5000000000", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("record runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("5000000000") && stderr.contains("validation"),
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "nothing written");
+}
