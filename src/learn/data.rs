@@ -245,8 +245,8 @@ impl Recordings {
                 }
             })
             .collect();
-        // Small sets: sides follow the hash (training lowest, test highest), so the
-        // lowest-hashed free episode trains, the highest tests and the next validates.
+        // Small sets: a side with no episode takes a free one (not inherited) where the hash
+        // order puts it: training the lowest-hashed, test the highest, validation the next.
         let mut free: Vec<usize> = (0..roles.len())
             .filter(|&e| !before.contains_key(&self.episodes[e].key))
             .collect();
@@ -254,7 +254,7 @@ impl Recordings {
             unit_hash(&self.episodes[a].key).total_cmp(&unit_hash(&self.episodes[b].key))
         });
         let n = free.len();
-        let lacks = |roles: &[Role], side: Role| !free.iter().any(|&e| roles[e] == side);
+        let lacks = |roles: &[Role], side: Role| !roles.contains(&side);
         if n >= 2 && lacks(&roles, Role::Train) {
             roles[free[0]] = Role::Train;
         }
