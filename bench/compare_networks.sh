@@ -8,7 +8,7 @@
 # thesis:  the thesis's setting: frames only (no heading), no hidden layer, the thesis's
 #          padded 3D-CNN (`--temporal same`), behaviour cloning on one session of the
 #          teacher (60 simulated minutes, seed 1000), plain view.
-# thesis-causal: the same with kestrel's causal 3D-CNN (the padded one trains about 7×
+# thesis-causal: the same with kestrel's causal 3D-CNN (the padded one trains about 5×
 #          slower here); the CNN and DNN runs are the thesis mode's own, shared.
 # kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
 #          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour

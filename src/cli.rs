@@ -291,7 +291,7 @@ where
 }
 
 /// How [`fly`] flies a run, beside what `run.json` keeps.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Flight {
     /// Trials run in parallel, one per thread (at least 1); results do not depend on it.
     pub jobs: usize,
@@ -299,6 +299,17 @@ pub struct Flight {
     pub dump_frames: Option<PathBuf>,
     /// Fly learned policies whose training camera differs, with a warning.
     pub allow_camera_mismatch: bool,
+}
+
+impl Default for Flight {
+    /// `trials`' defaults: a job per core, no frame dump, no camera mismatch.
+    fn default() -> Self {
+        Self {
+            jobs: default_jobs(),
+            dump_frames: None,
+            allow_camera_mismatch: false,
+        }
+    }
 }
 
 /// Flies the run `settings` into `out` (keeping the trials already there, as `--resume`

@@ -397,11 +397,7 @@ fn trials_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
             settings.validation.iter().cloned().collect(),
         )
     };
-    let flight = Flight {
-        jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
-        ..Flight::default()
-    };
-    crate::cli::fly(&dir, &run, &flight, &with_learned_policies)
+    crate::cli::fly(&dir, &run, &Flight::default(), &with_learned_policies)
 }
 
 /// `rounds.csv`, `rounds.png` and `chosen.json` from every round with a finished report.

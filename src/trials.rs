@@ -295,12 +295,14 @@ impl Suite {
             .seed
     }
 
+    /// The generator seed (and start seed) of layout i.
+    pub fn seed(&self, i: u32) -> u64 {
+        self.first_seed().wrapping_add(i as u64)
+    }
+
     /// Layout i of the suite, drawn.
     pub fn layout(&self, i: u32) -> Arc<Scene> {
-        Arc::new(
-            self.scene
-                .with_generator_seed(self.first_seed().wrapping_add(i as u64)),
-        )
+        Arc::new(self.scene.with_generator_seed(self.seed(i)))
     }
 
     /// Every policy on every layout, one trial each, policies in the outer loop as
@@ -309,14 +311,13 @@ impl Suite {
         let layouts: Vec<Arc<Scene>> = (0..self.layouts).map(|i| self.layout(i)).collect();
         let mut specs = Vec::new();
         for policy in policies {
-            for (i, scene) in layouts.iter().enumerate() {
-                let seed = self.first_seed().wrapping_add(i as u64);
+            for (i, scene) in (0..).zip(&layouts) {
                 specs.push(TrialSpec {
                     scene: scene.clone(),
-                    trial: i as u32,
-                    seed,
+                    trial: i,
+                    seed: self.seed(i),
                     policy: policy.clone(),
-                    layout_seed: Some(seed),
+                    layout_seed: Some(self.seed(i)),
                 });
             }
         }

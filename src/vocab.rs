@@ -155,7 +155,7 @@ impl Outcome {
         }
     }
 
-    /// Every outcome, in the order of the report's columns.
+    /// Every outcome.
     pub const ALL: [Outcome; 4] = [
         Outcome::Success,
         Outcome::Collision,

@@ -187,6 +187,15 @@ impl Recordings {
         self.camera_height / self.downsample
     }
 
+    /// Every (episode, labelled frame) of the episodes `take` accepts, in order: the items a
+    /// [`ClipDataset`] holds.
+    fn items(&self, take: impl Fn(usize) -> bool) -> Vec<(u32, u32)> {
+        (0..self.episodes.len())
+            .filter(|&e| take(e))
+            .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
+            .collect()
+    }
+
     /// Splits single clips at random into training and the rest, as the thesis did:
     /// neighbouring frames of one flight land on both sides. Seeded.
     pub fn split_frames(
@@ -196,9 +205,7 @@ impl Recordings {
         seed: u64,
     ) -> (ClipDataset, ClipDataset) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut items: Vec<(u32, u32)> = (0..self.episodes.len())
-            .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
-            .collect();
+        let mut items = self.items(|_| true);
         items.shuffle(&mut rng);
         let cut = ((items.len() as f64) * train_fraction).round() as usize;
         let test = items.split_off(cut.min(items.len()));
@@ -264,16 +271,10 @@ impl Recordings {
         if n >= 3 && lacks(&roles, Role::Validation) {
             roles[free[n - 2]] = Role::Validation;
         }
-        let items = |role: Role| -> Vec<(u32, u32)> {
-            (0..self.episodes.len())
-                .filter(|&e| roles[e] == role)
-                .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
-                .collect()
-        };
         let (train, validation, test) = (
-            items(Role::Train),
-            items(Role::Validation),
-            items(Role::Test),
+            self.items(|e| roles[e] == Role::Train),
+            self.items(|e| roles[e] == Role::Validation),
+            self.items(|e| roles[e] == Role::Test),
         );
         let shared = Arc::new(self);
         let make = |items| ClipDataset {

@@ -3,8 +3,8 @@
 //!
 //! A run folder holds:
 //! - `train.json` (the [`TrainConfig`]) and `config.json` (the [`ModelConfig`]),
-//! - `split.json` (each episode's side, train, validation or test, and what the run and its
-//!   warm-start ancestors trained on: [`SplitFile`]),
+//! - `split.json` (each episode's side, train, validation or test, and the sides its
+//!   warm-start ancestors gave episodes it does not read: [`SplitFile`]),
 //! - `loss.csv` (one row per iteration) and `loss.png`,
 //! - `checkpoint/` (weights and optimizer state every `checkpoint_every` iterations),
 //! - `validation.csv` (balanced accuracy on held-out validation episodes at every
@@ -324,10 +324,10 @@ pub struct Trainer {
     pub validation: ClipDataset,
     /// Test clips: held-out episodes never used for a choice.
     pub test: ClipDataset,
-    /// Each episode's side, and what this run and its warm-start ancestors trained on: the
-    /// run folder's `split.json`.
+    /// Each episode's side, and its warm-start ancestors' sides: the run folder's
+    /// `split.json`.
     pub split: SplitFile,
-    /// Lines about skipped episodes (and an ancestor whose training episodes are unknown).
+    /// Lines about skipped episodes (and a warm start whose split is unknown).
     pub skipped: Vec<String>,
     device: Device,
 }

@@ -59,6 +59,7 @@ pub fn decide_heading(
     };
     const NO_FRAMES: &FrameHistory = &FrameHistory::new();
     let seed = seed.map_or(0, |s| s.0);
+    let tick = clock.step / clock.steps_per_decision as u64;
     for (entity, drone, transform, mut pilot, mut command) in &mut drones {
         let frames = cameras
             .iter()
@@ -69,7 +70,6 @@ pub fn decide_heading(
             z: transform.translation.z,
             heading: heading(transform),
         };
-        let tick = clock.step / clock.steps_per_decision as u64;
         let observation = Observation {
             time_s: clock.time_s(),
             pose,
