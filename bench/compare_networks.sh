@@ -12,7 +12,7 @@
 #          slower here); the CNN and DNN runs are the thesis mode's own, shared.
 # kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
 #          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour
-#          cloning on that session and DAgger rounds 1-4 of 15 minutes, the round kept the
+#          cloning on that session and DAgger rounds 1-2 of 15 minutes, the round kept the
 #          one `dagger` chooses on the validation suite (chosen.json), mirror view.
 #
 # SEEDS (default "1 2 3") are the training seeds (kestrel: also DAgger's layout seeds,
@@ -66,7 +66,7 @@ for seed in $seeds; do
             if [ -f "$run/dagger.json" ]; then
                 "$bin/dagger" --resume --out "$run"
             else
-                "$bin/dagger" --model "$model" --rounds 4 --minutes 15 --round-iterations 500 \
+                "$bin/dagger" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
                     --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc" --out "$run"
             fi
             chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$run/chosen.json")"

@@ -451,6 +451,61 @@ pub struct Dataset {
 }
 
 impl Dataset {
+    /// What `record --stats` prints about the session in `dir`: its scene, pilot and
+    /// camera, its episodes and frames, the class balance, the label runs and the
+    /// unreadable episodes.
+    pub fn stats(&self, dir: &Path) -> String {
+        use std::fmt::Write as _;
+        let complete = self.episodes.iter().filter(|e| e.is_complete()).count();
+        let frames: usize = self.episodes.iter().map(|e| e.labels.len()).sum();
+        let m = &self.manifest;
+        let mut text = format!(
+            "{}: scene {} ({}), pilot {}, renderer {}, {}×{} at {} fps\n",
+            dir.display(),
+            m.scene_name,
+            m.scene_file.display(),
+            m.pilot,
+            m.renderer.as_str(),
+            m.width,
+            m.height,
+            m.fps
+        );
+        let _ = writeln!(
+            text,
+            "episodes: {} readable ({complete} complete), {} unreadable; frames: {frames} ({:.1} min); dropped: {}",
+            self.episodes.len(),
+            self.problems.len(),
+            frames as f64 / m.fps as f64 / 60.0,
+            m.frames_expected.saturating_sub(m.frames_written)
+        );
+        text += "class balance:\n";
+        for (command, n) in Command::ALL.iter().zip(self.class_counts()) {
+            let _ = writeln!(
+                text,
+                "  {:<9} {n:>8}  {:>5.1}%",
+                command_name(*command),
+                100.0 * n as f64 / frames.max(1) as f64
+            );
+        }
+        text += "label runs (consecutive frames with one label):\n";
+        for (command, lengths) in Command::ALL.iter().zip(&label_runs(&self.episodes)) {
+            let n = lengths.len().max(1) as f64;
+            let mean = lengths.iter().sum::<usize>() as f64 / n;
+            let single = lengths.iter().filter(|&&l| l == 1).count() as f64 / n;
+            let _ = writeln!(
+                text,
+                "  {:<9} {:>6} runs, mean {mean:>5.2} frames, {:>5.1}% one frame long",
+                command_name(*command),
+                lengths.len(),
+                100.0 * single
+            );
+        }
+        for problem in &self.problems {
+            let _ = writeln!(text, "unreadable: {problem}");
+        }
+        text
+    }
+
     /// Reads a session folder. A missing or corrupt manifest is an error; a bad episode is
     /// listed in `problems` and the rest stay readable. An episode cut short by a crash is
     /// read up to its last whole frame that has a label, and is not complete.

@@ -104,6 +104,20 @@ impl Confusion {
         self.counts[truth].map(|c| c as f64 / n)
     }
 
+    /// The scores in one phrase: accuracy beside always-straight's, balanced accuracy and each
+    /// class's recall, in percent.
+    pub fn scores(&self) -> String {
+        format!(
+            "accuracy {:.1}% (always-straight {:.1}%), balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%)",
+            100.0 * self.accuracy(),
+            100.0 * self.straight_baseline(),
+            100.0 * self.balanced_accuracy(),
+            100.0 * self.recall(0),
+            100.0 * self.recall(1),
+            100.0 * self.recall(2),
+        )
+    }
+
     /// `true\predicted,left,straight,right` then one row per true class, counts.
     pub fn to_csv(&self) -> String {
         let mut s = String::from("true\\predicted,left,straight,right\n");

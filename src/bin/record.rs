@@ -8,14 +8,13 @@ use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use kestrel::dataset::{Dataset, command_name, label_runs};
+use kestrel::dataset::Dataset;
 use kestrel::policy::mixing::Perturbations;
 use kestrel::record::{RecordPlan, record_session};
 use kestrel::scene::Scene;
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
 use kestrel::trials::Shard;
-use kestrel::vocab::Command;
 
 /// Record demonstrations headless, or report on a dataset.
 #[derive(Parser, Debug)]
@@ -112,51 +111,6 @@ fn main() -> anyhow::Result<()> {
 
 fn stats(dir: &Path) -> anyhow::Result<()> {
     let data = Dataset::open(dir).with_context(|| format!("reading dataset {}", dir.display()))?;
-    let complete = data.episodes.iter().filter(|e| e.is_complete()).count();
-    let frames: usize = data.episodes.iter().map(|e| e.labels.len()).sum();
-    let m = &data.manifest;
-    println!(
-        "{}: scene {} ({}), pilot {}, renderer {}, {}×{} at {} fps",
-        dir.display(),
-        m.scene_name,
-        m.scene_file.display(),
-        m.pilot,
-        m.renderer.as_str(),
-        m.width,
-        m.height,
-        m.fps
-    );
-    println!(
-        "episodes: {} readable ({complete} complete), {} unreadable; frames: {frames} ({:.1} min); dropped: {}",
-        data.episodes.len(),
-        data.problems.len(),
-        frames as f64 / m.fps as f64 / 60.0,
-        m.frames_expected.saturating_sub(m.frames_written)
-    );
-    let counts = data.class_counts();
-    println!("class balance:");
-    for (command, n) in Command::ALL.iter().zip(counts) {
-        println!(
-            "  {:<9} {n:>8}  {:>5.1}%",
-            command_name(*command),
-            100.0 * n as f64 / frames.max(1) as f64
-        );
-    }
-    let runs = label_runs(&data.episodes);
-    println!("label runs (consecutive frames with one label):");
-    for (command, lengths) in Command::ALL.iter().zip(&runs) {
-        let n = lengths.len().max(1) as f64;
-        let mean = lengths.iter().sum::<usize>() as f64 / n;
-        let single = lengths.iter().filter(|&&l| l == 1).count() as f64 / n;
-        println!(
-            "  {:<9} {:>6} runs, mean {mean:>5.2} frames, {:>5.1}% one frame long",
-            command_name(*command),
-            lengths.len(),
-            100.0 * single
-        );
-    }
-    for problem in &data.problems {
-        println!("unreadable: {problem}");
-    }
+    print!("{}", data.stats(dir));
     Ok(())
 }

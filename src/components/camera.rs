@@ -43,4 +43,4 @@ impl Default for CameraConfig {
 
 /// The scene as cameras see it in this episode (randomization applied).
 #[derive(Resource, Debug, Clone, Deref)]
-pub struct View(pub RenderWorld);
+pub struct CameraWorld(pub RenderWorld);

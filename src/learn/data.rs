@@ -380,7 +380,7 @@ pub struct Clip {
     /// Class index in [`Command::ALL`](crate::vocab::Command::ALL) order.
     pub label: usize,
     /// The drone's compass at the labelled frame.
-    pub heading: Compass,
+    pub compass: Compass,
     /// Index of the episode in [`Recordings::episodes`].
     pub episode: usize,
     /// Frame index of the labelled (newest) frame in its episode.
@@ -425,7 +425,7 @@ impl ClipDataset {
         Clip {
             frames,
             label: episode.labels[end as usize] as usize,
-            heading: episode.compass(end as usize),
+            compass: episode.compass(end as usize),
             episode: e as usize,
             end: end as usize,
         }
@@ -442,7 +442,7 @@ pub struct Window {
     /// that would end before the episode's first frame (it is not trained on).
     pub labels: Vec<Option<usize>>,
     /// The compass at the end of each of those clips (the first frame's before it).
-    pub headings: Vec<Compass>,
+    pub compasses: Vec<Compass>,
 }
 
 impl Window {
@@ -451,7 +451,7 @@ impl Window {
         Window {
             frames: mirror_frames(&self.frames, width),
             labels: self.labels.iter().map(|l| l.map(mirror_label)).collect(),
-            headings: self.headings.iter().map(|h| h.mirrored()).collect(),
+            compasses: self.compasses.iter().map(|h| h.mirrored()).collect(),
         }
     }
 }
@@ -475,13 +475,13 @@ impl ClipDataset {
                 (f >= 0).then(|| episode.labels[f as usize] as usize)
             })
             .collect();
-        let headings = (0..steps as isize)
+        let compasses = (0..steps as isize)
             .map(|s| episode.compass((first + s).max(0) as usize))
             .collect();
         Window {
             frames,
             labels,
-            headings,
+            compasses,
         }
     }
 
@@ -548,7 +548,7 @@ impl Clip {
         Clip {
             frames: mirror_frames(&self.frames, width),
             label: mirror_label(self.label),
-            heading: self.heading.mirrored(),
+            compass: self.compass.mirrored(),
             episode: self.episode,
             end: self.end,
         }
@@ -573,7 +573,7 @@ pub struct ClipBatch {
     /// `[batch]` class indices.
     pub targets: Tensor<1, Int>,
     /// `[batch, heading features]`: [`heading_features`] of each clip's compass.
-    pub headings: Tensor<2>,
+    pub compass_features: Tensor<2>,
 }
 
 /// Stacks clips into a [`ClipBatch`].
@@ -585,8 +585,8 @@ pub struct ClipBatcher {
     pub width: usize,
     /// Network input height, pixels.
     pub height: usize,
-    /// Whether the heading features include the yaw rate ([`ModelConfig::yaw_rate`]).
-    pub yaw_rate: bool,
+    /// Whether the heading features include the yaw rate ([`ModelConfig::reads_yaw_rate`]).
+    pub reads_yaw_rate: bool,
 }
 
 impl ClipBatcher {
@@ -596,7 +596,7 @@ impl ClipBatcher {
             frames_used: config.frames_used(),
             width: config.width(),
             height: config.height(),
-            yaw_rate: config.yaw_rate,
+            reads_yaw_rate: config.reads_yaw_rate,
         }
     }
 
@@ -613,12 +613,12 @@ impl ClipBatcher {
 
     /// Compass readings as the network's heading input: `[n, features]`, where features
     /// is [`heading_feature_count`].
-    pub fn headings(&self, headings: &[Compass], device: &Device) -> Tensor<2> {
-        let features: Vec<f32> = headings
+    pub fn compass_features(&self, compasses: &[Compass], device: &Device) -> Tensor<2> {
+        let features: Vec<f32> = compasses
             .iter()
-            .flat_map(|&h| heading_features(h, self.yaw_rate))
+            .flat_map(|&h| heading_features(h, self.reads_yaw_rate))
             .collect();
-        let shape = [headings.len(), heading_feature_count(self.yaw_rate)];
+        let shape = [compasses.len(), heading_feature_count(self.reads_yaw_rate)];
         Tensor::from_data(TensorData::new(features, shape), device)
     }
 }
@@ -630,11 +630,11 @@ impl Batcher<Clip, ClipBatch> for ClipBatcher {
             .flat_map(|c| c.frames.iter().copied())
             .collect();
         let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
-        let headings: Vec<Compass> = items.iter().map(|c| c.heading).collect();
+        let compasses: Vec<Compass> = items.iter().map(|c| c.compass).collect();
         ClipBatch {
             frames: self.frames(&pixels, device),
             targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),
-            headings: self.headings(&headings, device),
+            compass_features: self.compass_features(&compasses, device),
         }
     }
 }

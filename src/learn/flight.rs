@@ -14,7 +14,8 @@ use burn::prelude::*;
 use super::data::{
     ClipBatcher, DataError, Recordings, clip_frames, mirror_frames, mirror_label, shrink,
 };
-use super::eval::evaluate;
+pub use super::eval::View;
+use super::eval::{evaluate, mean_logits, softmax};
 use super::kernels::{Kernels, kernels};
 use super::model::{Compass, ModelConfig, ModelKind, Net, Stream, yaw_rate};
 use crate::policy::{CameraSpec, Observation, Policy};
@@ -70,31 +71,6 @@ impl Act {
             other => Err(format!(
                 "unknown act `{other}`: use argmax, sample or accumulate"
             )),
-        }
-    }
-}
-
-/// What a learned policy asks its networks about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum View {
-    /// The frames and the heading as they are.
-    #[default]
-    Plain,
-    /// Also their mirror image (every frame flipped left to right, the heading and the yaw
-    /// rate negated), whose answer, left and right swapped back, is averaged in. The scenes
-    /// and the camera are mirror-symmetric and training mirrors half its clips, so the
-    /// mirrored question is one the network was trained on; the two answers differ where
-    /// the network is lopsided.
-    Mirror,
-}
-
-impl View {
-    /// Parses `plain` or `mirror`.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        match text {
-            "plain" => Ok(View::Plain),
-            "mirror" => Ok(View::Mirror),
-            other => Err(format!("unknown view `{other}`: use plain or mirror")),
         }
     }
 }
@@ -321,9 +297,8 @@ impl LearnedPolicy {
             .filter(|m| !m.mirrored)
             .map(|m| &m.net)
             .collect();
-        let mirror = self.view() == View::Mirror;
         let batcher = ClipBatcher::new(c);
-        let confusion = evaluate(&nets, mirror, &all, batcher, max_clips, &self.device);
+        let confusion = evaluate(&nets, self.view(), &all, batcher, max_clips, &self.device);
         Ok((confusion, episodes))
     }
 
@@ -349,7 +324,7 @@ impl LearnedPolicy {
             .members
             .iter()
             .map(|m| self.member_logits(m, self.frame_trunk(m, frames), heading));
-        combine(each)
+        mean_logits(each)
     }
 
     /// The network input of one camera frame, seen in a mirror when `mirrored`.
@@ -393,7 +368,7 @@ impl LearnedPolicy {
             })
             .collect();
         self.members = members;
-        combine(each)
+        mean_logits(each)
     }
 
     /// A member's logits from the trunk output of its frames and the compass, in the
@@ -407,13 +382,14 @@ impl LearnedPolicy {
         std::array::from_fn(|k| mirrored[mirror_label(k)])
     }
 
-    /// The logits of a trunk output and the compass, computed as [`Net::decide`] does; a
+    /// The logits of a trunk output and the compass, computed as [`Net::logits`] does; a
     /// network with neither a heading input nor a hidden layer has them already.
     fn head(&self, net: &Net, trunk: Vec<f32>, heading: Compass) -> [f32; 3] {
-        let v = if !self.config.heading && self.config.hidden == 0 {
+        let v = if !self.config.reads_heading && self.config.hidden == 0 {
             trunk
         } else {
-            let features = ClipBatcher::new(&self.config).headings(&[heading], &self.device);
+            let features =
+                ClipBatcher::new(&self.config).compass_features(&[heading], &self.device);
             let width = trunk.len();
             let trunk = Tensor::<2>::from_data(TensorData::new(trunk, [1, width]), &self.device);
             net.head(trunk, features)
@@ -551,30 +527,6 @@ fn read_ensemble(
 /// Whether two configs build the same network and read the same input.
 fn same_input(a: &ModelConfig, b: &ModelConfig) -> bool {
     serde_json::to_value(a).ok() == serde_json::to_value(b).ok()
-}
-
-/// One network's logits as they are; several networks' as the logarithms of their mean
-/// probabilities.
-fn combine(each: impl IntoIterator<Item = [f32; 3]>) -> [f32; 3] {
-    let each: Vec<[f32; 3]> = each.into_iter().collect();
-    if let [one] = each[..] {
-        return one;
-    }
-    let mut mean = [0.0f32; 3];
-    for logits in &each {
-        for (m, p) in mean.iter_mut().zip(softmax(*logits)) {
-            *m += p / each.len() as f32;
-        }
-    }
-    mean.map(f32::ln)
-}
-
-/// The probabilities of three logits.
-fn softmax(logits: [f32; 3]) -> [f32; 3] {
-    let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let e = logits.map(|l| (l - top).exp());
-    let sum: f32 = e.iter().sum();
-    e.map(|v| v / sum)
 }
 
 fn pixels_of<'a>(history: &[&'a Frame]) -> Vec<&'a [u8]> {

@@ -4,6 +4,7 @@
 //! Nothing here imports Bevy: training needs recorded files, not the engine. Tensors run on
 //! burn's `flex` CPU backend unless a GPU backend feature is enabled (see the README).
 
+pub mod args;
 pub mod data;
 pub mod eval;
 pub mod flight;

@@ -97,30 +97,26 @@ pub struct ModelConfig {
     /// 160 × 120, 4 gives 40 × 30.
     #[config(default = 1)]
     pub downsample: usize,
-    /// 3D-CNN only: which time steps feed the fully connected layer. Configs written before
-    /// this field existed read as `latest`.
+    /// 3D-CNN only: which time steps feed the fully connected layer.
     #[config(default = "FcInput::Latest")]
     pub fc_input: FcInput,
-    /// 3D-CNN only: how it treats time. Configs written before this field existed read as
-    /// `same`.
+    /// 3D-CNN only: how it treats time.
     #[config(default = "Temporal::Same")]
     pub temporal: Temporal,
     /// Whether the decision also reads the drone's heading relative to the goal direction
-    /// (a compass or IMU reading, see [`heading_features`]). Configs written before this
-    /// field existed read as `false`.
+    /// (a compass or IMU reading, see [`heading_features`]).
     #[config(default = false)]
-    pub heading: bool,
+    pub reads_heading: bool,
     /// Units of a hidden fully connected layer (ReLU) between the convolutions' features
     /// and the logits, which the heading then feeds too; 0: the logits read the features
     /// directly, as in the thesis. The 3D-CNN and the CNN only (the DNN has its own hidden
-    /// layers). Configs written before this field existed read as 0.
+    /// layers).
     #[config(default = 0)]
     pub hidden: usize,
     /// Whether the decision also reads the drone's yaw rate beside its heading (a gyro
-    /// reading, see [`Compass::yaw_rate`]); needs `heading`. Configs written before this
-    /// field existed read as `false`.
+    /// reading, see [`Compass::yaw_rate`]); needs `reads_heading`.
     #[config(default = false)]
-    pub yaw_rate: bool,
+    pub reads_yaw_rate: bool,
 }
 
 impl ModelConfig {
@@ -156,14 +152,12 @@ impl ModelConfig {
         drawn(self.build(device))
     }
 
-    /// Reads a `config.json`, giving the fields that older files lack the values those files
-    /// were built with (`downsample: 1`, `fc_input: latest`, `temporal: same`, `heading: false`,
-    /// `hidden: 0`, `yaw_rate: false`).
+    /// Reads a `config.json`, older files as [`MODEL_CONFIG_HISTORY`] says.
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("not a model config: {e}"))?;
-        fill_model_defaults(&mut value);
+        upgrade_model_config(&mut value);
         let config: Self =
             serde_json::from_value(value).map_err(|e| format!("not a model config: {e}"))?;
         config.check()?;
@@ -212,9 +206,10 @@ impl ModelConfig {
         if self.hidden > 1024 {
             return Err(format!("hidden: at most 1024 units, not {}", self.hidden));
         }
-        if self.yaw_rate && !self.heading {
+        if self.reads_yaw_rate && !self.reads_heading {
             return Err(
-                "yaw_rate: the yaw rate is read beside the heading; it needs heading: true".into(),
+                "reads_yaw_rate: the yaw rate is read beside the heading; it needs reads_heading: true"
+                    .into(),
             );
         }
         Ok(())
@@ -230,8 +225,8 @@ impl ModelConfig {
         let (w, h) = (self.width(), self.height());
         let width = self.trunk_width();
         let heading = |width| {
-            self.heading.then(|| {
-                LinearConfig::new(heading_feature_count(self.yaw_rate), width).init(device)
+            self.reads_heading.then(|| {
+                LinearConfig::new(heading_feature_count(self.reads_yaw_rate), width).init(device)
             })
         };
         let out = || (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device));
@@ -307,20 +302,38 @@ impl ModelConfig {
     }
 }
 
-/// Adds the fields that model configs written before them lack, with the values those
-/// configs were built with.
-pub(crate) fn fill_model_defaults(config: &mut serde_json::Value) {
+/// How `config.json` files written by older kestrels read: each field they lack, with the
+/// value they were built with, or the name it had. The one place that knows a config's
+/// history; [`ModelConfig::read`] and `train --resume` read through it.
+///
+/// | field | older files | since |
+/// |---|---|---|
+/// | `downsample` | absent: 1 (160 × 120 input) | the `cpu` preset |
+/// | `fc_input` | absent: `latest` | the 3D-CNN's `--fc-input` |
+/// | `temporal` | absent: `same` (the thesis's padded network) | the causal 3D-CNN |
+/// | `reads_heading` | named `heading`; absent: `false` | the heading input |
+/// | `hidden` | absent: 0 | `--hidden` |
+/// | `reads_yaw_rate` | named `yaw_rate`; absent: `false` | `--yaw-rate` |
+pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 6] = [
+    ("downsample", None, "1"),
+    ("fc_input", None, "\"latest\""),
+    ("temporal", None, "\"same\""),
+    ("reads_heading", Some("heading"), "false"),
+    ("hidden", None, "0"),
+    ("reads_yaw_rate", Some("yaw_rate"), "false"),
+];
+
+/// Brings a model config written by an older kestrel up to today's fields, by
+/// [`MODEL_CONFIG_HISTORY`].
+pub(crate) fn upgrade_model_config(config: &mut serde_json::Value) {
     if let Some(fields) = config.as_object_mut() {
-        let defaults = [
-            ("downsample", serde_json::json!(1)),
-            ("fc_input", serde_json::json!("latest")),
-            ("temporal", serde_json::json!("same")),
-            ("heading", serde_json::json!(false)),
-            ("hidden", serde_json::json!(0)),
-            ("yaw_rate", serde_json::json!(false)),
-        ];
-        for (name, value) in defaults {
-            fields.entry(name).or_insert(value);
+        for (name, old_name, value) in MODEL_CONFIG_HISTORY {
+            if let Some(old) = old_name.and_then(|old| fields.remove(old)) {
+                fields.entry(name).or_insert(old);
+            }
+            fields
+                .entry(name)
+                .or_insert_with(|| serde_json::from_str(value).expect("the table holds JSON"));
         }
     }
 }
@@ -389,12 +402,12 @@ impl Net {
     /// heading_feature_count]` from [`heading_features`]; other networks ignore it),
     /// through the hidden layer's ReLU and output layer where it has one. What training,
     /// evaluation and flight all call.
-    pub fn decide(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
+    pub fn logits(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
         self.head(self.trunk(frames), features)
     }
 
     /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
-    /// heading's features (`[..., heading_feature_count]`), as [`Self::decide`]
+    /// heading's features (`[..., heading_feature_count]`), as [`Self::logits`]
     /// computes them.
     pub fn head<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let (heading, out) = match self {
@@ -541,12 +554,12 @@ impl CausalCnn3d {
         let x = kernels::pool(&self.pool, x, 1);
         let x = kernels::conv_relu(&self.conv3, x);
         let x = kernels::conv_relu(&self.conv4, x);
-        self.decide(kernels::pool(&self.pool, x, 0))
+        self.fc_pairs(kernels::pool(&self.pool, x, 0))
     }
 
     /// The fully connected layer on each pair of neighbouring time steps of the last
     /// feature map: `[batch, channels, steps, h, w]` → `[batch, steps − 1, 3 or hidden]`.
-    fn decide(&self, x: Tensor<5>) -> Tensor<3> {
+    fn fc_pairs(&self, x: Tensor<5>) -> Tensor<3> {
         let [b, c, t, h, w] = x.dims();
         let steps: Tensor<3> = x.permute([0, 2, 1, 3, 4]).reshape([b, t, c * h * w]);
         let pairs = Tensor::cat(
@@ -574,7 +587,7 @@ impl CausalCnn3d {
         let x = kernels::pool(&self.pool, kernels::conv_relu(&self.conv4, x), 0);
         let x = Stream::push(&mut stream.conv4, x, 2)?;
         Some(
-            self.decide(x)
+            self.fc_pairs(x)
                 .into_data()
                 .try_to_vec()
                 .expect("trunk outputs are f32"),

@@ -27,7 +27,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{Clip, ClipBatcher, ClipDataset, DataError, Recordings, Role, SplitMode, Window};
-use super::eval::evaluate;
+use super::eval::{View, evaluate};
 use super::model::{Compass, ModelConfig, Net};
 use crate::vocab::Confusion;
 
@@ -153,7 +153,7 @@ impl TrainConfig {
         if let Some(fields) = value.as_object_mut() {
             fields.entry("sequence").or_insert(serde_json::json!(0));
             if let Some(model) = fields.get_mut("model") {
-                super::model::fill_model_defaults(model);
+                super::model::upgrade_model_config(model);
             }
         }
         serde_json::from_value(value).map_err(|e| format!("not a training config: {e}"))
@@ -228,6 +228,37 @@ pub struct Evaluation {
     pub train_classes: [usize; 3],
     /// Training throughput, clips per wall second (forward + backward + update).
     pub samples_per_s: f64,
+}
+
+impl Evaluation {
+    /// The figures as `train` prints them: accuracies, the checkpoint kept, the speed, and
+    /// both confusion matrices.
+    pub fn summary(&self) -> String {
+        let mut text = format!(
+            "{}: training accuracy {:.1}%, test accuracy {:.1}% (always-straight {:.1}%), test balanced accuracy {:.1}% (recall left {:.1}%, straight {:.1}%, right {:.1}%); kept iteration {} (validation balanced {:.1}%); {:.1} clips/s while training\n",
+            self.model,
+            100.0 * self.train_accuracy,
+            100.0 * self.test_accuracy,
+            100.0 * self.test_straight_baseline,
+            100.0 * self.test_balanced_accuracy,
+            100.0 * self.test_recall[0],
+            100.0 * self.test_recall[1],
+            100.0 * self.test_recall[2],
+            self.best_iteration,
+            100.0 * self.validation_balanced_accuracy,
+            self.samples_per_s
+        );
+        for (side, confusion) in [
+            ("Training", &self.train_confusion),
+            ("Test", &self.test_confusion),
+        ] {
+            text += &format!(
+                "\n{side} confusion matrix (rows: true class):\n{}",
+                confusion.to_markdown()
+            );
+        }
+        text
+    }
 }
 
 /// The file in a run folder that records its split: [`SplitFile`] as JSON.
@@ -439,6 +470,48 @@ impl Trainer {
         })
     }
 
+    /// What the run will do, as `train` prints it before training: the network and its
+    /// input, the split, and the training classes.
+    pub fn describe(&self) -> String {
+        let c = &self.config;
+        let counts = self.train.class_counts();
+        let total = counts.iter().sum::<usize>().max(1) as f64;
+        let classes = crate::vocab::CLASSES
+            .iter()
+            .zip(counts)
+            .map(|(n, k)| format!("{n} {:.1}%", 100.0 * k as f64 / total))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let drawn = match (c.sampling, c.class_weights) {
+            _ if c.sequence > 0 => {
+                " (windows of consecutive clips, loss weighted by inverse frequency)"
+            }
+            (Sampling::Balanced, _) => " (batches drawn class-balanced)",
+            (Sampling::Uniform, true) => " (loss weighted by inverse frequency)",
+            (Sampling::Uniform, false) => "",
+        };
+        format!(
+            "{} on {:?}: {}×{} input, {} frame(s) per clip, {} iterations of {}, lr {}\n\
+             split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
+             training class balance: {classes}{drawn}",
+            c.model.kind.as_str(),
+            self.device,
+            c.model.width(),
+            c.model.height(),
+            c.model.frames_used(),
+            c.iterations,
+            c.batch_size,
+            c.learning_rate,
+            c.split,
+            self.train.len(),
+            self.train.episodes().len(),
+            self.validation.len(),
+            self.validation.episodes().len(),
+            self.test.len(),
+            self.test.episodes().len()
+        )
+    }
+
     /// Trains to the last iteration (from the last checkpoint, if any), calling `progress`
     /// after every iteration, then evaluates and writes the results.
     pub fn run(&self, progress: impl FnMut(&LossRow)) -> Result<Evaluation, TrainError> {
@@ -448,6 +521,25 @@ impl Trainer {
     /// [`Self::run`], also returning the network kept (the best checkpoint) as it is in
     /// memory, the one `model.bpk` holds.
     pub fn train(&self, mut progress: impl FnMut(&LossRow)) -> Result<Trained, TrainError> {
+        let config = &self.config;
+        let (mut session, mut model) = self.start()?;
+        let began = std::time::Instant::now();
+        for iteration in session.first_iteration()..=config.iterations {
+            let row;
+            (model, row) = session.step(model, iteration)?;
+            progress(&row);
+            if iteration % config.checkpoint_every == 0 || iteration == config.iterations {
+                session.checkpoint(&model, iteration)?;
+            }
+        }
+        let samples_per_s = session.samples as f64 / began.elapsed().as_secs_f64();
+        self.finish(session, model, samples_per_s)
+    }
+
+    /// The network to train (seeded, warm-started, or at the last checkpoint, on the
+    /// autodiff device) and the session around it: its optimizer and the logs opened where
+    /// that checkpoint left them.
+    fn start(&self) -> Result<(Session<'_>, Net), TrainError> {
         let config = &self.config;
         let device = self.device.clone().autodiff();
         let mut model = config.model.init_seeded(config.seed, &device);
@@ -459,115 +551,60 @@ impl Trainer {
             })?;
         }
         let mut optim = AdamConfig::new().init();
-        let mut state = read_checkpoint(&self.dir)?;
-        let start = match state {
-            Some(CheckpointState { iteration, .. }) => {
-                let ck = self.dir.join("checkpoint");
-                let path = ck.join(format!("model-{iteration:06}.bpk"));
-                model = model
-                    .try_load_file(&path)
-                    .map_err(|e| file_error(&path)(e.to_string()))?;
-                let path = ck.join(format!("optim-{iteration:06}.bpk"));
-                optim = optim
-                    .load(&path)
-                    .map_err(|e| file_error(&path)(e.to_string()))?;
-                iteration
-            }
-            None => 0,
-        };
-        let loss_path = self.dir.join("loss.csv");
-        let mut log = open_loss_log(&loss_path, start)?;
-        let validation_path = self.dir.join("validation.csv");
-        let mut validation_log = open_validation_log(&validation_path, start)?;
-        let batcher = ClipBatcher::new(&config.model);
-        let counts = self.train.class_counts();
-        let by_class = self.train.class_indices();
-        let weights = config.class_weights.then(|| class_weights(counts));
-        let loss_fn = CrossEntropyLossConfig::new()
-            .with_weights(weights)
-            .init(&device);
-        let began = std::time::Instant::now();
-        let sequence_weights = class_weights(counts);
-        let mut samples = 0;
-        // The best checkpoint's weights while they are in memory (not after a resume).
-        let mut best_model = None;
-        for iteration in start + 1..=config.iterations {
-            let (loss, correct, count) = if config.sequence > 0 {
-                let windows = draw_windows(config, iteration, &self.train, batcher.width);
-                sequence_loss(&model, &windows, batcher, &sequence_weights, &device)
-            } else {
-                let clips = draw_batch(config, iteration, &self.train, &by_class, batcher.width);
-                let batch = batcher.batch(clips, &device);
-                let logits = model.decide(batch.frames, batch.headings);
-                let correct = logits
-                    .clone()
-                    .argmax(1)
-                    .squeeze_dim::<1>(1)
-                    .equal(batch.targets.clone())
-                    .int()
-                    .sum()
-                    .into_scalar::<i64>();
-                let loss = loss_fn.forward(logits, batch.targets);
-                (loss, correct as usize, config.batch_size)
-            };
-            samples += count;
-            let row = LossRow {
-                iteration,
-                loss: loss.clone().into_scalar::<f32>(),
-                accuracy: correct as f32 / count.max(1) as f32,
-            };
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(config.learning_rate, model, grads);
-            writeln!(log, "{},{},{}", row.iteration, row.loss, row.accuracy)
-                .and_then(|_| log.flush())
-                .map_err(|e| file_error(&loss_path)(e.to_string()))?;
-            progress(&row);
-            if iteration % config.checkpoint_every == 0 || iteration == config.iterations {
-                let score = if self.validation.is_empty() {
-                    0.0
-                } else {
-                    let net = model.valid();
-                    let confusion = evaluate(
-                        &[&net],
-                        false,
-                        &self.validation,
-                        batcher,
-                        config.validation_clips,
-                        &self.device,
-                    );
-                    confusion.balanced_accuracy()
-                };
-                writeln!(validation_log, "{iteration},{score}")
-                    .and_then(|_| validation_log.flush())
-                    .map_err(|e| file_error(&validation_path)(e.to_string()))?;
-                let best = match state {
-                    Some(s) if s.best_score >= score => (s.best_iteration, s.best_score),
-                    _ => (iteration, score),
-                };
-                let next = CheckpointState {
-                    iteration,
-                    best_iteration: best.0,
-                    best_score: best.1,
-                };
-                write_checkpoint(&self.dir, &next, &model, &optim)?;
-                if best.0 == iteration {
-                    best_model = Some(model.clone());
-                }
-                state = Some(next);
-            }
+        let state = read_checkpoint(&self.dir)?;
+        if let Some(CheckpointState { iteration, .. }) = state {
+            let ck = self.dir.join("checkpoint");
+            let path = ck.join(format!("model-{iteration:06}.bpk"));
+            model = model
+                .try_load_file(&path)
+                .map_err(|e| file_error(&path)(e.to_string()))?;
+            let path = ck.join(format!("optim-{iteration:06}.bpk"));
+            optim = optim
+                .load(&path)
+                .map_err(|e| file_error(&path)(e.to_string()))?;
         }
-        let samples_per_s = samples as f64 / began.elapsed().as_secs_f64();
+        let start = state.map_or(0, |s| s.iteration);
+        let counts = self.train.class_counts();
+        let weights = config.class_weights.then(|| class_weights(counts));
+        let session = Session {
+            trainer: self,
+            optim,
+            state,
+            best_model: None,
+            loss_log: open_loss_log(&self.dir.join("loss.csv"), start)?,
+            validation_log: open_validation_log(&self.dir.join("validation.csv"), start)?,
+            sampler: Sampler::new(config, &self.train),
+            batcher: ClipBatcher::new(&config.model),
+            loss_fn: CrossEntropyLossConfig::new()
+                .with_weights(weights)
+                .init(&device),
+            sequence_weights: class_weights(counts),
+            samples: 0,
+            device,
+        };
+        Ok((session, model))
+    }
 
-        let state = state.expect("the last iteration writes a checkpoint");
-        let model = match best_model {
+    /// Keeps the best checkpoint as `model.bpk`, evaluates it on the training and test
+    /// clips and writes the results.
+    fn finish(
+        &self,
+        session: Session<'_>,
+        last: Net,
+        samples_per_s: f64,
+    ) -> Result<Trained, TrainError> {
+        let config = &self.config;
+        let state = session
+            .state
+            .expect("the last iteration writes a checkpoint");
+        let model = match session.best_model {
             Some(best) => best,
             None => {
                 let best = self
                     .dir
                     .join("checkpoint")
                     .join(format!("best-{:06}.bpk", state.best_iteration));
-                model
-                    .try_load_file(&best)
+                last.try_load_file(&best)
                     .map_err(|e| file_error(&best)(e.to_string()))?
             }
         };
@@ -577,22 +614,19 @@ impl Trainer {
             .save_file(&path)
             .map_err(|e| file_error(&path)(e.to_string()))?;
         let net = model.valid();
-        let train_confusion = evaluate(
-            &[&net],
-            false,
-            &self.train,
-            batcher,
-            config.eval_clips,
-            &self.device,
-        );
-        let test_confusion = evaluate(
-            &[&net],
-            false,
-            &self.test,
-            batcher,
-            config.eval_clips,
-            &self.device,
-        );
+        let confusion = |data| {
+            let batcher = session.batcher;
+            evaluate(
+                &[&net],
+                View::Plain,
+                data,
+                batcher,
+                config.eval_clips,
+                &self.device,
+            )
+        };
+        let train_confusion = confusion(&self.train);
+        let test_confusion = confusion(&self.test);
         let eval = Evaluation {
             model: config.model.kind.as_str().to_owned(),
             train_accuracy: train_confusion.accuracy(),
@@ -606,7 +640,7 @@ impl Trainer {
             test_confusion,
             episodes: [self.train.episodes().len(), self.test.episodes().len()],
             clips: [self.train.len(), self.test.len()],
-            train_classes: counts,
+            train_classes: self.train.class_counts(),
             samples_per_s,
         };
         self.write_results(&eval)?;
@@ -648,59 +682,205 @@ impl Trainer {
     }
 }
 
-/// The clips of iteration `iteration`, drawn as `config.sampling` says and mirrored half
-/// the time when `config.mirror`: a pure function of the seed and the iteration, so a
-/// resumed run sees exactly the batches an uninterrupted one would.
-fn draw_batch(
-    config: &TrainConfig,
-    iteration: usize,
-    data: &ClipDataset,
-    by_class: &[Vec<usize>; 3],
-    width: usize,
-) -> Vec<Clip> {
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    rng.set_stream(iteration as u64);
-    let present: Vec<&Vec<usize>> = by_class.iter().filter(|c| !c.is_empty()).collect();
-    (0..config.batch_size)
-        .map(|_| {
-            let index = match config.sampling {
-                Sampling::Uniform => rng.random_range(0..data.len()),
-                Sampling::Balanced => {
-                    let class = present[rng.random_range(0..present.len())];
-                    class[rng.random_range(0..class.len())]
-                }
-            };
-            let clip = data.clip(index);
-            if config.mirror && rng.random::<bool>() {
-                clip.mirrored(width)
-            } else {
-                clip
-            }
-        })
-        .collect()
+/// A training run between iterations: the optimizer, the last and the best checkpoint,
+/// and the open logs (the network itself passes through [`Session::step`]).
+struct Session<'a> {
+    trainer: &'a Trainer,
+    optim: burn::optim::ModuleOptimizer,
+    /// The last checkpoint written, if any.
+    state: Option<CheckpointState>,
+    /// The best checkpoint's weights while they are in memory (not after a resume).
+    best_model: Option<Net>,
+    loss_log: File,
+    validation_log: File,
+    sampler: Sampler<'a>,
+    batcher: ClipBatcher,
+    loss_fn: burn::nn::loss::CrossEntropyLoss,
+    /// Sequence training's class weights.
+    sequence_weights: Vec<f32>,
+    /// Clips trained on in this process.
+    samples: usize,
+    device: Device,
 }
 
-/// The windows of iteration `iteration` in sequence training: ends drawn uniformly, each
-/// mirrored with probability 1/2 when `config.mirror`; a pure function of the seed and the
-/// iteration, like [`draw_batch`].
-fn draw_windows(
-    config: &TrainConfig,
-    iteration: usize,
-    data: &ClipDataset,
-    width: usize,
-) -> Vec<Window> {
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    rng.set_stream(iteration as u64);
-    (0..config.batch_size.div_ceil(config.sequence))
-        .map(|_| {
-            let window = data.window(rng.random_range(0..data.len()), config.sequence);
-            if config.mirror && rng.random::<bool>() {
-                window.mirrored(width)
-            } else {
-                window
+impl Session<'_> {
+    /// The iteration after the last checkpoint.
+    fn first_iteration(&self) -> usize {
+        self.state.map_or(0, |s| s.iteration) + 1
+    }
+
+    /// Trains `model` on iteration `iteration`'s batch, one optimizer step, and logs its
+    /// loss; returns the stepped model.
+    fn step(&mut self, model: Net, iteration: usize) -> Result<(Net, LossRow), TrainError> {
+        let (loss, correct, count) = match self.sampler.draw(iteration) {
+            Batch::Windows(windows) => sequence_loss(
+                &model,
+                &windows,
+                self.batcher,
+                &self.sequence_weights,
+                &self.device,
+            ),
+            Batch::Clips(clips) => {
+                let count = clips.len();
+                let batch = self.batcher.batch(clips, &self.device);
+                let logits = model.logits(batch.frames, batch.compass_features);
+                let correct = logits
+                    .clone()
+                    .argmax(1)
+                    .squeeze_dim::<1>(1)
+                    .equal(batch.targets.clone())
+                    .int()
+                    .sum()
+                    .into_scalar::<i64>();
+                let loss = self.loss_fn.forward(logits, batch.targets);
+                (loss, correct as usize, count)
             }
-        })
-        .collect()
+        };
+        self.samples += count;
+        let row = LossRow {
+            iteration,
+            loss: loss.clone().into_scalar::<f32>(),
+            accuracy: correct as f32 / count.max(1) as f32,
+        };
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let model = self
+            .optim
+            .step(self.trainer.config.learning_rate, model, grads);
+        writeln!(
+            self.loss_log,
+            "{},{},{}",
+            row.iteration, row.loss, row.accuracy
+        )
+        .and_then(|_| self.loss_log.flush())
+        .map_err(|e| file_error(&self.trainer.dir.join("loss.csv"))(e.to_string()))?;
+        Ok((model, row))
+    }
+
+    /// Scores the network on the validation clips, logs the score and writes a checkpoint,
+    /// keeping the best so far.
+    fn checkpoint(&mut self, model: &Net, iteration: usize) -> Result<(), TrainError> {
+        let trainer = self.trainer;
+        let score = if trainer.validation.is_empty() {
+            0.0
+        } else {
+            let net = model.valid();
+            let confusion = evaluate(
+                &[&net],
+                View::Plain,
+                &trainer.validation,
+                self.batcher,
+                trainer.config.validation_clips,
+                &trainer.device,
+            );
+            confusion.balanced_accuracy()
+        };
+        writeln!(self.validation_log, "{iteration},{score}")
+            .and_then(|_| self.validation_log.flush())
+            .map_err(|e| file_error(&trainer.dir.join("validation.csv"))(e.to_string()))?;
+        let best = match self.state {
+            Some(s) if s.best_score >= score => (s.best_iteration, s.best_score),
+            _ => (iteration, score),
+        };
+        let next = CheckpointState {
+            iteration,
+            best_iteration: best.0,
+            best_score: best.1,
+        };
+        write_checkpoint(&trainer.dir, &next, model, &self.optim)?;
+        if best.0 == iteration {
+            self.best_model = Some(model.clone());
+        }
+        self.state = Some(next);
+        Ok(())
+    }
+}
+
+/// What one iteration trains on.
+enum Batch {
+    /// Single clips.
+    Clips(Vec<Clip>),
+    /// Windows of consecutive clips (sequence training).
+    Windows(Vec<Window>),
+}
+
+/// Draws each iteration's batch: a pure function of the seed and the iteration, so a
+/// resumed run sees exactly the batches an uninterrupted one would.
+struct Sampler<'a> {
+    config: &'a TrainConfig,
+    data: &'a ClipDataset,
+    /// The training clips of each class, for class-balanced draws.
+    by_class: [Vec<usize>; 3],
+    /// Network input width, pixels (mirroring flips rows of it).
+    width: usize,
+}
+
+impl<'a> Sampler<'a> {
+    fn new(config: &'a TrainConfig, data: &'a ClipDataset) -> Self {
+        Self {
+            config,
+            data,
+            by_class: data.class_indices(),
+            width: config.model.width(),
+        }
+    }
+
+    /// Iteration `iteration`'s batch: windows in sequence training, else clips.
+    fn draw(&self, iteration: usize) -> Batch {
+        if self.config.sequence > 0 {
+            Batch::Windows(self.windows(iteration))
+        } else {
+            Batch::Clips(self.clips(iteration))
+        }
+    }
+
+    /// The seeded generator of iteration `iteration`.
+    fn rng(&self, iteration: usize) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        rng.set_stream(iteration as u64);
+        rng
+    }
+
+    /// The clips of iteration `iteration`, drawn as `config.sampling` says and mirrored
+    /// half the time when `config.mirror`.
+    fn clips(&self, iteration: usize) -> Vec<Clip> {
+        let (config, data) = (self.config, self.data);
+        let mut rng = self.rng(iteration);
+        let present: Vec<&Vec<usize>> = self.by_class.iter().filter(|c| !c.is_empty()).collect();
+        (0..config.batch_size)
+            .map(|_| {
+                let index = match config.sampling {
+                    Sampling::Uniform => rng.random_range(0..data.len()),
+                    Sampling::Balanced => {
+                        let class = present[rng.random_range(0..present.len())];
+                        class[rng.random_range(0..class.len())]
+                    }
+                };
+                let clip = data.clip(index);
+                if config.mirror && rng.random::<bool>() {
+                    clip.mirrored(self.width)
+                } else {
+                    clip
+                }
+            })
+            .collect()
+    }
+
+    /// The windows of iteration `iteration` in sequence training: ends drawn uniformly,
+    /// each mirrored with probability 1/2 when `config.mirror`.
+    fn windows(&self, iteration: usize) -> Vec<Window> {
+        let (config, data) = (self.config, self.data);
+        let mut rng = self.rng(iteration);
+        (0..config.batch_size.div_ceil(config.sequence))
+            .map(|_| {
+                let window = data.window(rng.random_range(0..data.len()), config.sequence);
+                if config.mirror && rng.random::<bool>() {
+                    window.mirrored(self.width)
+                } else {
+                    window
+                }
+            })
+            .collect()
+    }
 }
 
 /// The class-weighted cross-entropy of a causal network over `windows` (clips before an
@@ -735,13 +915,13 @@ fn sequence_loss(
         .collect();
     let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
     let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
-    let headings: Vec<Compass> = windows
+    let compasses: Vec<Compass> = windows
         .iter()
-        .flat_map(|w| w.headings.iter().copied())
+        .flat_map(|w| w.compasses.iter().copied())
         .collect();
     let logits = model.head(
         net.forward_sequence(frames).reshape([n as i32, -1]),
-        batcher.headings(&headings, device),
+        batcher.compass_features(&compasses, device),
     );
     let predicted: Vec<i64> = logits.clone().argmax(1).into_data().iter::<i64>().collect();
     let correct = labels

@@ -4,7 +4,7 @@
 use bevy::prelude::*;
 
 use crate::SimSystems;
-use crate::components::camera::{CameraConfig, DroneCamera, Frames, View};
+use crate::components::camera::{CameraConfig, CameraWorld, DroneCamera, Frames};
 use crate::components::drone::{Drone, heading};
 use crate::components::episode::{EpisodeSeed, SimClock};
 use crate::render::CameraPose;
@@ -50,7 +50,7 @@ pub fn mount_cameras(
     config: Res<CameraConfig>,
     drones: Query<(Entity, &Drone)>,
 ) {
-    commands.insert_resource(View(RenderWorld::new(&scene, seed.0)));
+    commands.insert_resource(CameraWorld(RenderWorld::new(&scene, seed.0)));
     for (entity, drone) in &drones {
         commands.spawn((
             Name::new("drone_camera"),
@@ -97,7 +97,7 @@ pub fn camera_pose(drone: &Transform, offset: f32) -> CameraPose {
 /// frame shows this tick's pose.
 pub fn capture_frames(
     clock: Res<SimClock>,
-    view: Res<View>,
+    view: Res<CameraWorld>,
     seed: Res<EpisodeSeed>,
     mut cpu: Local<CpuRenderer>,
     #[cfg(feature = "render")] mut gpu: NonSendMut<GpuFrames>,

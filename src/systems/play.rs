@@ -9,7 +9,7 @@ use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use leafwing_input_manager::prelude::*;
 
-use crate::components::camera::{CameraConfig, DroneCamera, Frames, View};
+use crate::components::camera::{CameraConfig, CameraWorld, DroneCamera, Frames};
 use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::{Episode, EpisodeSeed, SimClock};
 use crate::components::play::{ChaseCamera, FrameView, Hud, PlayAction, PlaySession};
@@ -52,7 +52,7 @@ impl Plugin for PlayPlugin {
 
 /// Spawns the 3D view, the HUD and the pilot of the first episode.
 pub fn begin_play(world: &mut World) {
-    let view = world.resource::<View>().0.clone();
+    let view = world.resource::<CameraWorld>().0.clone();
     spawn_surfaces(world, &view);
     world.spawn((
         Name::new("chase_camera"),
@@ -132,7 +132,7 @@ fn attach_human(world: &mut World) {
         .single(world)
         .map(|(e, d)| (e, d.radius))
         .expect("play spawns exactly one drone");
-    let view = world.resource::<View>().0.clone();
+    let view = world.resource::<CameraWorld>().0.clone();
     let body = crate::render::gpu::drone_body(world, &view, radius);
     world.spawn((body, Transform::default(), ChildOf(drone)));
     world.entity_mut(drone).insert(Pilot(Box::new(recorder)));
@@ -301,7 +301,7 @@ fn restart(world: &mut World, new_layout: bool) {
     world
         .run_system_once(crate::systems::camera::mount_cameras)
         .expect("mount_cameras's resources exist in play");
-    let view = world.resource::<View>().0.clone();
+    let view = world.resource::<CameraWorld>().0.clone();
     spawn_surfaces(world, &view);
     attach_human(world);
     if was_recording {

@@ -123,7 +123,7 @@ fn sequence_training_trains_and_its_policy_streams_the_full_clips_logits() {
     settings.model = settings
         .model
         .with_temporal(Temporal::Causal)
-        .with_heading(true)
+        .with_reads_heading(true)
         .with_hidden(16);
     let run = root.join("run");
     let eval = Trainer::create(&run, settings.clone(), Device::flex())

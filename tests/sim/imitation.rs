@@ -85,13 +85,13 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
             c.heading == heading && (c.yaw_rate - rate).abs() < 1e-4
         };
         assert!(
-            close(clip.heading, compass(t)),
+            close(clip.compass, compass(t)),
             "the compass is frame {t}'s: {:?}",
-            clip.heading
+            clip.compass
         );
         // Sequence training's window of 5 clips ending at t: each clip's own compass.
         let window = all.window(i, 5);
-        for (s, c) in window.headings.iter().enumerate() {
+        for (s, c) in window.compasses.iter().enumerate() {
             let end = (t + s).saturating_sub(4);
             assert!(
                 close(*c, compass(end)),
@@ -118,10 +118,10 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
         let mut c = config(ModelKind::Cnn3d, &session, 30);
         c.model = c
             .model
-            .with_heading(true)
+            .with_reads_heading(true)
             .with_temporal(temporal)
             .with_hidden(hidden)
-            .with_yaw_rate(yaw_rate);
+            .with_reads_yaw_rate(yaw_rate);
         Trainer::create(&run, c, Device::flex())
             .expect("trainer")
             .run(|_| {})
@@ -166,13 +166,13 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
         };
         let compass = Compass { heading, yaw_rate };
         assert_eq!(
-            clip.heading, compass,
+            clip.compass, compass,
             "the clip's compass is its newest frame's"
         );
         let flown = policy.logits(history, compass);
         let batch = batcher.batch(vec![clip.clone()], &device);
         let trained: Vec<f32> = net
-            .decide(batch.frames, batch.headings)
+            .logits(batch.frames, batch.compass_features)
             .into_data()
             .try_to_vec()
             .expect("f32");
@@ -278,7 +278,7 @@ fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() 
     let clip = Clip {
         frames,
         label: 0,
-        heading: Compass {
+        compass: Compass {
             heading: 0.3,
             yaw_rate: 0.5,
         },
@@ -288,7 +288,7 @@ fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() 
     let mirrored = clip.mirrored(w);
     assert_eq!(mirrored.label, 2, "left becomes right");
     assert_eq!(
-        mirrored.heading,
+        mirrored.compass,
         Compass {
             heading: -0.3,
             yaw_rate: -0.5
@@ -658,6 +658,57 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
         "{stderr}"
     );
     assert!(!refused.exists(), "nothing written");
+    // dagger.json holds round 0's network, the BC run's; a network flag beside --bc-model
+    // is refused, naming it, before anything is written.
+    let settings = kestrel::dagger::Settings::load(&dir).expect("dagger.json");
+    assert_eq!(
+        (settings.network.kind, settings.network.downsample),
+        (ModelKind::Dnn, 8)
+    );
+    let out = dagger()
+        .args(["--model", "dnn", "--hidden", "16", "--bc-data"])
+        .arg(&data)
+        .arg("--bc-model")
+        .arg(&run)
+        .arg("--out")
+        .arg(&refused)
+        .output()
+        .expect("dagger runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("--bc-model") && stderr.contains("only --model"),
+        "{stderr}"
+    );
+    assert!(!refused.exists(), "nothing written");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
+    // Settings once held the network's kind as `model` and what it reads beside it.
+    let dir = temp_dir("old-dagger-json");
+    std::fs::create_dir_all(&dir).expect("folder");
+    let old = serde_json::json!({
+        "model": "3dcnn", "rounds": 2, "minutes": 15.0, "teacher": "teacher", "beta": 0.5,
+        "takeover": 0.15, "perturb_rate": 0.15, "preset": "cpu", "iterations": 1500,
+        "round_iterations": 500, "scene": "scenes/train.ron", "seed": 1000, "trials": 10,
+        "maps": [], "sequence": 0, "heading": true, "hidden": 256, "yaw_rate": false
+    });
+    std::fs::write(dir.join("dagger.json"), old.to_string()).expect("dagger.json");
+    let settings = kestrel::dagger::Settings::load(&dir).expect("an old dagger.json loads");
+    let n = &settings.network;
+    assert_eq!(
+        (
+            n.kind,
+            n.reads_heading,
+            n.hidden,
+            n.reads_yaw_rate,
+            n.downsample
+        ),
+        (ModelKind::Cnn3d, true, 256, false, 4)
+    );
+    assert!(n.is_causal() && n.fc_input == kestrel::learn::FcInput::All);
+    assert_eq!((settings.rounds, settings.validation), (2, None));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -673,10 +724,13 @@ fn on_gray_frames(config: &ModelConfig) -> impl Fn(Compass) -> Vec<f32> {
         &device,
     );
     move |compass| {
-        net.decide(frames.clone(), batcher.headings(&[compass], &device))
-            .into_data()
-            .try_to_vec()
-            .expect("f32")
+        net.logits(
+            frames.clone(),
+            batcher.compass_features(&[compass], &device),
+        )
+        .into_data()
+        .try_to_vec()
+        .expect("f32")
     }
 }
 
@@ -689,7 +743,7 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
             }
             let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
                 .with_downsample(4)
-                .with_heading(heading)
+                .with_reads_heading(heading)
                 .with_hidden(hidden);
             let decide = on_gray_frames(&config);
             let at = |h: f32| decide(h.into());
@@ -723,7 +777,21 @@ fn only_a_network_trained_with_the_heading_reads_it_and_older_configs_do_not() {
     )
     .expect("write");
     let old = ModelConfig::read(&path).expect("reads");
-    assert!(!old.heading && old.hidden == 0 && !old.yaw_rate, "{old:?}");
+    assert!(
+        !old.reads_heading && old.hidden == 0 && !old.reads_yaw_rate,
+        "{old:?}"
+    );
+    // One written when the two inputs were named `heading` and `yaw_rate`.
+    std::fs::write(
+        &path,
+        r#"{"kind":"3dcnn","clip":15,"camera_width":160,"camera_height":120,"renderer":"cpu","downsample":4,"fc_input":"all","temporal":"causal","heading":true,"hidden":0,"yaw_rate":true}"#,
+    )
+    .expect("write");
+    let renamed = ModelConfig::read(&path).expect("reads");
+    assert!(
+        renamed.reads_heading && renamed.reads_yaw_rate,
+        "{renamed:?}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -738,9 +806,9 @@ fn only_a_network_trained_with_the_yaw_rate_reads_it_and_it_needs_the_heading() 
             let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
                 .with_downsample(4)
                 .with_temporal(Temporal::Causal)
-                .with_heading(true)
+                .with_reads_heading(true)
                 .with_hidden(hidden)
-                .with_yaw_rate(yaw_rate);
+                .with_reads_yaw_rate(yaw_rate);
             let decide = on_gray_frames(&config);
             let at = |heading: f32, yaw_rate: f32| decide(Compass { heading, yaw_rate });
             let what = format!("{kind:?}, hidden {hidden}, yaw rate {yaw_rate}");
@@ -753,7 +821,7 @@ fn only_a_network_trained_with_the_yaw_rate_reads_it_and_it_needs_the_heading() 
     }
     let bad = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
         .with_downsample(4)
-        .with_yaw_rate(true);
+        .with_reads_yaw_rate(true);
     let error = bad.check().expect_err("the yaw rate without the heading");
     assert!(
         error.contains("yaw_rate") && error.contains("heading"),

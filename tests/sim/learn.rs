@@ -135,7 +135,7 @@ fn each_model_maps_a_batch_of_clips_to_three_logits() {
                 let config = ModelConfig::new(kind, 15, WIDTH, HEIGHT, RendererKind::Cpu)
                     .with_downsample(downsample)
                     .with_temporal(temporal)
-                    .with_heading(true)
+                    .with_reads_heading(true)
                     .with_hidden(hidden);
                 let net = config.init(&device);
                 let input = Tensor::<4>::zeros(
@@ -145,9 +145,9 @@ fn each_model_maps_a_batch_of_clips_to_three_logits() {
                 let what = format!("{kind:?} {temporal:?} at 1/{downsample}, hidden {hidden}");
                 let trunk = net.trunk(input.clone());
                 assert_eq!(trunk.dims(), [2, hidden.max(3)], "{what}");
-                let headings =
-                    ClipBatcher::new(&config).headings(&[0.1.into(), (-0.1).into()], &device);
-                assert_eq!(net.decide(input, headings).dims(), [2, 3], "{what}");
+                let headings = ClipBatcher::new(&config)
+                    .compass_features(&[0.1.into(), (-0.1).into()], &device);
+                assert_eq!(net.logits(input, headings).dims(), [2, 3], "{what}");
             }
         }
     }
@@ -374,7 +374,7 @@ fn a_seeded_network_is_the_same_while_other_threads_draw_weights() {
     let model = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
         .with_downsample(8)
         .with_temporal(Temporal::Causal)
-        .with_heading(true);
+        .with_reads_heading(true);
     let device = Device::flex();
     let input = Tensor::<4>::from_data(
         TensorData::new(
@@ -415,7 +415,7 @@ fn the_saved_model_is_the_trained_model_in_memory() {
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     let run = root.join("run");
     let mut c = config(ModelKind::Cnn3d, &session, 30);
-    c.model = c.model.with_heading(true).with_hidden(8);
+    c.model = c.model.with_reads_heading(true).with_hidden(8);
     let trained = Trainer::create(&run, c, Device::flex())
         .expect("trainer")
         .train(|_| {})
@@ -432,7 +432,7 @@ fn the_saved_model_is_the_trained_model_in_memory() {
     let (clips, _) = recordings.split_frames(1.0, config.frames_used(), 0);
     let batch = ClipBatcher::new(&config).batch((0..40).map(|i| clips.clip(i)).collect(), &device);
     let logits = |net: &kestrel::learn::Net| -> Vec<f32> {
-        net.decide(batch.frames.clone(), batch.headings.clone())
+        net.logits(batch.frames.clone(), batch.compass_features.clone())
             .into_data()
             .try_to_vec()
             .expect("f32")
@@ -636,7 +636,7 @@ fn causal_run(run: &Path, session: &Path, seed: u64) {
     settings.model = settings
         .model
         .with_temporal(Temporal::Causal)
-        .with_heading(true);
+        .with_reads_heading(true);
     Trainer::create(run, settings, Device::flex())
         .expect("trainer")
         .run(|_| {})

@@ -67,7 +67,7 @@ fn training_rate(row: Row, config: &ModelConfig, steps: usize, device: &Device) 
             .map(|p| ((p * 31 + i * 17) % 251) as u8)
             .collect(),
         label: i % 3,
-        heading: 0.0.into(),
+        compass: 0.0.into(),
         episode: 0,
         end: i,
     };

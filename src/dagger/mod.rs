@@ -12,6 +12,10 @@
 //!
 //! [`run`] resumes an interrupted run where it stopped: every finished step is kept.
 
+mod flags;
+
+pub use flags::DaggerArgs;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -35,10 +39,11 @@ use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 pub const SETTINGS_FILE: &str = "dagger.json";
 
 /// Everything that determines a DAgger run; saved as `dagger.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Settings {
-    /// The student network.
-    pub model: ModelKind,
+    /// The student network of round 0: the one it trains, or `bc_model`'s. Later rounds
+    /// keep the network of the round before them.
+    pub network: ModelConfig,
     /// Rounds after round 0 (behaviour cloning).
     pub rounds: usize,
     /// Simulated minutes recorded per round.
@@ -59,18 +64,16 @@ pub struct Settings {
     pub round_iterations: usize,
     /// Scene whose generator makes the training layouts, unless `later` says otherwise.
     pub scene: PathBuf,
-    /// Rounds added by extending the run, with their own generator and iterations; runs
-    /// saved before it have none.
+    /// Rounds added by extending the run, with their own generator and iterations.
     #[serde(default)]
     pub later: Vec<LaterRounds>,
     /// First layout seed; round k uses seeds from `seed + 100000·k`.
     pub seed: u64,
     /// Trials per report-only map after each round.
     pub trials: u32,
-    /// Report-only maps flown after each round (runs from before the validation suite flew
-    /// the test maps here).
+    /// Report-only maps flown after each round.
     pub maps: Vec<PathBuf>,
-    /// The validation suite flown after each round; runs from before it have none.
+    /// The validation suite flown after each round (`None` in runs older than it).
     #[serde(default)]
     pub validation: Option<SuiteArg>,
     /// Round 0's data: an existing session instead of recording one.
@@ -79,18 +82,9 @@ pub struct Settings {
     /// Round 0's student: an existing run instead of training one.
     #[serde(default)]
     pub bc_model: Option<PathBuf>,
-    /// Sequence training's window (0: clips); runs saved before it read as 0.
+    /// Sequence training's window (0: clips).
     #[serde(default)]
     pub sequence: usize,
-    /// Whether round 0's network reads the heading; runs saved before it read as false.
-    #[serde(default)]
-    pub heading: bool,
-    /// Units of round 0's hidden layer (0: none); runs saved before it read as 0.
-    #[serde(default)]
-    pub hidden: usize,
-    /// Whether round 0's network reads the yaw rate; runs saved before it read as false.
-    #[serde(default)]
-    pub yaw_rate: bool,
 }
 
 /// From round `from_round` on, the layouts come from `scene` and each round trains
@@ -143,12 +137,16 @@ impl Settings {
         }
     }
 
-    /// The settings a run folder's `dagger.json` holds.
+    /// The settings a run folder's `dagger.json` holds, older files read as
+    /// [`upgrade_settings`] says.
     pub fn load(out: &Path) -> anyhow::Result<Self> {
         let path = out.join(SETTINGS_FILE);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{}: not a dagger run to resume", path.display()))?;
-        serde_json::from_str(&text)
+        let mut value: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a dagger settings file", path.display()))?;
+        upgrade_settings(&mut value);
+        serde_json::from_value(value)
             .with_context(|| format!("{}: not a dagger settings file", path.display()))
     }
 
@@ -163,16 +161,113 @@ impl Settings {
         .with_context(|| format!("writing {}", path.display()))
     }
 
-    /// The network round 0 trains when no `bc_model` is given.
-    pub fn round0_model(&self) -> ModelConfig {
-        ModelConfig::new(self.model, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
-            .with_downsample(self.preset.downsample())
-            .with_fc_input(crate::learn::FcInput::All)
-            .with_temporal(crate::learn::Temporal::Causal)
-            .with_heading(self.heading)
-            .with_hidden(self.hidden)
-            .with_yaw_rate(self.yaw_rate)
+    /// The student network's kind.
+    pub fn kind(&self) -> ModelKind {
+        self.network.kind
     }
+
+    /// Says what is wrong with a new run's settings, naming the flag: β outside 0–1, no
+    /// minutes, a scene that does not load, a validation suite without a generator.
+    pub fn check(&self) -> anyhow::Result<()> {
+        if !(0.0..=1.0).contains(&self.beta) {
+            bail!("--beta {}: expected a number in 0–1", self.beta);
+        }
+        if self.minutes <= 0.0 {
+            bail!("--minutes {}: expected a positive number", self.minutes);
+        }
+        Scene::load(&self.scene)?;
+        if let Some(suite) = &self.validation {
+            let validation = Scene::load(&suite.scene)?;
+            if validation.generator.is_none() {
+                bail!(
+                    "--validation {}: scene `{}` has no generator to draw layouts from",
+                    suite.scene.display(),
+                    validation.name
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The run in `out` with these settings, extended to `rounds` rounds; the rounds added
+    /// draw their layouts from `scene` and train `round_iterations` iterations where given,
+    /// else as the last round did. A run can be extended, not shortened, and `scene` and
+    /// `round_iterations` need rounds to add.
+    pub fn extended(
+        mut self,
+        out: &Path,
+        rounds: usize,
+        scene: Option<PathBuf>,
+        round_iterations: Option<usize>,
+    ) -> anyhow::Result<Self> {
+        let path = out.join(SETTINGS_FILE);
+        if rounds < self.rounds {
+            bail!(
+                "--rounds {rounds}: {} has {} rounds; a run can be extended, not shortened",
+                path.display(),
+                self.rounds
+            );
+        }
+        if rounds == self.rounds {
+            if scene.is_some() || round_iterations.is_some() {
+                bail!(
+                    "--scene and --round-iterations with --resume are those of added rounds: give a --rounds above {}",
+                    self.rounds
+                );
+            }
+            return Ok(self);
+        }
+        let added = self.rounds + 1;
+        let later = LaterRounds {
+            from_round: added,
+            scene: scene.unwrap_or_else(|| self.scene(added).to_owned()),
+            round_iterations: round_iterations.unwrap_or_else(|| self.round_iterations(added)),
+        };
+        Scene::load(&later.scene)?;
+        if later.scene != self.scene(added)
+            || later.round_iterations != self.round_iterations(added)
+        {
+            self.later.push(later);
+        }
+        self.rounds = rounds;
+        Ok(self)
+    }
+}
+
+/// Brings a `dagger.json` written by an older kestrel up to today's fields. Before the
+/// settings held round 0's network, they held its kind as `model` and what it reads as
+/// `heading`, `hidden` and `yaw_rate` (each absent, `false` or 0, in still older files);
+/// round 0's network was then the causal 3D-CNN (or the CNN or DNN) with every time step
+/// feeding the fully connected layer, on the preset's input. A file it cannot read is left
+/// as it is, for the settings' own error.
+pub fn upgrade_settings(settings: &mut serde_json::Value) {
+    let Some(fields) = settings.as_object_mut() else {
+        return;
+    };
+    if fields.contains_key("network") {
+        return;
+    }
+    let old = |name: &str| fields.get(name).cloned().unwrap_or_default();
+    let (Ok(kind), Ok(preset)) = (
+        serde_json::from_value::<ModelKind>(old("model")),
+        serde_json::from_value::<Preset>(old("preset")),
+    ) else {
+        return;
+    };
+    let network = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+        .with_downsample(preset.downsample())
+        .with_fc_input(crate::learn::FcInput::All)
+        .with_temporal(crate::learn::Temporal::Causal)
+        .with_reads_heading(old("heading").as_bool().unwrap_or(false))
+        .with_hidden(old("hidden").as_u64().unwrap_or(0) as usize)
+        .with_reads_yaw_rate(old("yaw_rate").as_bool().unwrap_or(false));
+    for name in ["model", "heading", "hidden", "yaw_rate"] {
+        fields.remove(name);
+    }
+    fields.insert(
+        "network".into(),
+        serde_json::to_value(network).expect("a model config serializes"),
+    );
 }
 
 /// Runs (or resumes) the DAgger run `settings` in `out`: every round not yet finished is
@@ -211,7 +306,7 @@ pub fn round_dir(out: &Path, round: usize) -> PathBuf {
 fn student_spec(settings: &Settings, out: &Path, round: usize) -> String {
     format!(
         "{}:{}",
-        settings.model.as_str(),
+        settings.kind().as_str(),
         settings.model(out, round).display()
     )
 }
@@ -252,13 +347,13 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     let previous = (round > 0).then(|| settings.model(out, round - 1));
     if let Some(model) = &previous {
         // Fail before recording anything if the student cannot fly.
-        LearnedPolicy::load(model, settings.model)?;
+        LearnedPolicy::load(model, settings.kind())?;
     }
     let student = || -> Result<Option<Student>, String> {
         let Some(model) = &previous else {
             return Ok(None);
         };
-        let policy = LearnedPolicy::load(model, settings.model).map_err(|e| e.to_string())?;
+        let policy = LearnedPolicy::load(model, settings.kind()).map_err(|e| e.to_string())?;
         Ok(Some(Student {
             policy: Box::new(policy),
             beta: settings.beta(round),
@@ -310,7 +405,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
         // Later rounds keep the previous round's network as it is (input size, FC input).
         let (model, iterations, init_from) = if round == 0 {
-            (settings.round0_model(), settings.iterations, None)
+            (settings.network.clone(), settings.iterations, None)
         } else {
             let previous = settings.model(out, round - 1);
             let path = previous.join("config.json");
@@ -367,13 +462,13 @@ fn check_kind(settings: &Settings, dir: &Path) -> anyhow::Result<()> {
     let path = dir.join("config.json");
     let config =
         ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    if config.kind != settings.model {
+    if config.kind != settings.kind() {
         bail!(
             "{}: this round's model is a `{}`, but the run in dagger.json trains a `{}`; \
              use another --out",
             path.display(),
             config.kind.as_str(),
-            settings.model.as_str()
+            settings.kind().as_str()
         );
     }
     Ok(())
@@ -428,7 +523,7 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let mut frames = 0;
     let mut chosen: Option<(usize, f64, f32)> = None;
     // Each round's student, found by kind: the folder may have moved since it flew.
-    let kind = format!("{}:", settings.model.as_str());
+    let kind = format!("{}:", settings.kind().as_str());
     for round in 0..=settings.rounds {
         let dir = round_dir(out, round);
         let report = dir.join("trials");
@@ -491,7 +586,7 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
         .into_iter()
         .map(|(name, mark)| format!("{mark}{name}"))
         .collect();
-    let title = format!("DAgger: {} success per round", settings.model.as_str());
+    let title = format!("DAgger: {} success per round", settings.kind().as_str());
     crate::plot::rounds_curve(&out.join("rounds.png"), &title, &names, &rows)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
 }

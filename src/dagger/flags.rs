@@ -1,0 +1,174 @@
+//! `dagger`'s command line as a library type, as [`crate::cli`] is `trials`': the flags, and
+//! the [`Settings`] they give.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+
+use super::Settings;
+use crate::cli::SuiteArg;
+use crate::learn::args::NetworkArgs;
+use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset};
+
+/// `dagger`'s flags: a new run's settings, or the run to resume and extend.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DaggerArgs {
+    /// The student network of round 0, when it is trained here (see `train --help`); later
+    /// rounds keep round 0's network. With --bc-model only --model is given: the network is
+    /// that run's.
+    #[command(flatten)]
+    pub network: NetworkArgs,
+    /// Rounds after round 0 (behaviour cloning) [default: 3]; with --resume, extends the run
+    /// to this many.
+    #[arg(long)]
+    pub rounds: Option<usize>,
+    /// Simulated minutes recorded per round.
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Run folder: dagger.json, round-K/{data,model,trials}, rounds.csv, rounds.png.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Continue the run in --out with its saved settings (only --rounds, --scene and
+    /// --round-iterations may change them, for the rounds they add).
+    #[arg(long, conflicts_with_all = [
+        "model", "minutes", "teacher", "beta", "takeover", "perturb_rate", "preset",
+        "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
+        "validation", "downsample", "fc_input", "temporal",
+    ])]
+    pub resume: bool,
+    /// The labelling pilot, NAME[:ARG].
+    #[arg(long, default_value = "teacher")]
+    pub teacher: String,
+    /// Round k flies the teacher's own command on a tick with probability BETA^k.
+    #[arg(long, default_value_t = 0.5)]
+    pub beta: f32,
+    /// The teacher takes over while the drone's body clearance is below this, metres.
+    #[arg(long, default_value_t = 0.15)]
+    pub takeover: f32,
+    /// Recovery perturbations per simulated second in round 0 (later rounds have none: the
+    /// student's own mistakes take their place).
+    #[arg(long, default_value_t = 0.15)]
+    pub perturb_rate: f32,
+    /// Training preset of every round.
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    pub preset: Preset,
+    /// Training iterations of round 0; default: the preset's.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Training iterations of each later round (warm-started); default: half of round 0's.
+    /// With --resume and a larger --rounds, those of the added rounds.
+    #[arg(long)]
+    pub round_iterations: Option<usize>,
+    /// Scene whose generator makes the training layouts [default: scenes/train.ron]; with
+    /// --resume and a larger --rounds, that of the added rounds.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// First layout seed; round k uses seeds from SEED + 100000·k.
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// Trials per `--map` after each round.
+    #[arg(long, default_value_t = 10)]
+    pub trials: u32,
+    /// The validation suite each round's student flies, SCENE.ron[:N] (N layouts, one trial
+    /// each): the flights a round is chosen on.
+    #[arg(
+        long,
+        value_name = "SCENE.ron[:N]",
+        default_value = "scenes/validation.ron:100"
+    )]
+    pub validation: SuiteArg,
+    /// Round 0's data: an existing session (from `record`) instead of recording one.
+    #[arg(long, value_name = "DIR", requires = "bc_model")]
+    pub bc_data: Option<PathBuf>,
+    /// Round 0's student: an existing run (from `train`, on --bc-data) instead of training
+    /// one.
+    #[arg(long, value_name = "DIR", requires = "bc_data")]
+    pub bc_model: Option<PathBuf>,
+    /// 3D-CNN: sequence training with windows of N clips (see `train --sequence`); 0 trains
+    /// on single clips.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub sequence: usize,
+    /// Maps also flown after each round, for the report only (none by default): their
+    /// columns in rounds.csv are marked `report_only_`, and no choice reads them. Test maps
+    /// are flown once, after every choice (EVALUATION.md).
+    #[arg(long = "map", value_name = "SCENE.ron", num_args = 1..)]
+    pub maps: Vec<PathBuf>,
+}
+
+impl DaggerArgs {
+    /// The settings of the run the flags describe: a new one, or (`--resume`) the one in
+    /// `--out`, extended to `--rounds`.
+    pub fn settings(&self) -> anyhow::Result<Settings> {
+        settings(self)
+    }
+}
+
+/// The settings from the flags (a new run) or from `dagger.json` (`--resume`, extended to
+/// `--rounds`).
+fn settings(args: &DaggerArgs) -> anyhow::Result<Settings> {
+    if args.resume {
+        let settings = Settings::load(&args.out)?;
+        let rounds = args.rounds.unwrap_or(settings.rounds);
+        return settings.extended(&args.out, rounds, args.scene.clone(), args.round_iterations);
+    }
+    let Some(kind) = args.network.model else {
+        bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
+    };
+    if args.out.exists() && std::fs::read_dir(&args.out)?.next().is_some() {
+        bail!(
+            "{}: run folder is not empty; choose another --out, or --resume to continue it",
+            args.out.display()
+        );
+    }
+    let iterations = args.iterations.unwrap_or(args.preset.iterations());
+    let settings = Settings {
+        network: round0_network(args, kind)?,
+        rounds: args.rounds.unwrap_or(3),
+        minutes: args.minutes,
+        teacher: args.teacher.clone(),
+        beta: args.beta,
+        takeover: args.takeover,
+        perturb_rate: args.perturb_rate,
+        preset: args.preset,
+        iterations,
+        round_iterations: args.round_iterations.unwrap_or(iterations.div_ceil(2)),
+        scene: args
+            .scene
+            .clone()
+            .unwrap_or_else(|| "scenes/train.ron".into()),
+        later: Vec::new(),
+        seed: args.seed,
+        trials: args.trials,
+        maps: args.maps.clone(),
+        validation: Some(args.validation.clone()),
+        bc_data: args.bc_data.clone(),
+        bc_model: args.bc_model.clone(),
+        sequence: args.sequence,
+    };
+    settings.check()?;
+    Ok(settings)
+}
+
+/// Round 0's network: the one the flags describe, or `--bc-model`'s (then the flags may name
+/// only its kind).
+fn round0_network(args: &DaggerArgs, kind: ModelKind) -> anyhow::Result<ModelConfig> {
+    let Some(model) = &args.bc_model else {
+        return args.network.config(args.preset);
+    };
+    if args.network.shapes_network() {
+        bail!(
+            "--bc-model {}: round 0's network is that run's; give only --model with it",
+            model.display()
+        );
+    }
+    let policy = LearnedPolicy::load(model, kind)?;
+    if policy.members() > 1 {
+        bail!(
+            "--bc-model {}: an ensemble of {} runs; DAgger warm-starts one network, so name \
+             one of its members",
+            model.display(),
+            policy.members()
+        );
+    }
+    Ok(policy.config().clone())
+}
