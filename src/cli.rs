@@ -322,28 +322,12 @@ pub fn fly(
     flight: &Flight,
     extend: &AppExtension,
 ) -> anyhow::Result<()> {
-    let registry = crate::systems::policy::policy_registry(extend);
     let plan = RunPlan::new(settings)?;
     let renderer = renderer(settings.renderer, &plan.all_scenes())?;
     if renderer.is_none() && flight.dump_frames.is_some() {
         bail!("--dump-frames needs a camera: use --renderer cpu");
     }
-    let camera = CameraSpec {
-        renderer,
-        width: WIDTH,
-        height: HEIGHT,
-        history: HISTORY_LEN,
-    };
-    for spec in &settings.policies {
-        let policy = registry.create(spec)?;
-        if let Err(why) = policy.check_camera(&camera) {
-            if flight.allow_camera_mismatch {
-                eprintln!("warning: --policy {spec}: {why}");
-            } else {
-                bail!("--policy {spec}: {why} (--allow-camera-mismatch flies it anyway)");
-            }
-        }
-    }
+    check_cameras(settings, flight, renderer, extend)?;
     write_run_settings(out, settings)?;
 
     let options = TrialOptions {
@@ -373,13 +357,68 @@ pub fn fly(
             specs.len()
         );
     }
+    let (results, failures) = fly_trials(out, &todo, flight, &options, extend)?;
+    let mut fresh = results.into_iter();
+    for slot in finished.iter_mut().filter(|s| s.is_none()) {
+        *slot = fresh.next().and_then(Result::ok);
+    }
+    let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
+    write_tables(out, &plan, settings, &done, &failures)?;
+    if done.len() < specs.len() {
+        bail!(
+            "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
+            specs.len() - done.len(),
+            specs.len(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuses a policy whose training camera is not the run's, unless the flight allows it
+/// (then it warns).
+fn check_cameras(
+    settings: &RunSettings,
+    flight: &Flight,
+    renderer: Option<RendererKind>,
+    extend: &AppExtension,
+) -> anyhow::Result<()> {
+    let registry = crate::systems::policy::policy_registry(extend);
+    let camera = CameraSpec {
+        renderer,
+        width: WIDTH,
+        height: HEIGHT,
+        history: HISTORY_LEN,
+    };
+    for spec in &settings.policies {
+        let policy = registry.create(spec)?;
+        if let Err(why) = policy.check_camera(&camera) {
+            if flight.allow_camera_mismatch {
+                eprintln!("warning: --policy {spec}: {why}");
+            } else {
+                bail!("--policy {spec}: {why} (--allow-camera-mismatch flies it anyway)");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Flies `todo` with a progress bar, writing each result into `out` as it finishes; returns
+/// every trial's result, in `todo`'s order, and the trials that could not run.
+fn fly_trials(
+    out: &Path,
+    todo: &[TrialSpec],
+    flight: &Flight,
+    options: &TrialOptions,
+    extend: &AppExtension,
+) -> anyhow::Result<(Vec<Result<TrialResult, trials::TrialError>>, Vec<Failure>)> {
     let bar = ProgressBar::new(todo.len() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials  {elapsed}/{duration} {msg}")
             .expect("the template is valid"),
     );
     let mut write_error = None;
     let mut failures = Vec::new();
-    let results = trials::run_trials(&todo, flight.jobs, &options, extend, |spec, result| {
+    let results = trials::run_trials(todo, flight.jobs, options, extend, |spec, result| {
         bar.inc(1);
         match result {
             Ok(r) => {
@@ -407,21 +446,7 @@ pub fn fly(
     if let Some(e) = write_error {
         bail!("writing trial results to {}: {e}", out.display());
     }
-    let mut fresh = results.into_iter();
-    for slot in finished.iter_mut().filter(|s| s.is_none()) {
-        *slot = fresh.next().and_then(Result::ok);
-    }
-    let done: Vec<TrialResult> = finished.into_iter().flatten().collect();
-    write_tables(out, &plan, settings, &done, &failures)?;
-    if done.len() < specs.len() {
-        bail!(
-            "{} of {} trials failed to run; fix the cause and finish with --resume --out {}",
-            specs.len() - done.len(),
-            specs.len(),
-            out.display()
-        );
-    }
-    Ok(())
+    Ok((results, failures))
 }
 
 /// The maps, the suites and every trial of a run, maps first, in the order `--shard` and
@@ -513,12 +538,9 @@ fn ensure_empty(out: &Path) -> anyhow::Result<()> {
 
 /// `trials merge`: checks that the parts are all N parts of one run, made by one code
 /// version with one set of settings, then writes the report the unsharded run would have.
-fn merge(args: MergeArgs) -> anyhow::Result<()> {
-    let parts: Vec<(PathBuf, RunSettings)> = args
-        .parts
-        .iter()
-        .map(|dir| read_run_settings(dir).map(|s| (dir.clone(), s)))
-        .collect::<Result<_, _>>()?;
+/// The folder of each part of a sharded run, by part index: an error names parts of
+/// different runs or splits, a part given twice, and the parts missing.
+fn parts_in_order(parts: &[(PathBuf, RunSettings)]) -> anyhow::Result<Vec<&PathBuf>> {
     let (first_dir, first) = &parts[0];
     for (dir, settings) in &parts[1..] {
         if let Some(what) = first.difference(settings) {
@@ -531,7 +553,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
     }
     let count = first.shard.map_or(1, |s| s.count);
     let mut by_index: Vec<Option<&PathBuf>> = vec![None; count as usize];
-    for (dir, settings) in &parts {
+    for (dir, settings) in parts {
         let shard = settings.shard.unwrap_or(Shard::WHOLE);
         if shard.count != count {
             bail!(
@@ -559,11 +581,23 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
             missing.join(", ")
         );
     }
+    Ok(by_index.into_iter().flatten().collect())
+}
+
+fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let parts: Vec<(PathBuf, RunSettings)> = args
+        .parts
+        .iter()
+        .map(|dir| read_run_settings(dir).map(|s| (dir.clone(), s)))
+        .collect::<Result<_, _>>()?;
+    let by_index = parts_in_order(&parts)?;
+    let (_, first) = &parts[0];
+    let count = by_index.len() as u32;
     ensure_empty(&args.out)?;
     let plan = RunPlan::new(first)?;
     let mut done = Vec::with_capacity(plan.specs.len());
     for (k, spec) in plan.specs.iter().enumerate() {
-        let dir = by_index[k % count as usize].expect("every part is there");
+        let dir = by_index[k % count as usize];
         let result = read_finished(dir, spec).with_context(|| {
             format!(
                 "{} lacks trial {}; finish it with `trials --resume --out {}`",

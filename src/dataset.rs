@@ -556,13 +556,98 @@ pub fn one_hot(command: Command) -> [f32; 3] {
     v
 }
 
+/// The whole frames in `frames_path`; in a finished episode (`finished`) they must be
+/// exactly its `labels` rows.
+fn whole_frames(frames_path: &Path, labels: usize, finished: bool) -> Result<usize, DatasetError> {
+    let bytes = fs::metadata(frames_path).map_err(io(frames_path))?.len() as usize;
+    let whole = bytes / FRAME_BYTES;
+    if finished && (whole != labels || !bytes.is_multiple_of(FRAME_BYTES)) {
+        return Err(DatasetError::Frames {
+            path: frames_path.to_owned(),
+            message: format!(
+                "holds {bytes} bytes = {whole} frames and {} extra bytes, but labels.csv has {labels} rows",
+                bytes % FRAME_BYTES,
+            ),
+        });
+    }
+    Ok(whole)
+}
+
+/// The fields per row that a `labels.csv` header announces: 8 (today's), 7 (version 1's,
+/// without `flown_by`), or `None` for another header.
+fn label_columns(header: Option<&str>) -> Option<usize> {
+    match header.map(str::trim_end) {
+        Some(LABELS_HEADER) => Some(8),
+        Some(LABELS_HEADER_V1) => Some(7),
+        _ => None,
+    }
+}
+
+/// One row of `labels.csv` (its fields), which must be frame `expected`; `bad` makes the
+/// error naming the row.
+fn parse_label(
+    fields: &[&str],
+    expected: usize,
+    bad: &dyn Fn(String) -> DatasetError,
+) -> Result<Label, DatasetError> {
+    let number = |k: usize, what: &str| -> Result<f64, DatasetError> {
+        fields[k]
+            .parse::<f64>()
+            .map_err(|_| bad(format!("{what}: `{}` is not a number", fields[k])))
+    };
+    let command = |k: usize, what: &str| {
+        parse_command(fields[k]).ok_or_else(|| {
+            bad(format!(
+                "{what}: `{}` is not left, straight or right",
+                fields[k]
+            ))
+        })
+    };
+    let index = fields[0]
+        .parse::<u64>()
+        .map_err(|_| bad(format!("index: `{}` is not a frame number", fields[0])))?;
+    if index != expected as u64 {
+        return Err(bad(format!(
+            "index {index} out of order, expected {expected}"
+        )));
+    }
+    let (t, label, executed) = (
+        number(1, "t")?,
+        command(2, "label")?,
+        command(3, "executed")?,
+    );
+    let (x, z, heading) = (number(4, "x")?, number(5, "z")?, number(6, "heading")?);
+    let flown_by = match fields.get(7) {
+        None => None,
+        Some(text) => Some(
+            FlownBy::ALL
+                .into_iter()
+                .find(|f| f.as_str() == *text)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "flown_by: `{text}` is not pilot, perturbation, student or takeover"
+                    ))
+                })?,
+        ),
+    };
+    Ok(Label {
+        index,
+        t,
+        label,
+        executed,
+        x: x as f32,
+        z: z as f32,
+        heading: heading as f32,
+        flown_by,
+    })
+}
+
 fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
     let summary_path = dir.join("episode.json");
-    let summary = if summary_path.exists() {
-        Some(read_json::<EpisodeSummary>(&summary_path)?)
-    } else {
-        None
-    };
+    let summary = summary_path
+        .exists()
+        .then(|| read_json::<EpisodeSummary>(&summary_path))
+        .transpose()?;
     let labels_path = dir.join("labels.csv");
     let frames_path = dir.join("frames.u8");
     let in_flight = summary.is_none();
@@ -585,18 +670,12 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         message,
     };
     let mut lines = text.split_inclusive('\n').enumerate();
-    let columns = match lines.next() {
-        Some((_, header)) if header.trim_end() == LABELS_HEADER => 8,
-        Some((_, header)) if header.trim_end() == LABELS_HEADER_V1 => 7,
-        _ => {
-            return Err(bad(
-                1,
-                format!(
-                    "expected the header `{LABELS_HEADER}` (or version 1's `{LABELS_HEADER_V1}`)"
-                ),
-            ));
-        }
-    };
+    let columns = label_columns(lines.next().map(|(_, header)| header)).ok_or_else(|| {
+        bad(
+            1,
+            format!("expected the header `{LABELS_HEADER}` (or version 1's `{LABELS_HEADER_V1}`)"),
+        )
+    })?;
     let mut labels = Vec::new();
     for (i, raw) in lines {
         if !raw.ends_with('\n') && in_flight {
@@ -611,69 +690,11 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
                 format!("expected {columns} fields, found {}", fields.len()),
             ));
         }
-        let number = |k: usize, what: &str| -> Result<f64, DatasetError> {
-            fields[k]
-                .parse::<f64>()
-                .map_err(|_| bad(line, format!("{what}: `{}` is not a number", fields[k])))
-        };
-        let command = |k: usize, what: &str| {
-            parse_command(fields[k]).ok_or_else(|| {
-                bad(
-                    line,
-                    format!("{what}: `{}` is not left, straight or right", fields[k]),
-                )
-            })
-        };
-        let index = fields[0].parse::<u64>().map_err(|_| {
-            bad(
-                line,
-                format!("index: `{}` is not a frame number", fields[0]),
-            )
-        })?;
-        if index != labels.len() as u64 {
-            return Err(bad(
-                line,
-                format!("index {index} out of order, expected {}", labels.len()),
-            ));
-        }
-        labels.push(Label {
-            index,
-            t: number(1, "t")?,
-            label: command(2, "label")?,
-            executed: command(3, "executed")?,
-            x: number(4, "x")? as f32,
-            z: number(5, "z")? as f32,
-            heading: number(6, "heading")? as f32,
-            flown_by: match fields.get(7) {
-                None => None,
-                Some(text) => Some(
-                    FlownBy::ALL
-                        .into_iter()
-                        .find(|f| f.as_str() == *text)
-                        .ok_or_else(|| {
-                            bad(
-                                line,
-                                format!(
-                                    "flown_by: `{text}` is not pilot, perturbation, student or takeover"
-                                ),
-                            )
-                        })?,
-                ),
-            },
-        });
+        labels.push(parse_label(&fields, labels.len(), &|message| {
+            bad(line, message)
+        })?);
     }
-    let bytes = fs::metadata(&frames_path).map_err(io(&frames_path))?.len() as usize;
-    let whole = bytes / FRAME_BYTES;
-    if summary.is_some() && (whole != labels.len() || !bytes.is_multiple_of(FRAME_BYTES)) {
-        return Err(DatasetError::Frames {
-            path: frames_path,
-            message: format!(
-                "holds {bytes} bytes = {whole} frames and {} extra bytes, but labels.csv has {} rows",
-                bytes % FRAME_BYTES,
-                labels.len()
-            ),
-        });
-    }
+    let whole = whole_frames(&frames_path, labels.len(), summary.is_some())?;
     // A crash can leave a frame without its label row, or a partial frame: keep the pairs.
     labels.truncate(whole.min(labels.len()));
     Ok(EpisodeData {

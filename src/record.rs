@@ -101,30 +101,7 @@ pub fn record_session(
     );
     let (mut session, done) = if plan.resume {
         // Check before changing anything: a refused resume leaves the session as it was.
-        let found = crate::dataset::Dataset::open(out)?;
-        let (m, path) = (&found.manifest, out.join("manifest.json"));
-        if m.pilot != plan.pilot_name || m.scene_name != plan.scene.name {
-            return Err(RecordError::Mismatch(format!(
-                "{}: recorded by `{}` on {}, not `{}` on {}: resume with the flags it was \
-                 started with",
-                path.display(),
-                m.pilot,
-                m.scene_name,
-                plan.pilot_name,
-                plan.scene.name
-            )));
-        }
-        let first = found.episodes.first().and_then(|e| e.summary.as_ref());
-        if let Some(first) = first.filter(|e| e.seed != plan.episode_seed(0)) {
-            return Err(RecordError::Mismatch(format!(
-                "{}: its first episode has seed {}, not {} (--seed {}, --shard {})",
-                path.display(),
-                first.seed,
-                plan.episode_seed(0),
-                plan.seed,
-                plan.shard
-            )));
-        }
+        check_resumable(plan, out)?;
         SessionWriter::reopen(out)?
     } else {
         (SessionWriter::create(out, manifest)?, Vec::new())
@@ -142,44 +119,87 @@ pub fn record_session(
         if seed >= EVALUATION_SEEDS_FROM {
             return Err(RecordError::EvaluationSeed(seed));
         }
-        let layout = plan.scene.with_generator_seed(seed);
-        let tape = Arc::new(Mutex::new(Tape {
-            writer: Some(session.begin_episode()?),
-            error: None,
-        }));
-        let mut recorder = Recorder::new(
-            pilot().map_err(RecordError::Policy)?,
-            tape.clone(),
-            plan.perturbations,
-            seed,
-        );
-        if let Some(s) = student().map_err(RecordError::Policy)? {
-            recorder = recorder.with_student(s);
-        }
-        let mut app = trial_app(&layout, seed, Some(CameraConfig::default()), &|_| {});
-        attach_pilot(&mut app, Box::new(recorder));
-        let episode = run_episode(&mut app);
-        drop(app);
-        let mut tape = tape.lock().expect("the episode is over");
-        if let Some(e) = tape.error.take() {
-            return Err(e.into());
-        }
-        let writer = tape
-            .writer
-            .take()
-            .expect("the recorder hands the writer back");
-        let ended = session.end_episode(writer, |frames, expected_frames| EpisodeSummary {
-            outcome: episode.outcome,
-            frames,
-            expected_frames,
-            seed,
-            layout_seed: layout.generator.as_ref().map(|g| g.seed),
-            time_s: episode.time_s,
-        })?;
+        let ended = record_episode(plan, &mut session, seed, pilot, student)?;
         summary.seconds += ended.time_s;
         summary.episodes += 1;
         summary.successes += u64::from(ended.outcome == Some(Outcome::Success));
         progress(&summary, ended.outcome);
     }
     Ok(summary)
+}
+
+/// Refuses to resume the session in `out` unless it was recorded by `plan`'s pilot on its
+/// scene from its first seed.
+fn check_resumable(plan: &RecordPlan, out: &Path) -> Result<(), RecordError> {
+    let found = crate::dataset::Dataset::open(out)?;
+    let (m, path) = (&found.manifest, out.join("manifest.json"));
+    if m.pilot != plan.pilot_name || m.scene_name != plan.scene.name {
+        return Err(RecordError::Mismatch(format!(
+            "{}: recorded by `{}` on {}, not `{}` on {}: resume with the flags it was \
+             started with",
+            path.display(),
+            m.pilot,
+            m.scene_name,
+            plan.pilot_name,
+            plan.scene.name
+        )));
+    }
+    let first = found.episodes.first().and_then(|e| e.summary.as_ref());
+    if let Some(first) = first.filter(|e| e.seed != plan.episode_seed(0)) {
+        return Err(RecordError::Mismatch(format!(
+            "{}: its first episode has seed {}, not {} (--seed {}, --shard {})",
+            path.display(),
+            first.seed,
+            plan.episode_seed(0),
+            plan.seed,
+            plan.shard
+        )));
+    }
+    Ok(())
+}
+
+/// Flies and records the episode of `seed` into `session`: the layout of that seed, the
+/// pilot labelling (and the student flying, if any); returns its summary.
+fn record_episode(
+    plan: &RecordPlan,
+    session: &mut SessionWriter,
+    seed: u64,
+    pilot: &dyn Fn() -> Result<Box<dyn Policy>, String>,
+    student: &dyn Fn() -> Result<Option<Student>, String>,
+) -> Result<EpisodeSummary, RecordError> {
+    let layout = plan.scene.with_generator_seed(seed);
+    let tape = Arc::new(Mutex::new(Tape {
+        writer: Some(session.begin_episode()?),
+        error: None,
+    }));
+    let mut recorder = Recorder::new(
+        pilot().map_err(RecordError::Policy)?,
+        tape.clone(),
+        plan.perturbations,
+        seed,
+    );
+    if let Some(s) = student().map_err(RecordError::Policy)? {
+        recorder = recorder.with_student(s);
+    }
+    let mut app = trial_app(&layout, seed, Some(CameraConfig::default()), &|_| {});
+    attach_pilot(&mut app, Box::new(recorder));
+    let episode = run_episode(&mut app);
+    drop(app);
+    let mut tape = tape.lock().expect("the episode is over");
+    if let Some(e) = tape.error.take() {
+        return Err(e.into());
+    }
+    let writer = tape
+        .writer
+        .take()
+        .expect("the recorder hands the writer back");
+    let ended = session.end_episode(writer, |frames, expected_frames| EpisodeSummary {
+        outcome: episode.outcome,
+        frames,
+        expected_frames,
+        seed,
+        layout_seed: layout.generator.as_ref().map(|g| g.seed),
+        time_s: episode.time_s,
+    })?;
+    Ok(ended)
 }

@@ -99,22 +99,7 @@ pub fn write_report(
             ..r.clone()
         })
         .collect();
-    let summary = Summary::new(&relabelled);
-    let mut markdown = summary.to_markdown();
-    writeln!(markdown, "Policies:\n")?;
-    for (label, spec) in labels.iter().zip(specs) {
-        writeln!(markdown, "- `{label}`: `{spec}`")?;
-    }
-    if !failures.is_empty() {
-        writeln!(
-            markdown,
-            "\n{} trial(s) produced no result:\n",
-            failures.len()
-        )?;
-        for f in failures {
-            writeln!(markdown, "- {}: {}", f.trial, f.message)?;
-        }
-    }
+    let markdown = summary_markdown(&relabelled, &labels, specs, failures)?;
     std::fs::write(dir.join("summary.md"), &markdown)?;
 
     let figures = dir.join("figures");
@@ -137,46 +122,84 @@ pub fn write_report(
     )?;
     let mut html_maps = String::new();
     for (m, scene) in scenes.iter().enumerate() {
-        let plan = floor_plan(scene);
         writeln!(html_maps, "<h3>{}</h3>", maps[m])?;
         for (p, label) in labels.iter().enumerate() {
             let rs = of(p, m);
-            if rs.is_empty() {
-                continue;
-            }
-            let stem = format!("{}__{}", file_stem(label), file_stem(&maps[m]));
-            let plan = FloorPlan {
-                title: format!("{label} on {}", maps[m]),
-                ..plan.clone()
-            };
-            let paths: Vec<(Vec<(f32, f32)>, bool)> = rs
-                .iter()
-                .map(|r| {
-                    let points = r.trajectory.iter().map(|t| (t.x, -t.z)).collect();
-                    (points, r.outcome == Outcome::Success)
-                })
-                .collect();
-            let trajectories = figures.join(format!("trajectories__{stem}.png"));
-            plot::trajectories(&trajectories, &plan, &paths)?;
-            let density = Density::new(
-                &plan,
-                DENSITY_CELL_M,
-                paths.iter().flat_map(|(points, _)| points.iter().copied()),
-            );
-            let heatmap = figures.join(format!("density__{stem}.png"));
-            plot::density(&heatmap, &plan, &density)?;
-            for path in [trajectories, heatmap] {
-                writeln!(
-                    html_maps,
-                    "<img src=\"{}\" alt=\"{}\">",
-                    relative(dir, &path),
-                    label
-                )?;
+            if !rs.is_empty() {
+                html_maps += &map_figures(dir, &figures, scene, label, &rs)?;
             }
         }
     }
     std::fs::write(dir.join("index.html"), index_html(&markdown, &html_maps))?;
     Ok(markdown)
+}
+
+/// `summary.md`: the tables, which policy each label is, and the trials without a result.
+fn summary_markdown(
+    results: &[TrialResult],
+    labels: &[String],
+    specs: &[String],
+    failures: &[Failure],
+) -> Result<String, std::fmt::Error> {
+    let mut markdown = Summary::new(results).to_markdown();
+    writeln!(markdown, "Policies:\n")?;
+    for (label, spec) in labels.iter().zip(specs) {
+        writeln!(markdown, "- `{label}`: `{spec}`")?;
+    }
+    if !failures.is_empty() {
+        writeln!(
+            markdown,
+            "\n{} trial(s) produced no result:\n",
+            failures.len()
+        )?;
+        for f in failures {
+            writeln!(markdown, "- {}: {}", f.trial, f.message)?;
+        }
+    }
+    Ok(markdown)
+}
+
+/// The trajectory plot and the density heat map of the trials `results` of the policy
+/// `label` on `scene`, written into `figures`; returns their `<img>` lines for the page in
+/// `dir`.
+fn map_figures(
+    dir: &Path,
+    figures: &Path,
+    scene: &Scene,
+    label: &str,
+    results: &[&TrialResult],
+) -> Result<String, Box<dyn std::error::Error>> {
+    let stem = format!("{}__{}", file_stem(label), file_stem(&scene.name));
+    let plan = FloorPlan {
+        title: format!("{label} on {}", scene.name),
+        ..floor_plan(scene)
+    };
+    let paths: Vec<(Vec<(f32, f32)>, bool)> = results
+        .iter()
+        .map(|r| {
+            let points = r.trajectory.iter().map(|t| (t.x, -t.z)).collect();
+            (points, r.outcome == Outcome::Success)
+        })
+        .collect();
+    let trajectories = figures.join(format!("trajectories__{stem}.png"));
+    plot::trajectories(&trajectories, &plan, &paths)?;
+    let density = Density::new(
+        &plan,
+        DENSITY_CELL_M,
+        paths.iter().flat_map(|(points, _)| points.iter().copied()),
+    );
+    let heatmap = figures.join(format!("density__{stem}.png"));
+    plot::density(&heatmap, &plan, &density)?;
+    let mut html = String::new();
+    for path in [trajectories, heatmap] {
+        writeln!(
+            html,
+            "<img src=\"{}\" alt=\"{}\">",
+            relative(dir, &path),
+            label
+        )?;
+    }
+    Ok(html)
 }
 
 fn relative(dir: &Path, path: &Path) -> String {

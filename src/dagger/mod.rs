@@ -327,23 +327,7 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let registry = policy_registry(&with_learned_policies);
     let scene = Scene::load(settings.scene(round))?;
-    let plan = RecordPlan {
-        scene: &scene,
-        scene_file: settings.scene(round),
-        pilot_name: &settings.teacher,
-        seconds: settings.minutes * 60.0,
-        seed: settings.seed + 100_000 * round as u64,
-        shard: Shard::WHOLE,
-        perturbations: Perturbations {
-            rate_hz: if round == 0 {
-                settings.perturb_rate
-            } else {
-                0.0
-            },
-            ..Perturbations::default()
-        },
-        resume: false,
-    };
+    let plan = record_plan(settings, &scene, round);
     let previous = (round > 0).then(|| settings.model(out, round - 1));
     if let Some(model) = &previous {
         // Fail before recording anything if the student cannot fly.
@@ -389,6 +373,28 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     Ok(())
 }
 
+/// What round `round` records: `minutes` of the teacher (with recovery perturbations in
+/// round 0) over layouts of `scene` from the round's first seed.
+fn record_plan<'a>(settings: &'a Settings, scene: &'a Scene, round: usize) -> RecordPlan<'a> {
+    RecordPlan {
+        scene,
+        scene_file: settings.scene(round),
+        pilot_name: &settings.teacher,
+        seconds: settings.minutes * 60.0,
+        seed: settings.seed + 100_000 * round as u64,
+        shard: Shard::WHOLE,
+        perturbations: Perturbations {
+            rate_hz: if round == 0 {
+                settings.perturb_rate
+            } else {
+                0.0
+            },
+            ..Perturbations::default()
+        },
+        resume: false,
+    }
+}
+
 /// Trains round `round`'s student on the data of rounds 0..=round, warm-started from the
 /// previous round's, unless it is trained; resumes a run stopped mid-training.
 fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
@@ -402,32 +408,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         check_kind(settings, &dir)?;
         Trainer::resume(&dir, device)?
     } else {
-        let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
-        // Later rounds keep the previous round's network as it is (input size, FC input).
-        let (model, iterations, init_from) = if round == 0 {
-            (settings.network.clone(), settings.iterations, None)
-        } else {
-            let previous = settings.model(out, round - 1);
-            let path = previous.join("config.json");
-            let model =
-                ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            (
-                model,
-                settings.round_iterations(round),
-                Some(previous.join("model.bpk")),
-            )
-        };
-        let sequence = if model.is_causal() {
-            settings.sequence
-        } else {
-            0
-        };
-        let config = TrainConfig::new(model, settings.preset, sessions, iterations)
-            .with_learning_rate(settings.preset.learning_rate())
-            .with_seed(settings.seed + round as u64)
-            .with_init_from(init_from)
-            .with_sequence(sequence);
-        Trainer::create(&dir, config, device)?
+        Trainer::create(&dir, round_config(settings, out, round)?, device)?
     };
     let c = &trainer.config;
     println!(
@@ -455,6 +436,38 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         100.0 * eval.test_recall[2]
     );
     Ok(())
+}
+
+/// The training config of round `round`: on the data of rounds 0..=round, round 0's network
+/// from scratch, a later round's warm-started from the round before, whose network it keeps
+/// as it is (input size, FC input).
+fn round_config(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<TrainConfig> {
+    let sessions = (0..=round).map(|r| settings.data(out, r)).collect();
+    let (model, iterations, init_from) = if round == 0 {
+        (settings.network.clone(), settings.iterations, None)
+    } else {
+        let previous = settings.model(out, round - 1);
+        let path = previous.join("config.json");
+        let model =
+            ModelConfig::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        (
+            model,
+            settings.round_iterations(round),
+            Some(previous.join("model.bpk")),
+        )
+    };
+    let sequence = if model.is_causal() {
+        settings.sequence
+    } else {
+        0
+    };
+    Ok(
+        TrainConfig::new(model, settings.preset, sessions, iterations)
+            .with_learning_rate(settings.preset.learning_rate())
+            .with_seed(settings.seed + round as u64)
+            .with_init_from(init_from)
+            .with_sequence(sequence),
+    )
 }
 
 /// Refuses a round folder whose model is of another kind than this run's.
@@ -497,24 +510,8 @@ fn trials_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
 
 /// `rounds.csv`, `rounds.png` and `chosen.json` from every round with a finished report.
 fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
-    let validation = settings
-        .validation
-        .as_ref()
-        .map(|suite| Scene::load(&suite.scene).map(|s| s.name))
-        .transpose()?;
-    let maps: Vec<String> = settings
-        .maps
-        .iter()
-        .map(|m| Scene::load(m).map(|s| s.name))
-        .collect::<Result<_, _>>()?;
-    // Runs from before the validation suite flew the test maps as their only columns; those
-    // are report-only too.
+    let (validation, columns) = round_columns(settings)?;
     let mut csv = String::from("round,beta,frames");
-    let columns: Vec<(String, &str)> = validation
-        .iter()
-        .map(|v| (v.clone(), ""))
-        .chain(maps.iter().map(|m| (m.clone(), "report_only_")))
-        .collect();
     for (name, mark) in &columns {
         write!(csv, ",{mark}{name}_success,{mark}{name}_farthest_m").expect("writing to a String");
     }
@@ -525,22 +522,15 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     // Each round's student, found by kind: the folder may have moved since it flew.
     let kind = format!("{}:", settings.kind().as_str());
     for round in 0..=settings.rounds {
-        let dir = round_dir(out, round);
-        let report = dir.join("trials");
-        if !report.join("trials.csv").exists() {
+        let Some((summary, student)) = round_report(out, round, &kind)? else {
             break;
-        }
-        let summary = crate::trials::Summary::new(
-            &crate::trials::read_results(&report).map_err(anyhow::Error::msg)?,
-        );
+        };
         frames += crate::dataset::Dataset::open(&settings.data(out, round))?
             .episodes
             .iter()
             .map(|e| e.labels.len())
             .sum::<usize>();
-        let Some(student) = summary.policies.iter().find(|p| p.starts_with(&kind)) else {
-            bail!("{}: no trials of a {kind} student", report.display());
-        };
+        let student = &student;
         let mut rates = Vec::new();
         write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
         for (name, _) in &columns {
@@ -564,23 +554,8 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     }
     let path = out.join("rounds.csv");
     std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
-    if let Some((round, rate, far)) = chosen {
-        let path = out.join("chosen.json");
-        let json = serde_json::json!({
-            "round": round,
-            "model": settings.model(out, round),
-            "validation_success": rate,
-            "validation_mean_farthest_m": far,
-            "chosen_on": validation,
-        });
-        std::fs::write(&path, serde_json::to_string_pretty(&json).expect("json"))
-            .with_context(|| format!("writing {}", path.display()))?;
-        println!(
-            "chosen on {}: round {round} ({:.1}% of its layouts), {}",
-            validation.as_deref().unwrap_or("validation"),
-            100.0 * rate,
-            settings.model(out, round).display()
-        );
+    if let Some(chosen) = chosen {
+        write_chosen(settings, out, validation.as_deref(), chosen)?;
     }
     let names: Vec<String> = columns
         .into_iter()
@@ -589,4 +564,79 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let title = format!("DAgger: {} success per round", settings.kind().as_str());
     crate::plot::rounds_curve(&out.join("rounds.png"), &title, &names, &rows)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
+}
+
+/// Round `round`'s finished report (none while it is not finished) and the label of its
+/// student, the policy whose spec starts with `kind`.
+fn round_report(
+    out: &Path,
+    round: usize,
+    kind: &str,
+) -> anyhow::Result<Option<(crate::trials::Summary, String)>> {
+    let report = round_dir(out, round).join("trials");
+    if !report.join("trials.csv").exists() {
+        return Ok(None);
+    }
+    let summary = crate::trials::Summary::new(
+        &crate::trials::read_results(&report).map_err(anyhow::Error::msg)?,
+    );
+    let Some(student) = summary
+        .policies
+        .iter()
+        .find(|p| p.starts_with(kind))
+        .cloned()
+    else {
+        bail!("{}: no trials of a {kind} student", report.display());
+    };
+    Ok(Some((summary, student)))
+}
+
+/// The names of the validation suite and of `rounds.csv`'s columns, each with its mark:
+/// the validation suite's unmarked, the report-only maps' `report_only_` (runs from before
+/// the validation suite flew the test maps as their only columns; those are report-only
+/// too).
+fn round_columns(settings: &Settings) -> anyhow::Result<(Option<String>, Vec<(String, &str)>)> {
+    let validation = settings
+        .validation
+        .as_ref()
+        .map(|suite| Scene::load(&suite.scene).map(|s| s.name))
+        .transpose()?;
+    let maps: Vec<String> = settings
+        .maps
+        .iter()
+        .map(|m| Scene::load(m).map(|s| s.name))
+        .collect::<Result<_, _>>()?;
+    let columns = validation
+        .iter()
+        .map(|v| (v.clone(), ""))
+        .chain(maps.into_iter().map(|m| (m, "report_only_")))
+        .collect();
+    Ok((validation, columns))
+}
+
+/// `chosen.json`: the round `(round, validation success, mean farthest point)` chosen on the
+/// validation suite `validation`.
+fn write_chosen(
+    settings: &Settings,
+    out: &Path,
+    validation: Option<&str>,
+    (round, rate, far): (usize, f64, f32),
+) -> anyhow::Result<()> {
+    let path = out.join("chosen.json");
+    let json = serde_json::json!({
+        "round": round,
+        "model": settings.model(out, round),
+        "validation_success": rate,
+        "validation_mean_farthest_m": far,
+        "chosen_on": validation,
+    });
+    std::fs::write(&path, serde_json::to_string_pretty(&json).expect("json"))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "chosen on {}: round {round} ({:.1}% of its layouts), {}",
+        validation.unwrap_or("validation"),
+        100.0 * rate,
+        settings.model(out, round).display()
+    );
+    Ok(())
 }

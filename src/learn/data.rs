@@ -7,7 +7,7 @@
 //! first second of a flight.
 
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use burn::data::dataloader::batcher::Batcher;
@@ -87,6 +87,42 @@ pub enum DataError {
     },
 }
 
+/// One recorded episode of the session `dir` (whose manifest is `m`), its frames shrunk by
+/// `downsample`.
+fn episode_frames(
+    dir: &Path,
+    m: &dataset::Manifest,
+    episode: &dataset::EpisodeData,
+    downsample: usize,
+) -> Result<EpisodeFrames, DatasetError> {
+    let frames = episode.frames()?;
+    let key = match &episode.summary {
+        Some(s) => format!(
+            "{}/{}/{}",
+            m.scene_name,
+            s.layout_seed
+                .map_or_else(|| "-".to_owned(), |l| l.to_string()),
+            s.seed
+        ),
+        None => format!("{}/{}/unfinished {}", m.scene_name, m.pilot, episode.name),
+    };
+    Ok(EpisodeFrames {
+        frames: shrink(&frames, m.width, m.height, downsample),
+        labels: episode
+            .labels
+            .iter()
+            .map(|l| l.label.index() as u8)
+            .collect(),
+        headings: episode.labels.iter().map(|l| l.heading).collect(),
+        key,
+        origin: dir
+            .join("episodes")
+            .join(&episode.name)
+            .display()
+            .to_string(),
+    })
+}
+
 impl Recordings {
     /// Reads sessions, shrinking frames by `downsample` (box average). Episodes that cannot
     /// be read are listed in `skipped`; sessions made by different renderers or at different
@@ -134,38 +170,10 @@ impl Recordings {
                 if episode.labels.is_empty() {
                     continue;
                 }
-                let frames = match episode.frames() {
-                    Ok(f) => f,
-                    Err(e) => {
-                        rec.skipped.push(format!("skipped: {e}"));
-                        continue;
-                    }
-                };
-                let key = match &episode.summary {
-                    Some(s) => format!(
-                        "{}/{}/{}",
-                        m.scene_name,
-                        s.layout_seed
-                            .map_or_else(|| "-".to_owned(), |l| l.to_string()),
-                        s.seed
-                    ),
-                    None => format!("{}/{}/unfinished {}", m.scene_name, m.pilot, episode.name),
-                };
-                rec.episodes.push(EpisodeFrames {
-                    frames: shrink(&frames, m.width, m.height, downsample),
-                    labels: episode
-                        .labels
-                        .iter()
-                        .map(|l| l.label.index() as u8)
-                        .collect(),
-                    headings: episode.labels.iter().map(|l| l.heading).collect(),
-                    key,
-                    origin: dir
-                        .join("episodes")
-                        .join(&episode.name)
-                        .display()
-                        .to_string(),
-                });
+                match episode_frames(dir, m, episode, downsample) {
+                    Ok(frames) => rec.episodes.push(frames),
+                    Err(e) => rec.skipped.push(format!("skipped: {e}")),
+                }
             }
         }
         match out {
@@ -174,6 +182,29 @@ impl Recordings {
                 path: sessions.first().cloned().unwrap_or_default(),
                 message: "no readable frames: record some with `record --headless`".into(),
             }),
+        }
+    }
+
+    /// Small sets: a side with no episode takes a free one (not inherited from `before`)
+    /// where the hash order puts it: training the lowest-hashed, test the highest,
+    /// validation the next.
+    fn fill_empty_sides(&self, roles: &mut [Role], before: &HashMap<String, Role>) {
+        let mut free: Vec<usize> = (0..roles.len())
+            .filter(|&e| !before.contains_key(&self.episodes[e].key))
+            .collect();
+        free.sort_by(|&a, &b| {
+            unit_hash(&self.episodes[a].key).total_cmp(&unit_hash(&self.episodes[b].key))
+        });
+        let n = free.len();
+        let lacks = |roles: &[Role], side: Role| !roles.contains(&side);
+        if n >= 2 && lacks(roles, Role::Train) {
+            roles[free[0]] = Role::Train;
+        }
+        if n >= 2 && lacks(roles, Role::Test) {
+            roles[free[n - 1]] = Role::Test;
+        }
+        if n >= 3 && lacks(roles, Role::Validation) {
+            roles[free[n - 2]] = Role::Validation;
         }
     }
 
@@ -252,25 +283,7 @@ impl Recordings {
                 }
             })
             .collect();
-        // Small sets: a side with no episode takes a free one (not inherited) where the hash
-        // order puts it: training the lowest-hashed, test the highest, validation the next.
-        let mut free: Vec<usize> = (0..roles.len())
-            .filter(|&e| !before.contains_key(&self.episodes[e].key))
-            .collect();
-        free.sort_by(|&a, &b| {
-            unit_hash(&self.episodes[a].key).total_cmp(&unit_hash(&self.episodes[b].key))
-        });
-        let n = free.len();
-        let lacks = |roles: &[Role], side: Role| !roles.contains(&side);
-        if n >= 2 && lacks(&roles, Role::Train) {
-            roles[free[0]] = Role::Train;
-        }
-        if n >= 2 && lacks(&roles, Role::Test) {
-            roles[free[n - 1]] = Role::Test;
-        }
-        if n >= 3 && lacks(&roles, Role::Validation) {
-            roles[free[n - 2]] = Role::Validation;
-        }
+        self.fill_empty_sides(&mut roles, before);
         let (train, validation, test) = (
             self.items(|e| roles[e] == Role::Train),
             self.items(|e| roles[e] == Role::Validation),

@@ -335,6 +335,44 @@ fn ancestors_split(init_from: Option<&Path>) -> (Vec<SplitEntry>, Option<String>
     }
 }
 
+/// `recordings` split as `config.split` says, and the split as `split.json` records it
+/// (with the sides `before`, the warm start's ancestors', gave their episodes).
+fn split(
+    config: &TrainConfig,
+    recordings: Recordings,
+    before: Vec<SplitEntry>,
+) -> (ClipDataset, ClipDataset, ClipDataset, SplitFile) {
+    let before_roles: HashMap<String, Role> =
+        before.iter().map(|e| (e.key.clone(), e.role)).collect();
+    let frames_used = config.model.frames_used();
+    let origins: Vec<(String, String)> = recordings
+        .episodes
+        .iter()
+        .map(|e| (e.key.clone(), e.origin.clone()))
+        .collect();
+    match config.split {
+        SplitMode::Episode => {
+            let s = recordings.split_episodes(
+                config.train_fraction,
+                config.validation_fraction,
+                frames_used,
+                &before_roles,
+            );
+            let split = SplitFile::new(&origins, &s.roles, before);
+            (s.train, s.validation, s.test, split)
+        }
+        SplitMode::Frame => {
+            // Clips of every episode train: all of them count as trained on.
+            let (train, held_out) =
+                recordings.split_frames(config.train_fraction, frames_used, config.seed);
+            let (test, validation) = held_out.split_off(config.validation_fraction, config.seed);
+            let roles = vec![Role::Train; origins.len()];
+            let split = SplitFile::new(&origins, &roles, before);
+            (train, validation, test, split)
+        }
+    }
+}
+
 /// What [`Trainer::train`] returns: the network kept, in memory, and its evaluation.
 pub struct Trained {
     /// The best checkpoint's network, on the run's (non-autodiff) device.
@@ -422,36 +460,7 @@ impl Trainer {
         let mut skipped = recordings.skipped.clone();
         let (before, ancestry_note) = ancestors_split(config.init_from.as_deref());
         skipped.extend(ancestry_note);
-        let before_roles: HashMap<String, Role> =
-            before.iter().map(|e| (e.key.clone(), e.role)).collect();
-        let frames_used = config.model.frames_used();
-        let origins: Vec<(String, String)> = recordings
-            .episodes
-            .iter()
-            .map(|e| (e.key.clone(), e.origin.clone()))
-            .collect();
-        let (train, validation, test, split) = match config.split {
-            SplitMode::Episode => {
-                let s = recordings.split_episodes(
-                    config.train_fraction,
-                    config.validation_fraction,
-                    frames_used,
-                    &before_roles,
-                );
-                let split = SplitFile::new(&origins, &s.roles, before);
-                (s.train, s.validation, s.test, split)
-            }
-            SplitMode::Frame => {
-                // Clips of every episode train: all of them count as trained on.
-                let (train, held_out) =
-                    recordings.split_frames(config.train_fraction, frames_used, config.seed);
-                let (test, validation) =
-                    held_out.split_off(config.validation_fraction, config.seed);
-                let roles = vec![Role::Train; origins.len()];
-                let split = SplitFile::new(&origins, &roles, before);
-                (train, validation, test, split)
-            }
-        };
+        let (train, validation, test, split) = split(&config, recordings, before);
         if train.is_empty() {
             return Err(TrainError::Data(DataError::Unusable {
                 path: config.sessions[0].clone(),
@@ -593,7 +602,6 @@ impl Trainer {
         last: Net,
         samples_per_s: f64,
     ) -> Result<Trained, TrainError> {
-        let config = &self.config;
         let state = session
             .state
             .expect("the last iteration writes a checkpoint");
@@ -614,10 +622,27 @@ impl Trainer {
             .save_file(&path)
             .map_err(|e| file_error(&path)(e.to_string()))?;
         let net = model.valid();
+        let eval = self.evaluate(&net, session.batcher, state, samples_per_s);
+        self.write_results(&eval)?;
+        Ok(Trained {
+            net,
+            evaluation: eval,
+        })
+    }
+
+    /// The kept network `net` (the checkpoint `state` names as best) on the training and
+    /// test clips.
+    fn evaluate(
+        &self,
+        net: &Net,
+        batcher: ClipBatcher,
+        state: CheckpointState,
+        samples_per_s: f64,
+    ) -> Evaluation {
+        let config = &self.config;
         let confusion = |data| {
-            let batcher = session.batcher;
             evaluate(
-                &[&net],
+                &[net],
                 View::Plain,
                 data,
                 batcher,
@@ -627,7 +652,7 @@ impl Trainer {
         };
         let train_confusion = confusion(&self.train);
         let test_confusion = confusion(&self.test);
-        let eval = Evaluation {
+        Evaluation {
             model: config.model.kind.as_str().to_owned(),
             train_accuracy: train_confusion.accuracy(),
             test_accuracy: test_confusion.accuracy(),
@@ -642,12 +667,7 @@ impl Trainer {
             clips: [self.train.len(), self.test.len()],
             train_classes: self.train.class_counts(),
             samples_per_s,
-        };
-        self.write_results(&eval)?;
-        Ok(Trained {
-            net,
-            evaluation: eval,
-        })
+        }
     }
 
     fn write_results(&self, eval: &Evaluation) -> Result<(), TrainError> {

@@ -99,6 +99,79 @@ pub fn walls(scene: &Scene) -> [(f32, f32, f32, f32); 2] {
     [(cx, -z, hx, hz), (cx, z, hx, hz)]
 }
 
+/// The prism of one obstacle, drawn with `shade` and `texture`.
+fn obstacle_prism(o: &Obstacle, shade: f32, texture: &Texture) -> Prism {
+    match *o {
+        Obstacle::Cylinder {
+            x,
+            z,
+            radius,
+            height,
+            ..
+        } => Prism {
+            obstacle: true,
+            footprint: Footprint::Circle {
+                centre: Vec2::new(x, z),
+                radius,
+            },
+            height,
+            shade,
+            texture: texture.clone(),
+        },
+        Obstacle::Box {
+            x,
+            z,
+            size_x,
+            size_z,
+            yaw_deg,
+            height,
+            ..
+        } => {
+            let yaw = yaw_deg.to_radians();
+            Prism {
+                obstacle: true,
+                footprint: Footprint::Rect {
+                    centre: Vec2::new(x, z),
+                    half: Vec2::new(0.5 * size_x, 0.5 * size_z),
+                    axis: Vec2::new(yaw.cos(), -yaw.sin()),
+                },
+                height,
+                shade,
+                texture: texture.clone(),
+            }
+        }
+    }
+}
+
+/// The direction towards the sun (world frame, unit) at `azimuth_deg` and `elevation_deg`.
+fn sun_direction(azimuth_deg: f32, elevation_deg: f32) -> Vec3 {
+    let (azimuth, elevation) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
+    Vec3::new(
+        elevation.cos() * azimuth.cos(),
+        elevation.sin(),
+        -elevation.cos() * azimuth.sin(),
+    )
+}
+
+/// The prisms of the two side walls, drawn with `shade` and `texture`.
+fn wall_prisms<'a>(
+    scene: &'a Scene,
+    shade: f32,
+    texture: &'a Texture,
+) -> impl Iterator<Item = Prism> + 'a {
+    walls(scene).into_iter().map(move |(cx, cz, hx, hz)| Prism {
+        obstacle: false,
+        footprint: Footprint::Rect {
+            centre: Vec2::new(cx, cz),
+            half: Vec2::new(hx, hz),
+            axis: Vec2::X,
+        },
+        height: wall_height(scene.altitude),
+        shade,
+        texture: texture.clone(),
+    })
+}
+
 impl RenderWorld {
     /// The scene's appearance for the episode with `seed`: randomization knobs drawn once.
     pub fn new(scene: &Scene, seed: u64) -> Self {
@@ -113,13 +186,8 @@ impl RenderWorld {
             }
         };
         let l = &scene.lighting;
-        let azimuth = jitter(l.sun_azimuth_deg, r.sun_azimuth_deg).to_radians();
-        let elevation = jitter(l.sun_elevation_deg, r.sun_elevation_deg).to_radians();
-        let sun = Vec3::new(
-            elevation.cos() * azimuth.cos(),
-            elevation.sin(),
-            -elevation.cos() * azimuth.sin(),
-        );
+        let azimuth = jitter(l.sun_azimuth_deg, r.sun_azimuth_deg);
+        let sun = sun_direction(azimuth, jitter(l.sun_elevation_deg, r.sun_elevation_deg));
         let sun_intensity = jitter(l.sun_intensity, r.sun_intensity).clamp(0.0, 1.0);
         let ambient = jitter(l.ambient, r.ambient).clamp(0.0, 1.0);
         let mut shade = |s: f32| jitter(s, r.shade).clamp(0.0, 1.0);
@@ -146,60 +214,9 @@ impl RenderWorld {
             .layout
             .iter()
             .zip(obstacle_shades)
-            .map(|(o, shade)| match *o {
-                Obstacle::Cylinder {
-                    x,
-                    z,
-                    radius,
-                    height,
-                    ..
-                } => Prism {
-                    obstacle: true,
-                    footprint: Footprint::Circle {
-                        centre: Vec2::new(x, z),
-                        radius,
-                    },
-                    height,
-                    shade,
-                    texture: obstacle_texture.clone(),
-                },
-                Obstacle::Box {
-                    x,
-                    z,
-                    size_x,
-                    size_z,
-                    yaw_deg,
-                    height,
-                    ..
-                } => {
-                    let yaw = yaw_deg.to_radians();
-                    Prism {
-                        obstacle: true,
-                        footprint: Footprint::Rect {
-                            centre: Vec2::new(x, z),
-                            half: Vec2::new(0.5 * size_x, 0.5 * size_z),
-                            axis: Vec2::new(yaw.cos(), -yaw.sin()),
-                        },
-                        height,
-                        shade,
-                        texture: obstacle_texture.clone(),
-                    }
-                }
-            })
+            .map(|(o, shade)| obstacle_prism(o, shade, &obstacle_texture))
             .collect();
-        for (cx, cz, hx, hz) in walls(scene) {
-            prisms.push(Prism {
-                obstacle: false,
-                footprint: Footprint::Rect {
-                    centre: Vec2::new(cx, cz),
-                    half: Vec2::new(hx, hz),
-                    axis: Vec2::X,
-                },
-                height: wall_height(scene.altitude),
-                shade: wall_shade,
-                texture: wall_texture.clone(),
-            });
-        }
+        prisms.extend(wall_prisms(scene, wall_shade, &wall_texture));
         Self {
             prisms,
             floor,

@@ -2,8 +2,7 @@
 //! by hand, optionally in parallel; results written as they finish and summarised like the
 //! thesis's Tables 7 and 8.
 
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, mpsc};
 use std::time::Duration;
@@ -11,6 +10,15 @@ use std::time::Duration;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use serde::{Deserialize, Serialize};
+
+mod files;
+mod shard;
+mod summary;
+
+use files::trial_stem;
+pub use files::{file_stem, read_results, write_trial_json, write_trials_csv};
+pub use shard::Shard;
+pub use summary::{Cell, Summary, wilson_interval};
 
 use crate::SimPlugin;
 use crate::components::camera::CameraConfig;
@@ -106,10 +114,6 @@ impl TrialSpec {
     pub fn stem(&self) -> String {
         trial_stem(&self.policy, &self.scene.name, self.trial)
     }
-}
-
-fn trial_stem(policy: &str, map: &str, trial: u32) -> String {
-    format!("{}__{}__{trial:03}", file_stem(policy), file_stem(map))
 }
 
 /// What one trial produced: the thesis's per-trial measures and the 15 Hz trajectory.
@@ -328,322 +332,4 @@ impl Suite {
 /// The code a run was made with: the crate version and the commit it was built from.
 pub fn code_version() -> String {
     format!("{} ({})", env!("CARGO_PKG_VERSION"), env!("KESTREL_COMMIT"))
-}
-
-/// One of `count` disjoint parts of a run (`--shard INDEX/COUNT`, INDEX from 0): the trials
-/// (or recorded episodes) whose position k in the run has k mod COUNT = INDEX.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    /// This part, 0 ≤ index < count.
-    pub index: u32,
-    /// Parts in all.
-    pub count: u32,
-}
-
-impl Shard {
-    /// The whole run, in one part.
-    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
-
-    /// Whether position `k` of the run belongs to this part.
-    pub fn takes(self, k: usize) -> bool {
-        k % self.count as usize == self.index as usize
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("`{s}` is not INDEX/COUNT with 0 ≤ INDEX < COUNT (e.g. 0/3)");
-        let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let (index, count) = (
-            i.trim().parse().map_err(|_| bad())?,
-            n.trim().parse().map_err(|_| bad())?,
-        );
-        if index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-}
-
-/// File-system-safe form of a policy spec such as `3dcnn:runs/a`: every character but ASCII
-/// letters, digits and `-` becomes `_`.
-pub fn file_stem(text: &str) -> String {
-    text.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
-/// Writes one trial as `DIR/trials/<policy>__<map>__<trial>.json`, atomically.
-pub fn write_trial_json(dir: &Path, result: &TrialResult) -> std::io::Result<PathBuf> {
-    let folder = dir.join("trials");
-    std::fs::create_dir_all(&folder)?;
-    let path = folder.join(format!(
-        "{}.json",
-        trial_stem(&result.policy, &result.map, result.trial)
-    ));
-    let json = serde_json::to_string(result).map_err(std::io::Error::other)?;
-    // Whole or absent, so an interrupted run resumes from whole results only.
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, json)?;
-    std::fs::rename(&tmp, &path)?;
-    Ok(path)
-}
-
-/// Every trial result of a run folder, `DIR/trials/*.json`, in file-name order. A file
-/// that does not parse is an error naming it.
-pub fn read_results(dir: &Path) -> Result<Vec<TrialResult>, String> {
-    let folder = dir.join("trials");
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&folder)
-        .map_err(|e| format!("{}: {e}", folder.display()))?
-        .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    paths.sort();
-    paths
-        .iter()
-        .map(|path| {
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            serde_json::from_str(&text)
-                .map_err(|e| format!("{}: not a trial result: {e}", path.display()))
-        })
-        .collect()
-}
-
-/// One row per trial, without the trajectory: `DIR/trials.csv`.
-pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<()> {
-    let mut csv = String::from(
-        "policy,map,trial,seed,renderer,outcome,farthest_x_m,time_s,min_clearance_m\n",
-    );
-    for r in results {
-        writeln!(
-            csv,
-            "{},{},{},{},{},{},{:.3},{:.4},{:.4}",
-            r.policy,
-            r.map,
-            r.trial,
-            r.seed,
-            r.renderer.map_or("none", RendererKind::as_str),
-            r.outcome.as_str(),
-            r.farthest_x,
-            r.time_s,
-            r.min_clearance
-        )
-        .expect("writing to a String cannot fail");
-    }
-    std::fs::write(dir.join("trials.csv"), csv)
-}
-
-/// Success counts and farthest points of one policy on one map.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Cell {
-    /// Trials that reached the goal.
-    pub successes: usize,
-    /// Trials that ended in a collision.
-    pub collisions: usize,
-    /// Trials that timed out.
-    pub timeouts: usize,
-    /// Trials that left the corridor.
-    pub out_of_bounds: usize,
-    /// Mean farthest point, metres.
-    pub mean_farthest_x: f32,
-}
-
-impl Cell {
-    /// Trials in the cell.
-    pub fn trials(&self) -> usize {
-        self.successes + self.collisions + self.timeouts + self.out_of_bounds
-    }
-
-    /// Successes over trials, 0–1.
-    pub fn success_rate(&self) -> f64 {
-        self.successes as f64 / self.trials().max(1) as f64
-    }
-
-    /// 95% Wilson score interval of the success rate, 0–1: honest at 10 trials, where the
-    /// normal approximation gives intervals outside 0–1. On a map it is an interval over
-    /// starts of that one layout; on a suite, over layouts (one trial each).
-    pub fn success_interval(&self) -> (f64, f64) {
-        wilson_interval(self.successes, self.trials())
-    }
-}
-
-/// 95% Wilson score interval for `successes` out of `n`, 0–1; (0, 1) when `n` is 0.
-pub fn wilson_interval(successes: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let (z, n, p) = (1.959_964f64, n as f64, successes as f64 / n as f64);
-    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
-    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
-}
-
-/// Policy × map table of a run, in first-seen order of policies and maps (a suite is one
-/// column, like a map).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Summary {
-    /// Row labels.
-    pub policies: Vec<String>,
-    /// Column labels: map and suite names.
-    pub maps: Vec<String>,
-    /// Per column: whether it is a suite of generated layouts (its trials carry a layout
-    /// seed) rather than one map.
-    pub suites: Vec<bool>,
-    /// `cells[policy][map]`; `None` where no trial of that pair finished.
-    pub cells: Vec<Vec<Option<Cell>>>,
-}
-
-impl Summary {
-    /// Tallies finished trials.
-    pub fn new(results: &[TrialResult]) -> Self {
-        let mut policies: Vec<String> = Vec::new();
-        let mut maps: Vec<String> = Vec::new();
-        for r in results {
-            if !policies.contains(&r.policy) {
-                policies.push(r.policy.clone());
-            }
-            if !maps.contains(&r.map) {
-                maps.push(r.map.clone());
-            }
-        }
-        let suites = maps
-            .iter()
-            .map(|m| {
-                results
-                    .iter()
-                    .any(|r| &r.map == m && r.layout_seed.is_some())
-            })
-            .collect();
-        let cells = policies
-            .iter()
-            .map(|p| {
-                maps.iter()
-                    .map(|m| {
-                        let rs: Vec<_> = results
-                            .iter()
-                            .filter(|r| &r.policy == p && &r.map == m)
-                            .collect();
-                        let count = |o| rs.iter().filter(|r| r.outcome == o).count();
-                        (!rs.is_empty()).then(|| Cell {
-                            successes: count(Outcome::Success),
-                            collisions: count(Outcome::Collision),
-                            timeouts: count(Outcome::Timeout),
-                            out_of_bounds: count(Outcome::OutOfBounds),
-                            mean_farthest_x: rs.iter().map(|r| r.farthest_x).sum::<f32>()
-                                / rs.len() as f32,
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        Self {
-            policies,
-            maps,
-            suites,
-            cells,
-        }
-    }
-
-    /// The cell of `policy` on `map`, if any of its trials finished.
-    pub fn cell(&self, policy: &str, map: &str) -> Option<&Cell> {
-        let p = self.policies.iter().position(|x| x == policy)?;
-        let m = self.maps.iter().position(|x| x == map)?;
-        self.cells[p][m].as_ref()
-    }
-
-    /// The tables as Markdown. Maps: success rate (the thesis's Table 7) with intervals over
-    /// starts of one layout, and mean farthest point (Table 8). Suites: success over
-    /// layouts, and mean farthest point.
-    pub fn to_markdown(&self) -> String {
-        let maps: Vec<usize> = (0..self.maps.len()).filter(|&m| !self.suites[m]).collect();
-        let suites: Vec<usize> = (0..self.maps.len()).filter(|&m| self.suites[m]).collect();
-        let success = |c: &Cell| {
-            let (lo, hi) = c.success_interval();
-            format!(
-                "{:.0}% ({}/{}) [{:.0}–{:.0}]",
-                100.0 * c.success_rate(),
-                c.successes,
-                c.trials(),
-                100.0 * lo,
-                100.0 * hi
-            )
-        };
-        let farthest = |c: &Cell| format!("{:.2}", c.mean_farthest_x);
-        let mut out = String::new();
-        if !maps.is_empty() {
-            self.table(
-                &mut out,
-                "Success rate (thesis Table 7): successes / trials [95% Wilson interval over \
-                 starts of one layout]",
-                &maps,
-                &success,
-            );
-            self.table(
-                &mut out,
-                "Mean farthest point along x, m (thesis Table 8)",
-                &maps,
-                &farthest,
-            );
-        }
-        if !suites.is_empty() {
-            self.table(
-                &mut out,
-                "Success on suites of generated layouts, one trial each: successes / layouts \
-                 [95% Wilson interval over layouts]",
-                &suites,
-                &success,
-            );
-            self.table(
-                &mut out,
-                "Mean farthest point along x on the suites, m",
-                &suites,
-                &farthest,
-            );
-        }
-        out
-    }
-
-    /// One Markdown table of `columns`, a row per policy, each cell written by `cell`.
-    fn table(
-        &self,
-        out: &mut String,
-        title: &str,
-        columns: &[usize],
-        cell: &dyn Fn(&Cell) -> String,
-    ) {
-        writeln!(out, "{title}\n").ok();
-        write!(out, "| policy |").ok();
-        for &m in columns {
-            write!(out, " {} |", self.maps[m]).ok();
-        }
-        write!(out, "\n|---|").ok();
-        for _ in columns {
-            write!(out, "---:|").ok();
-        }
-        writeln!(out).ok();
-        for (p, row) in self.policies.iter().zip(&self.cells) {
-            write!(out, "| {p} |").ok();
-            for &m in columns {
-                let text = row[m].as_ref().map_or_else(|| "–".to_owned(), cell);
-                write!(out, " {text} |").ok();
-            }
-            writeln!(out).ok();
-        }
-        writeln!(out).ok();
-    }
 }
