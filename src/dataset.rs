@@ -655,17 +655,29 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
         Err(e) if in_flight && e.kind() == std::io::ErrorKind::NotFound => String::new(),
         read => read.map_err(io(&labels_path))?,
     };
-    if in_flight && !text.contains('\n') && LABELS_HEADER.starts_with(&text) {
+    let labels = if in_flight && !text.contains('\n') && LABELS_HEADER.starts_with(&text) {
         // Killed between creating the folder and writing the header: no frame yet.
-        return Ok(EpisodeData {
-            name: name.to_owned(),
-            summary,
-            labels: Vec::new(),
-            frames_path,
-        });
-    }
+        Vec::new()
+    } else {
+        let mut labels = parse_labels(&text, &labels_path, in_flight)?;
+        let whole = whole_frames(&frames_path, labels.len(), !in_flight)?;
+        // A crash can leave a frame without its label row, or a partial frame: keep the pairs.
+        labels.truncate(whole.min(labels.len()));
+        labels
+    };
+    Ok(EpisodeData {
+        name: name.to_owned(),
+        summary,
+        labels,
+        frames_path,
+    })
+}
+
+/// The rows of `labels.csv` (its `text`, read from `path`); in an episode still `in_flight`
+/// a last row without its newline is one the process died writing, and is left out.
+fn parse_labels(text: &str, path: &Path, in_flight: bool) -> Result<Vec<Label>, DatasetError> {
     let bad = |line: usize, message: String| DatasetError::Record {
-        path: labels_path.clone(),
+        path: path.to_owned(),
         line,
         message,
     };
@@ -679,7 +691,6 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
     let mut labels = Vec::new();
     for (i, raw) in lines {
         if !raw.ends_with('\n') && in_flight {
-            // The process died while writing this row.
             break;
         }
         let line = i + 1;
@@ -694,13 +705,5 @@ fn read_episode(dir: &Path, name: &str) -> Result<EpisodeData, DatasetError> {
             bad(line, message)
         })?);
     }
-    let whole = whole_frames(&frames_path, labels.len(), summary.is_some())?;
-    // A crash can leave a frame without its label row, or a partial frame: keep the pairs.
-    labels.truncate(whole.min(labels.len()));
-    Ok(EpisodeData {
-        name: name.to_owned(),
-        summary,
-        labels,
-        frames_path,
-    })
+    Ok(labels)
 }

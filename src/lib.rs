@@ -23,6 +23,11 @@
 //!
 //! `vocab`, `dataset`, `policy`, `plot` and `learn` import no Bevy; components import no
 //! renderer.
+//!
+//! Plugins follow one rule: a feature inside the core is a `plugin(app)` function in its
+//! `systems/` file, composed by [`SimPlugin`]; what a program adds or configures is a plugin
+//! struct with builder options, e.g. `SimPlugin::default().with_camera(config)`,
+//! [`systems::camera::CameraPlugin::new`], [`systems::learned::LearnedPoliciesPlugin`].
 
 pub mod cli;
 pub mod components;
@@ -57,7 +62,7 @@ pub enum SimSystems {
     Physics,
     /// Clearance, goal and timeout rules; advances the simulation clock.
     Judge,
-    /// Sensors (the camera, later) at the decision rate.
+    /// Sensors at the decision rate: the camera captures its frame.
     Sense,
     /// Policies choose a heading command at the decision rate.
     Decide,
@@ -77,16 +82,33 @@ pub fn timestamped_dir(parent: &str, name: &str) -> std::path::PathBuf {
     std::path::Path::new(parent).join(format!("{name}-{secs}"))
 }
 
-/// The headless simulation core.
+/// The headless simulation core: scene, drone, episode and policy, at 60 physics steps
+/// per second, without a camera unless [`SimPlugin::with_camera`] adds one.
 #[derive(Debug, Clone)]
 pub struct SimPlugin {
     /// Physics steps per second; a multiple of [`DECISION_HZ`].
     pub physics_hz: u32,
+    /// The drone camera, if any.
+    pub camera: Option<components::camera::CameraConfig>,
 }
 
 impl Default for SimPlugin {
     fn default() -> Self {
-        Self { physics_hz: 60 }
+        Self {
+            physics_hz: 60,
+            camera: None,
+        }
+    }
+}
+
+impl SimPlugin {
+    /// The core with a drone camera configured by `config` (`None`: no camera).
+    pub fn with_camera(
+        mut self,
+        config: impl Into<Option<components::camera::CameraConfig>>,
+    ) -> Self {
+        self.camera = config.into();
+        self
     }
 }
 
@@ -139,5 +161,8 @@ impl Plugin for SimPlugin {
                 systems::episode::plugin,
                 systems::policy::plugin,
             ));
+        if let Some(config) = &self.camera {
+            app.add_plugins(systems::camera::CameraPlugin::new(config.clone()));
+        }
     }
 }

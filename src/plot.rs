@@ -51,6 +51,8 @@ fn png(
 /// Loss and batch accuracy against iteration, with a moving average over 50 iterations.
 /// `rows` are (1-based iteration, mean cross-entropy, batch accuracy 0–1); `validation` are
 /// (iteration, balanced accuracy 0–1).
+// Long by design: one chart drawn in the order plotters layers it (area, axes, series,
+// legend); the steps share the chart's coordinate types, which helpers would have to spell out.
 pub fn loss_curve(
     path: &Path,
     title: &str,
@@ -137,6 +139,8 @@ fn heat(share: f64) -> RGBColor {
 }
 
 /// One row-normalised 3 × 3 heatmap per labelled matrix, side by side, with counts and shares.
+// Long by design: one chart drawn in the order plotters layers it (area, axes, series,
+// legend); the steps share the chart's coordinate types, which helpers would have to spell out.
 pub fn confusion_heatmaps(path: &Path, model: &str, matrices: &[(&str, &Confusion)]) -> PlotResult {
     let cell = 110i32;
     let panel = (cell * 3 + 140) as u32;
@@ -213,6 +217,8 @@ pub const PALETTE: [RGBColor; 6] = [
 
 /// Box-whisker plots of farthest points: one group per map, one box per policy (whiskers at
 /// min and max, box at the quartiles, line at the median).
+// Long by design: one chart drawn in the order plotters layers it (area, axes, series,
+// legend); the steps share the chart's coordinate types, which helpers would have to spell out.
 pub fn farthest_boxplots(
     path: &Path,
     maps: &[String],

@@ -45,10 +45,11 @@ __all__ = [
 ]
 
 #: Action index -> command name (the dataset's label order).
-ACTIONS = ("left", "straight", "right")
+ACTIONS = tuple(_native.ACTIONS)
 #: Reward lost on a collision or on leaving the corridor, on top of the progress reward.
-COLLISION_PENALTY = 10.0
-HEIGHT, WIDTH, HISTORY = 120, 160, 15
+COLLISION_PENALTY = float(_native.COLLISION_PENALTY)
+#: Camera image height and width, pixels, and frames per clip (one second at 15 Hz).
+HEIGHT, WIDTH, HISTORY = _native.HEIGHT, _native.WIDTH, _native.HISTORY
 
 PathLike = Union[str, Path]
 
@@ -97,29 +98,36 @@ class _Native:
 class DroneEnv(_Native, gym.Env):
     """One drone flying one map, one step per 15 Hz decision.
 
-    Observation: a dict with ``"frame"``, the 120x160 uint8 camera image (with ``stack=True``
-    the last 15, oldest first, shape 15x120x160, padded with the oldest early on; absent with
-    ``renderer=None``), and ``"pose"``, float32 ``[x, z, heading]`` in metres and radians
-    (x along the map towards the goal, heading 0 facing the goal, positive to the left).
+    ## Action Space
+    ``Discrete(3)``: 0 = left, 1 = straight, 2 = right (``ACTIONS``), each an incremental
+    heading change held until the next step (1/15 s of simulated time).
 
-    Action: ``Discrete(3)``, 0 = left, 1 = straight, 2 = right, each an incremental heading
-    change held until the next step (1/15 s of simulated time).
+    ## Observation Space
+    A dict: ``"frame"``, the 120x160 uint8 camera image (with ``stack=True`` the last 15,
+    oldest first, shape 15x120x160, padded with the oldest early on; absent with
+    ``renderer=None``), and ``"pose"``, float32 ``[x, z, heading]`` in metres and radians (x
+    along the map towards the goal, heading 0 facing the goal, positive to the left).
 
-    Reward: the progress along x since the previous step in metres, minus
-    ``COLLISION_PENALTY`` (10) on a collision or on leaving the corridor. Flying the whole map
-    earns about its length.
+    ## Rewards
+    The progress along x since the previous step, metres, minus ``COLLISION_PENALTY`` (10)
+    on a collision or on leaving the corridor. Flying the whole map earns about its length.
 
-    ``terminated`` on a collision (within 0.05 m of an obstacle or wall), on leaving the
-    corridor (behind the back ends of the side walls, or outside them: rounding a wall's end
-    is no way to the goal) or on crossing the goal line; ``truncated`` when the scene's
-    timeout runs out. ``info`` holds ``outcome`` (``None`` while flying, then ``"success"``,
-    ``"collision"``, ``"out_of_bounds"`` or ``"timeout"``),
-    ``time_s``, ``clearance`` (metres between the body and the nearest surface now),
-    ``min_clearance`` and ``farthest_x`` (the thesis's farthest point, metres).
-
+    ## Starting State
     ``reset(seed=s)`` starts the episode a Rust trial with seed ``s`` flies: the same start
     jitter and, on a generator scene with ``fresh_layouts=True``, the layout ``record`` draws
     for seed ``s`` (``fresh_layouts=False`` keeps the file's layout, as trials do).
+
+    ## Episode End
+    ``terminated`` on a collision (within 0.05 m of an obstacle or wall), on leaving the
+    corridor (behind the back ends of the side walls, or outside them: rounding a wall's end
+    is no way to the goal) or on crossing the goal line; ``truncated`` when the scene's
+    timeout runs out.
+
+    ## Info
+    ``outcome`` (``None`` while flying, then ``"success"``, ``"collision"``,
+    ``"out_of_bounds"`` or ``"timeout"``), ``time_s``, ``clearance`` (metres between the body
+    and the nearest surface now), ``min_clearance`` and ``farthest_x`` (the thesis's farthest
+    point, metres).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}

@@ -447,8 +447,27 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
 /// The module.
 #[pymodule]
 mod _native {
+    use pyo3::prelude::*;
+
     #[pymodule_export]
     use super::{
         DatasetFileError, Envs, Policy, SceneFileError, policies, read_dataset, summary, trial,
     };
+
+    /// The constants the Python package reads from here rather than copying: the camera's
+    /// size and clip length, the command names in action order, and the env's collision
+    /// penalty.
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        use kestrel::vocab::{Command, HEIGHT, HISTORY_LEN, WIDTH};
+        m.add("HEIGHT", HEIGHT)?;
+        m.add("WIDTH", WIDTH)?;
+        m.add("HISTORY", HISTORY_LEN)?;
+        m.add(
+            "ACTIONS",
+            Command::ALL.map(kestrel::dataset::command_name).to_vec(),
+        )?;
+        m.add("COLLISION_PENALTY", kestrel::env::COLLISION_PENALTY)?;
+        Ok(())
+    }
 }

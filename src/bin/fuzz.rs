@@ -270,6 +270,10 @@ fn keep_crash(target: Target, files: &Seed, why: &str) -> anyhow::Result<PathBuf
     Ok(dir)
 }
 
+/// Feeds `target` mutated inputs from its corpus until the time or input budget runs out;
+/// returns the inputs tried. A panic or a hang keeps the input that caused it.
+// Long by design: the watchdog thread, the loop and the crash handling share the input in
+// flight; split, each would need the same five pieces of state.
 fn fuzz(target: Target, args: &Args) -> anyhow::Result<u64> {
     let seeds = corpus(target)?;
     let scratch = std::env::temp_dir().join(format!(

@@ -14,7 +14,6 @@ use kestrel::components::episode::EpisodeSeed;
 use kestrel::components::play::{Bindings, PlaySession};
 use kestrel::policy::recorder::Tape;
 use kestrel::scene::Scene;
-use kestrel::systems::camera::CameraPlugin;
 use kestrel::systems::play::PlayPlugin;
 use kestrel::vocab::{Command, RendererKind};
 
@@ -79,17 +78,16 @@ fn main() -> anyhow::Result<()> {
             }),
             ..default()
         }))
-        .add_plugins(SimPlugin::default())
-        .insert_resource(scene)
-        .insert_resource(EpisodeSeed(args.seed))
-        .insert_resource(CameraConfig {
+        .add_plugins(SimPlugin::default().with_camera(CameraConfig {
             renderer: match args.renderer {
                 RendererArg::Cpu => RendererKind::Cpu,
                 RendererArg::Gpu => RendererKind::Gpu,
             },
             dump_dir: dump_root.as_ref().map(|root| root.join("episode_0000")),
-        })
-        .add_plugins((CameraPlugin, PlayPlugin))
+        }))
+        .insert_resource(scene)
+        .insert_resource(EpisodeSeed(args.seed))
+        .add_plugins(PlayPlugin)
         .insert_resource(PlaySession {
             scene_file: args.scene.clone(),
             bindings_file: args.bindings.clone(),

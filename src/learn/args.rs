@@ -127,9 +127,9 @@ impl NetworkArgs {
 /// batches, the split and the final evaluation.
 #[derive(clap::Args, Debug, Clone)]
 pub struct TrainingArgs {
-    /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (minutes on 2 cores);
-    /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (the 3D-CNN in about 50 min
-    /// on 2 cores with --sequence 25). Both: Adam, batch 50, cross-entropy.
+    /// `cpu`: input shrunk 4× to 40×30, 1500 iterations, lr 0.001 (fits a CPU);
+    /// `paper`: the thesis's 160×120, 5000 iterations, lr 0.005 (BENCHMARKS.md has the
+    /// times of both). Both: Adam, batch 50, cross-entropy.
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
     pub preset: Preset,
     /// Override the preset's iteration count.

@@ -222,82 +222,98 @@ impl ModelConfig {
     }
 
     fn build(&self, device: &Device) -> Net {
-        let (w, h) = (self.width(), self.height());
-        let width = self.trunk_width();
-        let heading = |width| {
-            self.reads_heading.then(|| {
-                LinearConfig::new(heading_feature_count(self.reads_yaw_rate), width).init(device)
-            })
-        };
-        let out = || (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device));
         match self.kind {
             ModelKind::Cnn3d if self.temporal == Temporal::Causal => {
-                let conv = |i, o, dilation| {
-                    Conv3dConfig::new([i, o], [3, 3, 3])
-                        .with_padding(PaddingConfig3d::Explicit(0, 1, 1))
-                        .with_dilation([dilation, 1, 1])
-                        .init(device)
-                };
-                Net::CausalCnn3d(CausalCnn3d {
-                    conv1: conv(1, 8, 1),
-                    conv2: conv(8, 8, 1),
-                    conv3: conv(8, 16, 2),
-                    conv4: conv(16, 16, 2),
-                    pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), width).init(device),
-                    heading: heading(width),
-                    out: out(),
-                    relu: Relu::new(),
-                })
+                Net::CausalCnn3d(self.causal_cnn3d(device))
             }
-            ModelKind::Cnn3d => {
-                let conv = |i, o| {
-                    Conv3dConfig::new([i, o], [3, 3, 3])
-                        .with_padding(PaddingConfig3d::Same)
-                        .init(device)
-                };
-                let steps = match self.fc_input {
-                    FcInput::Latest => 1,
-                    FcInput::All => self.clip.div_ceil(2).div_ceil(2),
-                };
-                Net::Cnn3d(Cnn3d {
-                    conv1: conv(1, 8),
-                    conv2: conv(8, 8),
-                    conv3: conv(8, 16),
-                    conv4: conv(16, 16),
-                    pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), width).init(device),
-                    heading: heading(width),
-                    out: out(),
-                    relu: Relu::new(),
-                })
-            }
-            ModelKind::Cnn => {
-                let conv = |i, o| {
-                    Conv2dConfig::new([i, o], [3, 3])
-                        .with_padding(PaddingConfig2d::Same)
-                        .init(device)
-                };
-                Net::Cnn(Cnn {
-                    conv1: conv(1, 8),
-                    conv2: conv(8, 8),
-                    conv3: conv(8, 16),
-                    conv4: conv(16, 16),
-                    pool: MaxPool2dConfig::new([2, 2]).init(),
-                    fc: LinearConfig::new(16 * (h / 4) * (w / 4), width).init(device),
-                    heading: heading(width),
-                    out: out(),
-                    relu: Relu::new(),
-                })
-            }
+            ModelKind::Cnn3d => Net::Cnn3d(self.cnn3d(device)),
+            ModelKind::Cnn => Net::Cnn(self.cnn(device)),
             ModelKind::Dnn => Net::Dnn(Dnn {
-                fc1: LinearConfig::new(h * w, 100).init(device),
+                fc1: LinearConfig::new(self.height() * self.width(), 100).init(device),
                 fc2: LinearConfig::new(100, 100).init(device),
                 fc3: LinearConfig::new(100, 100).init(device),
                 out: LinearConfig::new(100, 3).init(device),
-                heading: heading(3),
+                heading: self.heading_layer(3, device),
                 relu: Relu::new(),
             }),
+        }
+    }
+
+    /// The layer that adds the heading's features to an output of `width`, where the
+    /// network reads the heading.
+    fn heading_layer(&self, width: usize, device: &Device) -> Option<Linear> {
+        self.reads_heading.then(|| {
+            LinearConfig::new(heading_feature_count(self.reads_yaw_rate), width).init(device)
+        })
+    }
+
+    /// The output layer after the hidden layer, where the network has one.
+    fn out_layer(&self, device: &Device) -> Option<Linear> {
+        (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device))
+    }
+
+    fn causal_cnn3d(&self, device: &Device) -> CausalCnn3d {
+        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let conv = |i, o, dilation| {
+            Conv3dConfig::new([i, o], [3, 3, 3])
+                .with_padding(PaddingConfig3d::Explicit(0, 1, 1))
+                .with_dilation([dilation, 1, 1])
+                .init(device)
+        };
+        CausalCnn3d {
+            conv1: conv(1, 8, 1),
+            conv2: conv(8, 8, 1),
+            conv3: conv(8, 16, 2),
+            conv4: conv(16, 16, 2),
+            pool: MaxPool2dConfig::new([2, 2]).init(),
+            fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), width).init(device),
+            heading: self.heading_layer(width, device),
+            out: self.out_layer(device),
+            relu: Relu::new(),
+        }
+    }
+
+    fn cnn3d(&self, device: &Device) -> Cnn3d {
+        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let conv = |i, o| {
+            Conv3dConfig::new([i, o], [3, 3, 3])
+                .with_padding(PaddingConfig3d::Same)
+                .init(device)
+        };
+        let steps = match self.fc_input {
+            FcInput::Latest => 1,
+            FcInput::All => self.clip.div_ceil(2).div_ceil(2),
+        };
+        Cnn3d {
+            conv1: conv(1, 8),
+            conv2: conv(8, 8),
+            conv3: conv(8, 16),
+            conv4: conv(16, 16),
+            pool: MaxPool2dConfig::new([2, 2]).init(),
+            fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), width).init(device),
+            heading: self.heading_layer(width, device),
+            out: self.out_layer(device),
+            relu: Relu::new(),
+        }
+    }
+
+    fn cnn(&self, device: &Device) -> Cnn {
+        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let conv = |i, o| {
+            Conv2dConfig::new([i, o], [3, 3])
+                .with_padding(PaddingConfig2d::Same)
+                .init(device)
+        };
+        Cnn {
+            conv1: conv(1, 8),
+            conv2: conv(8, 8),
+            conv3: conv(8, 16),
+            conv4: conv(16, 16),
+            pool: MaxPool2dConfig::new([2, 2]).init(),
+            fc: LinearConfig::new(16 * (h / 4) * (w / 4), width).init(device),
+            heading: self.heading_layer(width, device),
+            out: self.out_layer(device),
+            relu: Relu::new(),
         }
     }
 }

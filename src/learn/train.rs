@@ -36,12 +36,10 @@ use crate::vocab::Confusion;
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// The thesis's Table 2: full 160 × 120 input, Adam lr 0.005, batch 50, 5000 iterations.
-    /// On a 2-core CPU a 3D-CNN step takes about 3.5 s with clips and 0.6 s with
-    /// `--sequence 25` (about 50 minutes for the 5000).
     Paper,
-    /// Trains on a 2-core CPU in minutes (the 3D-CNN in about half an hour): input shrunk 4×
-    /// to 40 × 30, 1500 iterations and Adam lr 0.001 (at 0.005 the small-input CNN collapsed
-    /// to always-straight); optimizer, batch and loss as `paper`.
+    /// Sized for a CPU: input shrunk 4× to 40 × 30, 1500 iterations and Adam lr 0.001 (at
+    /// 0.005 the small-input CNN collapsed to always-straight); optimizer, batch and loss as
+    /// `paper`. BENCHMARKS.md times both presets.
     Cpu,
 }
 

@@ -85,7 +85,24 @@ impl CostToGo {
                 obs.free_space.clearance(at) - obs.radius
             })
             .collect();
-        let mut cost = vec![f32::INFINITY; nx * nz];
+        let mut grid = Self {
+            x0,
+            z0,
+            cell,
+            nx,
+            nz,
+            cost: vec![f32::INFINITY; nx * nz],
+        };
+        grid.search_from_goal(&body_clearance, config);
+        grid
+    }
+
+    /// Dijkstra from the goal line's passable cells over the 8-connected passable cells
+    /// (body clearance at least `plan_clearance`), each step costing its length times
+    /// `1 + clearance_cost / clearance`.
+    fn search_from_goal(&mut self, body_clearance: &[f32], config: &ExpertConfig) {
+        let (nx, nz, cell) = (self.nx, self.nz, self.cell);
+        let cost = &mut self.cost;
         let mut heap = BinaryHeap::new();
         for iz in 0..nz {
             let i = iz * nx + nx - 1;
@@ -127,14 +144,6 @@ impl CostToGo {
                     heap.push(Reverse((next.to_bits(), j)));
                 }
             }
-        }
-        Self {
-            x0,
-            z0,
-            cell,
-            nx,
-            nz,
-            cost,
         }
     }
 

@@ -123,65 +123,89 @@ impl CpuRenderer {
 fn intersect(footprint: &Footprint, origin: Vec2, dir: Vec2, prism: usize) -> Option<Hit> {
     match *footprint {
         Footprint::Circle { centre, radius } => {
-            let oc = origin - centre;
-            let b = oc.dot(dir);
-            let disc = b * b - (oc.length_squared() - radius * radius);
-            if disc < 0.0 {
-                return None;
-            }
-            let root = disc.sqrt();
-            let (s_in, s_out) = ((-b - root).max(0.0), -b + root);
-            if s_out < 0.0 {
-                return None;
-            }
-            let normal = (origin + dir * s_in - centre) / radius;
-            Some(Hit {
-                s_in,
-                s_out,
-                prism,
-                normal,
-                u: radius * normal.y.atan2(normal.x),
-            })
+            intersect_circle(centre, radius, origin, dir, prism)
         }
         Footprint::Rect { centre, half, axis } => {
-            let axes = [axis, Vec2::new(-axis.y, axis.x)];
-            let rel = origin - centre;
-            let local_o = [rel.dot(axes[0]), rel.dot(axes[1])];
-            let local_d = [dir.dot(axes[0]), dir.dot(axes[1])];
-            let halves = [half.x, half.y];
-            let (mut s_in, mut s_out, mut entry_axis) = (f32::NEG_INFINITY, f32::INFINITY, 0);
-            for k in 0..2 {
-                if local_d[k].abs() < 1e-9 {
-                    if local_o[k].abs() > halves[k] {
-                        return None;
-                    }
-                    continue;
-                }
-                let t1 = (-halves[k] - local_o[k]) / local_d[k];
-                let t2 = (halves[k] - local_o[k]) / local_d[k];
-                let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
-                if near > s_in {
-                    s_in = near;
-                    entry_axis = k;
-                }
-                s_out = s_out.min(far);
-            }
-            if s_in > s_out || s_out < 0.0 {
-                return None;
-            }
-            let s_in = s_in.max(0.0);
-            let normal = axes[entry_axis] * -local_d[entry_axis].signum();
-            let other = 1 - entry_axis;
-            let u = local_o[other] + local_d[other] * s_in;
-            Some(Hit {
-                s_in,
-                s_out,
-                prism,
-                normal,
-                u,
-            })
+            intersect_rect(centre, half, axis, origin, dir, prism)
         }
     }
+}
+
+/// [`intersect`] with a circle of `radius` about `centre`.
+fn intersect_circle(
+    centre: Vec2,
+    radius: f32,
+    origin: Vec2,
+    dir: Vec2,
+    prism: usize,
+) -> Option<Hit> {
+    let oc = origin - centre;
+    let b = oc.dot(dir);
+    let disc = b * b - (oc.length_squared() - radius * radius);
+    if disc < 0.0 {
+        return None;
+    }
+    let root = disc.sqrt();
+    let (s_in, s_out) = ((-b - root).max(0.0), -b + root);
+    if s_out < 0.0 {
+        return None;
+    }
+    let normal = (origin + dir * s_in - centre) / radius;
+    Some(Hit {
+        s_in,
+        s_out,
+        prism,
+        normal,
+        u: radius * normal.y.atan2(normal.x),
+    })
+}
+
+/// [`intersect`] with a rectangle of half-sides `half` about `centre`, its first side along
+/// the unit `axis` (the slab method).
+fn intersect_rect(
+    centre: Vec2,
+    half: Vec2,
+    axis: Vec2,
+    origin: Vec2,
+    dir: Vec2,
+    prism: usize,
+) -> Option<Hit> {
+    let axes = [axis, Vec2::new(-axis.y, axis.x)];
+    let rel = origin - centre;
+    let local_o = [rel.dot(axes[0]), rel.dot(axes[1])];
+    let local_d = [dir.dot(axes[0]), dir.dot(axes[1])];
+    let halves = [half.x, half.y];
+    let (mut s_in, mut s_out, mut entry_axis) = (f32::NEG_INFINITY, f32::INFINITY, 0);
+    for k in 0..2 {
+        if local_d[k].abs() < 1e-9 {
+            if local_o[k].abs() > halves[k] {
+                return None;
+            }
+            continue;
+        }
+        let t1 = (-halves[k] - local_o[k]) / local_d[k];
+        let t2 = (halves[k] - local_o[k]) / local_d[k];
+        let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
+        if near > s_in {
+            s_in = near;
+            entry_axis = k;
+        }
+        s_out = s_out.min(far);
+    }
+    if s_in > s_out || s_out < 0.0 {
+        return None;
+    }
+    let s_in = s_in.max(0.0);
+    let normal = axes[entry_axis] * -local_d[entry_axis].signum();
+    let other = 1 - entry_axis;
+    let u = local_o[other] + local_d[other] * s_in;
+    Some(Hit {
+        s_in,
+        s_out,
+        prism,
+        normal,
+        u,
+    })
 }
 
 #[cfg(test)]

@@ -236,6 +236,21 @@ pub struct Surface;
 
 /// Spawns the floor and every prism of `world` as meshes with the surface material.
 pub fn spawn_surfaces(ecs: &mut World, world: &RenderWorld) {
+    for (i, (mesh, material, transform)) in surface_pieces(world).into_iter().enumerate() {
+        let mesh = ecs.resource_mut::<Assets<Mesh>>().add(mesh);
+        let material = ecs.resource_mut::<Assets<SurfaceMaterial>>().add(material);
+        ecs.spawn((
+            Name::new(format!("surface_{i}")),
+            Surface,
+            Mesh3d(mesh),
+            MeshMaterial3d(material),
+            transform,
+        ));
+    }
+}
+
+/// The floor and every prism of `world`: mesh, material and pose.
+fn surface_pieces(world: &RenderWorld) -> Vec<(Mesh, SurfaceMaterial, Transform)> {
     let light = (
         world.sun.extend(world.sun_intensity),
         Vec4::new(world.ambient, 0.0, 0.0, 0.0),
@@ -289,17 +304,7 @@ pub fn spawn_surfaces(ecs: &mut World, world: &RenderWorld) {
             ),
         });
     }
-    for (i, (mesh, material, transform)) in pieces.into_iter().enumerate() {
-        let mesh = ecs.resource_mut::<Assets<Mesh>>().add(mesh);
-        let material = ecs.resource_mut::<Assets<SurfaceMaterial>>().add(material);
-        ecs.spawn((
-            Name::new(format!("surface_{i}")),
-            Surface,
-            Mesh3d(mesh),
-            MeshMaterial3d(material),
-            transform,
-        ));
-    }
+    pieces
 }
 
 /// A dark sphere of `radius` metres that shows the drone in a 3D view, lit like the scene.

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use bevy::math::Vec2;
 
-use super::{Obstacle, Scene, SceneError};
+use super::{Generator, Obstacle, Scene, SceneError};
 
 /// The most obstacles a generator may place (the test maps have at most 40); more would take
 /// the rejection sampler minutes.
@@ -82,47 +82,7 @@ impl Scene {
                 ));
             }
         }
-        if let Some(g) = &self.generator {
-            for (field, (lo, hi)) in [
-                ("x_range", g.x_range),
-                ("radius_range", g.radius_range),
-                ("box_size_range", g.box_size_range),
-                ("shade_range", g.shade_range),
-            ] {
-                if lo > hi {
-                    return Err(format!(
-                        "generator.{field}: ({lo}, {hi}) is not (low, high)"
-                    ));
-                }
-            }
-            let most = g.count_range.map_or(g.count, |(_, hi)| hi.max(g.count));
-            if most > MAX_GENERATED {
-                return Err(format!(
-                    "generator: at most {MAX_GENERATED} obstacles are generated, {most} asked for (count / count_range)"
-                ));
-            }
-            if let Some((lo, hi)) = g.count_range
-                && lo > hi
-            {
-                return Err(format!(
-                    "generator.count_range: ({lo}, {hi}) is not (low, high)"
-                ));
-            }
-            if let Some((lo, hi)) = g.min_gap_range
-                && !(0.0 <= lo && lo <= hi)
-            {
-                return Err(format!(
-                    "generator.min_gap_range: ({lo}, {hi}) is not (low, high) with low ≥ 0"
-                ));
-            }
-            if g.radius_range.0 <= 0.0 || g.box_size_range.0 <= 0.0 {
-                return Err("generator: obstacle sizes must be positive".into());
-            }
-            if g.shade_range.0 < 0.0 || g.shade_range.1 > 1.0 {
-                return Err("generator.shade_range: shades lie in 0–1".into());
-            }
-        }
-        Ok(())
+        self.generator.as_ref().map_or(Ok(()), validate_generator)
     }
 
     /// The numbers the serde checks leave unbounded must be finite: `1e39` reads as an f32
@@ -166,4 +126,48 @@ impl Scene {
             None => Ok(()),
         }
     }
+}
+
+/// Checks a generator's ranges: each (low, high), sizes positive, shades in 0–1, and at
+/// most [`MAX_GENERATED`] obstacles.
+fn validate_generator(g: &Generator) -> Result<(), String> {
+    for (field, (lo, hi)) in [
+        ("x_range", g.x_range),
+        ("radius_range", g.radius_range),
+        ("box_size_range", g.box_size_range),
+        ("shade_range", g.shade_range),
+    ] {
+        if lo > hi {
+            return Err(format!(
+                "generator.{field}: ({lo}, {hi}) is not (low, high)"
+            ));
+        }
+    }
+    let most = g.count_range.map_or(g.count, |(_, hi)| hi.max(g.count));
+    if most > MAX_GENERATED {
+        return Err(format!(
+            "generator: at most {MAX_GENERATED} obstacles are generated, {most} asked for (count / count_range)"
+        ));
+    }
+    if let Some((lo, hi)) = g.count_range
+        && lo > hi
+    {
+        return Err(format!(
+            "generator.count_range: ({lo}, {hi}) is not (low, high)"
+        ));
+    }
+    if let Some((lo, hi)) = g.min_gap_range
+        && !(0.0 <= lo && lo <= hi)
+    {
+        return Err(format!(
+            "generator.min_gap_range: ({lo}, {hi}) is not (low, high) with low ≥ 0"
+        ));
+    }
+    if g.radius_range.0 <= 0.0 || g.box_size_range.0 <= 0.0 {
+        return Err("generator: obstacle sizes must be positive".into());
+    }
+    if g.shade_range.0 < 0.0 || g.shade_range.1 > 1.0 {
+        return Err("generator.shade_range: shades lie in 0–1".into());
+    }
+    Ok(())
 }

@@ -14,14 +14,25 @@ use crate::scene::Scene;
 use crate::scene::view::RenderWorld;
 use crate::vocab::{Frame, HEIGHT, RendererKind, WIDTH};
 
-/// Adds a [`DroneCamera`] to every drone and captures its frames.
-pub struct CameraPlugin;
+/// Adds a [`DroneCamera`] to every drone and captures its frames, as its [`CameraConfig`]
+/// says (`CameraPlugin::default()`: the CPU renderer, no frame dump).
+#[derive(Debug, Clone, Default)]
+pub struct CameraPlugin {
+    config: CameraConfig,
+}
+
+impl CameraPlugin {
+    /// The camera configured by `config`.
+    pub fn new(config: CameraConfig) -> Self {
+        Self { config }
+    }
+}
 
 impl Plugin for CameraPlugin {
     fn build(&self, app: &mut App) {
         #[cfg(feature = "render")]
         app.insert_non_send(GpuFrames::default());
-        app.init_resource::<CameraConfig>()
+        app.insert_resource(self.config.clone())
             .init_resource::<ContactSheet>()
             .add_systems(
                 Startup,

@@ -51,33 +51,7 @@ pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeS
         ));
     }
     for (i, obstacle) in scene.layout.iter().enumerate() {
-        let (kind, collider, transform) = match *obstacle {
-            Obstacle::Cylinder {
-                x,
-                z,
-                radius,
-                height,
-                ..
-            } => (
-                "cylinder",
-                Collider::cylinder(0.5 * height, radius),
-                Transform::from_xyz(x, 0.5 * height, z),
-            ),
-            Obstacle::Box {
-                x,
-                z,
-                size_x,
-                size_z,
-                yaw_deg,
-                height,
-                ..
-            } => (
-                "box",
-                Collider::cuboid(0.5 * size_x, 0.5 * height, 0.5 * size_z),
-                Transform::from_xyz(x, 0.5 * height, z)
-                    .with_rotation(Quat::from_rotation_y(yaw_deg.to_radians())),
-            ),
-        };
+        let (kind, collider, transform) = obstacle_body(obstacle);
         commands.spawn((
             Name::new(format!("obstacle_{i}_{kind}")),
             ObstacleIndex(i),
@@ -97,4 +71,36 @@ pub fn spawn_scene(mut commands: Commands, scene: Res<Scene>, seed: Res<EpisodeS
         Transform::from_xyz(x, scene.altitude, z).with_rotation(Quat::from_rotation_y(yaw)),
         drone,
     ));
+}
+
+/// An obstacle's kind (for its name), collider and pose: its footprint extruded to its
+/// height, standing on the floor.
+fn obstacle_body(obstacle: &Obstacle) -> (&'static str, Collider, Transform) {
+    match *obstacle {
+        Obstacle::Cylinder {
+            x,
+            z,
+            radius,
+            height,
+            ..
+        } => (
+            "cylinder",
+            Collider::cylinder(0.5 * height, radius),
+            Transform::from_xyz(x, 0.5 * height, z),
+        ),
+        Obstacle::Box {
+            x,
+            z,
+            size_x,
+            size_z,
+            yaw_deg,
+            height,
+            ..
+        } => (
+            "box",
+            Collider::cuboid(0.5 * size_x, 0.5 * height, 0.5 * size_z),
+            Transform::from_xyz(x, 0.5 * height, z)
+                .with_rotation(Quat::from_rotation_y(yaw_deg.to_radians())),
+        ),
+    }
 }

@@ -26,7 +26,6 @@ use crate::components::drone::Drone;
 use crate::components::episode::{Episode, EpisodeSeed, TrajectoryPoint};
 use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
 use crate::scene::Scene;
-use crate::systems::camera::CameraPlugin;
 use crate::vocab::{Outcome, RendererKind};
 
 /// Physics steps run per `App::update` in headless trials: one simulated second at 60 Hz.
@@ -56,13 +55,10 @@ pub fn trial_app(
     extend: &AppExtension,
 ) -> App {
     let mut app = App::new();
-    app.add_plugins((MinimalPlugins, SimPlugin::default()))
+    app.add_plugins((MinimalPlugins, SimPlugin::default().with_camera(camera)))
         .insert_resource(scene.clone())
         .insert_resource(EpisodeSeed(seed))
         .insert_resource(TimeUpdateStrategy::FixedTimesteps(STEPS_PER_UPDATE));
-    if let Some(config) = camera {
-        app.insert_resource(config).add_plugins(CameraPlugin);
-    }
     extend(&mut app);
     // One update is one simulated second; the default 250 ms cap would drop steps.
     app.world_mut()

@@ -140,6 +140,8 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 }
 
 /// `bench learn`: every row (of `only`'s kernels) at every preset.
+// Long by design: a benchmark reads best as the one sequence of set-ups and timings it
+// prints, row by row.
 pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Option<Kernels>) {
     let threads = rayon::current_num_threads();
     println!(
@@ -245,6 +247,8 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Opti
 
 /// `bench profile`: forward and backward time of each convolution of the causal 3D-CNN in
 /// one batch-50 training step, with each kernel, beside the whole step.
+// Long by design: a benchmark reads best as the one sequence of set-ups and timings it
+// prints, row by row.
 pub fn profile(device: Device, cpu_only: bool) {
     let presets: &[Preset] = if cpu_only {
         &[Preset::Cpu]

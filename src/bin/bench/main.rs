@@ -227,6 +227,8 @@ fn device(name: &str) -> anyhow::Result<burn::prelude::Device> {
 }
 
 /// Simulation speed with and without the camera, and the renderers' frame rates.
+// Long by design: a benchmark reads best as the one sequence of set-ups and timings it
+// prints, row by row.
 fn simulation() -> anyhow::Result<()> {
     println!("kestrel bench: one core, physics 60 Hz, decisions and frames 15 Hz");
     let blind = TrialOptions::default();
