@@ -642,44 +642,37 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
         serde_json::json!({ "members": [&member, &member] }).to_string(),
     )
     .expect("ensemble.json");
-    let refused = dir.join("from-ensemble");
-    let out = dagger()
-        .args(["--model", "dnn", "--rounds", "1", "--bc-data"])
-        .arg(&data)
-        .arg("--bc-model")
-        .arg(&ensemble)
-        .arg("--out")
-        .arg(&refused)
-        .output()
-        .expect("dagger runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && stderr.contains("--bc-model") && stderr.contains("ensemble of 2"),
-        "{stderr}"
-    );
-    assert!(!refused.exists(), "nothing written");
+    // A round 0 from --bc-model that dagger refuses: it says why, naming the flag, and
+    // writes nothing.
+    let refused = dir.join("refused");
+    let refuses = |flags: &[&str], bc_model: &Path, why: &str| {
+        let out = dagger()
+            .args(["--model", "dnn"])
+            .args(flags)
+            .arg("--bc-data")
+            .arg(&data)
+            .arg("--bc-model")
+            .arg(bc_model)
+            .arg("--out")
+            .arg(&refused)
+            .output()
+            .expect("dagger runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && stderr.contains("--bc-model") && stderr.contains(why),
+            "{stderr}"
+        );
+        assert!(!refused.exists(), "nothing written");
+    };
+    refuses(&["--rounds", "1"], &ensemble, "ensemble of 2");
     // dagger.json holds round 0's network, the BC run's; a network flag beside --bc-model
-    // is refused, naming it, before anything is written.
+    // is refused.
     let settings = kestrel::dagger::Settings::load(&dir).expect("dagger.json");
     assert_eq!(
         (settings.network.kind, settings.network.downsample),
         (ModelKind::Dnn, 8)
     );
-    let out = dagger()
-        .args(["--model", "dnn", "--hidden", "16", "--bc-data"])
-        .arg(&data)
-        .arg("--bc-model")
-        .arg(&run)
-        .arg("--out")
-        .arg(&refused)
-        .output()
-        .expect("dagger runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && stderr.contains("--bc-model") && stderr.contains("only --model"),
-        "{stderr}"
-    );
-    assert!(!refused.exists(), "nothing written");
+    refuses(&["--hidden", "16"], &run, "only --model");
     std::fs::remove_dir_all(&dir).ok();
 }
 
