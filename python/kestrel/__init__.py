@@ -14,6 +14,7 @@ an episode here flies exactly the trajectory a Rust trial flies for the same see
 
 from __future__ import annotations
 
+import json
 import operator
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,7 @@ __all__ = [
     "Policy",
     "Recording",
     "SceneFileError",
+    "dagger",
     "policies",
     "policy",
     "read_dataset",
@@ -343,6 +345,20 @@ class Recording:
 
     def __len__(self) -> int:
         return len(self.labels)
+
+
+def dagger(out: PathLike, **flags) -> dict:
+    """Runs (or resumes) a DAgger run in ``out`` as the ``dagger`` command does, in this
+    process, and returns its ``chosen.json``: the round kept on the validation suite.
+
+    Each keyword is one of the command's flags, ``_`` for ``-``: ``model="cnn"``,
+    ``rounds=2``, ``minutes=0.5``, ``validation="scenes/validation.ron:20"``,
+    ``resume=True``; a list gives a flag several values (``map=[...]``). Bad flags raise
+    ``ValueError`` with the command's message; a failing run raises ``RuntimeError``.
+    """
+    _native.dagger(str(out), **{k: str(v) if isinstance(v, Path) else v for k, v in flags.items()})
+    with open(Path(out) / "chosen.json") as f:
+        return json.load(f)
 
 
 def read_dataset(path: PathLike) -> Recording:

@@ -444,6 +444,38 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
     Ok(d)
 }
 
+/// Runs (or resumes) the DAgger run in `out` as the `dagger` command does: each keyword
+/// is one of its flags (`model="cnn"`, `round_iterations=2`, `resume=True`; a list gives a
+/// flag several values, `False` or `None` leaves a flag out).
+#[pyfunction]
+#[pyo3(signature = (out, **options))]
+fn dagger(py: Python<'_>, out: &str, options: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+    let mut args = vec!["--out".to_owned(), out.to_owned()];
+    for (key, value) in options.into_iter().flatten() {
+        let flag = format!("--{}", key.extract::<String>()?.replace('_', "-"));
+        if value.is_none() || value.extract::<bool>().is_ok_and(|b| !b) {
+            continue;
+        }
+        args.push(flag);
+        if let Ok(values) = value.extract::<Vec<Bound<'_, PyAny>>>()
+            && !value.is_instance_of::<pyo3::types::PyString>()
+        {
+            for v in values {
+                args.push(v.str()?.to_string());
+            }
+        } else if !value.extract::<bool>().is_ok_and(|b| b) {
+            args.push(value.str()?.to_string());
+        }
+    }
+    let flags = kestrel::dagger::DaggerArgs::parse(args).map_err(PyValueError::new_err)?;
+    py.detach(|| {
+        flags
+            .settings()
+            .and_then(|settings| kestrel::dagger::run(&settings, &flags.out))
+    })
+    .map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))
+}
+
 /// The module.
 #[pymodule]
 mod _native {
@@ -451,7 +483,8 @@ mod _native {
 
     #[pymodule_export]
     use super::{
-        DatasetFileError, Envs, Policy, SceneFileError, policies, read_dataset, summary, trial,
+        DatasetFileError, Envs, Policy, SceneFileError, dagger, policies, read_dataset, summary,
+        trial,
     };
 
     /// The constants the Python package reads from here rather than copying: the camera's

@@ -260,3 +260,29 @@ def test_summary_prints_the_rust_report_tables():
     assert "| net | 17.00 | 5.50 |" in text
     with pytest.raises(ValueError, match="outcome"):
         kestrel.summary([("net", "test_1", "crashed", 1.0)])
+
+
+def test_dagger_runs_from_python_as_the_command_does_and_refuses_bad_flags(tmp_path):
+    out = tmp_path / "dagger"
+    chosen = kestrel.dagger(
+        out,
+        model="dnn",
+        rounds=1,
+        minutes=0.1,
+        iterations=3,
+        round_iterations=2,
+        scene=ROOT / "scenes" / "train.ron",
+        validation=f"{ROOT / 'scenes' / 'validation.ron'}:1",
+    )
+    rounds = (out / "rounds.csv").read_text().splitlines()
+    assert len(rounds) == 3 and rounds[0].startswith("round,beta,frames,validation_success")
+    assert chosen["chosen_on"] == "validation" and chosen["round"] in (0, 1)
+    assert Path(chosen["model"]) == out / f"round-{chosen['round']}" / "model"
+    # A flag the command does not have is a ValueError naming it; nothing is written.
+    with pytest.raises(ValueError, match="--colour"):
+        kestrel.dagger(tmp_path / "bad", model="dnn", colour="red")
+    # A setting out of range is refused by the run, naming the flag.
+    with pytest.raises(RuntimeError, match="--beta"):
+        kestrel.dagger(tmp_path / "bad", model="dnn", beta=2.0)
+    assert not (tmp_path / "bad").exists()
+

@@ -96,6 +96,21 @@ pub struct DaggerArgs {
 }
 
 impl DaggerArgs {
+    /// The flags in `args` (without the program name), read as `dagger` reads its command
+    /// line; a bad or missing flag is an error with clap's message.
+    pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Self, String> {
+        #[derive(clap::Parser)]
+        #[command(name = "dagger")]
+        struct Command {
+            #[command(flatten)]
+            args: DaggerArgs,
+        }
+        let argv = std::iter::once("dagger".to_owned()).chain(args);
+        clap::Parser::try_parse_from(argv)
+            .map(|c: Command| c.args)
+            .map_err(|e| e.to_string())
+    }
+
     /// The settings of the run the flags describe: a new one, or (`--resume`) the one in
     /// `--out`, extended to `--rounds`.
     pub fn settings(&self) -> anyhow::Result<Settings> {
