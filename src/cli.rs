@@ -15,12 +15,12 @@ use crate::scene::Scene;
 use crate::trials::{self, AppExtension, Shard, Suite, TrialOptions, TrialResult, TrialSpec};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
-/// The models bundled in assets/models, flown when no `--policy` is given; the 3D-CNN with
-/// the mirror view, which flew fresh layouts best (BENCHMARKS.md, "A hidden layer").
+/// The models bundled in assets/models, flown when no `--policy` is given, each with the
+/// mirror view, as the controlled comparison chose and flew them (assets/models/README.md).
 pub const BUNDLED_POLICIES: [&str; 3] = [
     "3dcnn:assets/models/3dcnn@mirror",
-    "cnn:assets/models/cnn",
-    "dnn:assets/models/dnn",
+    "cnn:assets/models/cnn@mirror",
+    "dnn:assets/models/dnn@mirror",
 ];
 
 /// Fly policies over maps, headless, and write the thesis's tables and figures.

@@ -3,8 +3,7 @@
 //!
 //! An interrupted run resumes where it stopped with `--resume --out DIR`; `--resume --rounds N`
 //! extends a run to N rounds, and `--scene` or `--round-iterations` with it change those of
-//! the added rounds only (the bundled 3D-CNN's rounds 5–12 fly `scenes/dense.ron`). `--bc-data` and
-//! `--bc-model` make an existing session and trained run round 0, so DAgger can start from a
+//! the added rounds only. `--bc-data` and `--bc-model` make an existing session and trained run round 0, so DAgger can start from a
 //! behaviour-cloning run made with `record` and `train`.
 
 use clap::Parser;

@@ -590,8 +590,8 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
 }
 
 /// Trials of the bundle regression test that must reach the goal: what the bundle reaches
-/// (27 of 28: validation layout 6 fails), less one.
-const BUNDLE_FLOOR: usize = 26;
+/// (25 of 28: test_3 #0 and test_4 #0 and #1 fail), less one.
+const BUNDLE_FLOOR: usize = 24;
 
 #[test]
 fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
