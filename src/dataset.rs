@@ -509,6 +509,21 @@ impl Dataset {
     /// Reads a session folder. A missing or corrupt manifest is an error; a bad episode is
     /// listed in `problems` and the rest stay readable. An episode cut short by a crash is
     /// read up to its last whole frame that has a label, and is not complete.
+    ///
+    /// ```no_run
+    /// use kestrel::dataset::Dataset;
+    ///
+    /// // A session recorded with `record --headless --out data/teacher-60m`.
+    /// let data = Dataset::open("data/teacher-60m".as_ref())?;
+    /// for episode in &data.episodes {
+    ///     let frames = episode.frames()?; // 160 × 120 gray levels per label, back to back
+    ///     for label in &episode.labels {
+    ///         println!("frame {} at {:.2} s: {:?}", label.index, label.t, label.label);
+    ///     }
+    ///     assert_eq!(frames.len(), episode.labels.len() * 160 * 120);
+    /// }
+    /// # Ok::<(), kestrel::dataset::DatasetError>(())
+    /// ```
     pub fn open(dir: &Path) -> Result<Self, DatasetError> {
         let manifest: Manifest = read_json(&dir.join("manifest.json"))?;
         let mut episodes = Vec::new();

@@ -288,13 +288,21 @@ pub fn run(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             },
             dir.display()
         );
-        record_round(settings, out, round)?;
-        train_round(settings, out, round)?;
-        trials_round(settings, out, round)?;
-        write_rounds(settings, out)?;
+        run_round(settings, out, round)?;
     }
     println!("Rounds: {}", out.join("rounds.csv").display());
     Ok(())
+}
+
+/// Runs (or finishes) round `round` of the run `settings` in `out`: records its data,
+/// trains its student, flies it on the validation suite (and the report-only maps), and
+/// rewrites `rounds.csv`, `rounds.png` and `chosen.json`. Every step already finished is
+/// kept; the rounds before it must be finished.
+pub fn run_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<()> {
+    record_round(settings, out, round)?;
+    train_round(settings, out, round)?;
+    trials_round(settings, out, round)?;
+    write_rounds(settings, out)
 }
 
 /// The folder of round `round` in the run folder `out`.

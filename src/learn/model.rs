@@ -424,19 +424,41 @@ impl Net {
 
     /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
     /// heading's features (`[..., heading_feature_count]`), as [`Self::logits`]
-    /// computes them.
+    /// computes them: [`Head::logits`] of this network's head.
     pub fn head<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
-        let (heading, out) = match self {
-            Net::Cnn3d(m) => (&m.heading, &m.out),
-            Net::CausalCnn3d(m) => (&m.heading, &m.out),
-            Net::Cnn(m) => (&m.heading, &m.out),
-            Net::Dnn(m) => (&m.heading, &None),
+        let head = match self {
+            Net::Cnn3d(m) => Head::new(&m.heading, &m.out),
+            Net::CausalCnn3d(m) => Head::new(&m.heading, &m.out),
+            Net::Cnn(m) => Head::new(&m.heading, &m.out),
+            Net::Dnn(m) => Head::new(&m.heading, &None),
         };
-        let x = match heading {
+        head.logits(trunk, features)
+    }
+}
+
+/// The layers of a network after its trunk: the heading's linear term, where it reads the
+/// heading, and the output layer behind the hidden layer's ReLU, where it has one. (The
+/// layers stay fields of each network, so that the weight files keep their names.)
+struct Head<'a> {
+    heading: Option<&'a Linear>,
+    out: Option<&'a Linear>,
+}
+
+impl<'a> Head<'a> {
+    fn new(heading: &'a Option<Linear>, out: &'a Option<Linear>) -> Self {
+        Self {
+            heading: heading.as_ref(),
+            out: out.as_ref(),
+        }
+    }
+
+    /// The logits from a trunk output and the heading's features.
+    fn logits<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
+        let x = match self.heading {
             Some(fc) => trunk + fc.forward(features),
             None => trunk,
         };
-        match out {
+        match self.out {
             Some(out) => out.forward(burn::tensor::activation::relu(x)),
             None => x,
         }

@@ -81,6 +81,26 @@ pub struct CameraSpec {
 }
 
 /// A decision rule called once per decision tick (15 Hz of simulated time).
+///
+/// ```
+/// use kestrel::policy::{Observation, Policy};
+/// use kestrel::vocab::Command;
+///
+/// /// Turns left whenever the heading points right of the goal, else flies straight.
+/// struct BackToTheGoal;
+///
+/// impl Policy for BackToTheGoal {
+///     fn decide(&mut self, observation: &Observation) -> Command {
+///         if observation.pose.heading < 0.0 {
+///             Command::Left
+///         } else {
+///             Command::Straight
+///         }
+///     }
+/// }
+/// ```
+///
+/// A plugin registers it under a name for `--policy` (see `examples/brightness_policy.rs`).
 pub trait Policy: Send + Sync {
     /// Chooses the command to hold until the next tick.
     fn decide(&mut self, observation: &Observation) -> Command;

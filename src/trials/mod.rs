@@ -153,6 +153,25 @@ pub enum TrialError {
 }
 
 /// Runs one trial to its end.
+///
+/// ```
+/// use std::sync::Arc;
+/// use kestrel::scene::Scene;
+/// use kestrel::trials::{TrialOptions, TrialSpec, run_trial};
+///
+/// // The scripted expert on test_1 from start seed 0, without a camera.
+/// let spec = TrialSpec {
+///     scene: Arc::new(Scene::load("scenes/test_1.ron")?),
+///     trial: 0,
+///     seed: 0,
+///     policy: "expert".into(),
+///     layout_seed: None,
+/// };
+/// let result = run_trial(&spec, &TrialOptions::default(), &|_| {})?;
+/// assert_eq!(result.outcome.as_str(), "success");
+/// assert!(result.farthest_x >= 24.0);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run_trial(
     spec: &TrialSpec,
     options: &TrialOptions,
