@@ -122,11 +122,12 @@ pub fn write_report(
     )?;
     let mut html_maps = String::new();
     for (m, scene) in scenes.iter().enumerate() {
+        let plan = floor_plan(scene);
         writeln!(html_maps, "<h3>{}</h3>", maps[m])?;
         for (p, label) in labels.iter().enumerate() {
             let rs = of(p, m);
             if !rs.is_empty() {
-                html_maps += &map_figures(dir, &figures, scene, label, &rs)?;
+                html_maps += &map_figures(dir, &figures, &plan, &scene.name, label, &rs)?;
             }
         }
     }
@@ -160,19 +161,20 @@ fn summary_markdown(
 }
 
 /// The trajectory plot and the density heat map of the trials `results` of the policy
-/// `label` on `scene`, written into `figures`; returns their `<img>` lines for the page in
-/// `dir`.
+/// `label` on the map `map` (drawn as `plan`), written into `figures`; returns their `<img>`
+/// lines for the page in `dir`.
 fn map_figures(
     dir: &Path,
     figures: &Path,
-    scene: &Scene,
+    plan: &FloorPlan,
+    map: &str,
     label: &str,
     results: &[&TrialResult],
 ) -> Result<String, Box<dyn std::error::Error>> {
-    let stem = format!("{}__{}", file_stem(label), file_stem(&scene.name));
+    let stem = format!("{}__{}", file_stem(label), file_stem(map));
     let plan = FloorPlan {
-        title: format!("{label} on {}", scene.name),
-        ..floor_plan(scene)
+        title: format!("{label} on {map}"),
+        ..plan.clone()
     };
     let paths: Vec<(Vec<(f32, f32)>, bool)> = results
         .iter()

@@ -453,18 +453,24 @@ fn dagger(py: Python<'_>, out: &str, options: Option<&Bound<'_, PyDict>>) -> PyR
     let mut args = vec!["--out".to_owned(), out.to_owned()];
     for (key, value) in options.into_iter().flatten() {
         let flag = format!("--{}", key.extract::<String>()?.replace('_', "-"));
-        if value.is_none() || value.extract::<bool>().is_ok_and(|b| !b) {
+        if value.is_none() {
+            continue;
+        }
+        if let Ok(on) = value.extract::<bool>() {
+            if on {
+                args.push(flag);
+            }
             continue;
         }
         args.push(flag);
-        if let Ok(values) = value.extract::<Vec<Bound<'_, PyAny>>>()
-            && !value.is_instance_of::<pyo3::types::PyString>()
-        {
-            for v in values {
-                args.push(v.str()?.to_string());
+        // pyo3 does not extract a `str` as a list, so a string is one value.
+        match value.extract::<Vec<Bound<'_, PyAny>>>() {
+            Ok(values) => {
+                for v in values {
+                    args.push(v.str()?.to_string());
+                }
             }
-        } else if !value.extract::<bool>().is_ok_and(|b| b) {
-            args.push(value.str()?.to_string());
+            Err(_) => args.push(value.str()?.to_string()),
         }
     }
     let flags = kestrel::dagger::DaggerArgs::parse(args).map_err(PyValueError::new_err)?;

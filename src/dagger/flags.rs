@@ -114,54 +114,46 @@ impl DaggerArgs {
     /// The settings of the run the flags describe: a new one, or (`--resume`) the one in
     /// `--out`, extended to `--rounds`.
     pub fn settings(&self) -> anyhow::Result<Settings> {
-        settings(self)
+        if self.resume {
+            let settings = Settings::load(&self.out)?;
+            let rounds = self.rounds.unwrap_or(settings.rounds);
+            return settings.extended(&self.out, rounds, self.scene.clone(), self.round_iterations);
+        }
+        let kind = self.network.kind()?;
+        if self.out.exists() && std::fs::read_dir(&self.out)?.next().is_some() {
+            bail!(
+                "{}: run folder is not empty; choose another --out, or --resume to continue it",
+                self.out.display()
+            );
+        }
+        let iterations = self.iterations.unwrap_or(self.preset.iterations());
+        let settings = Settings {
+            network: round0_network(self, kind)?,
+            rounds: self.rounds.unwrap_or(3),
+            minutes: self.minutes,
+            teacher: self.teacher.clone(),
+            beta: self.beta,
+            takeover: self.takeover,
+            perturb_rate: self.perturb_rate,
+            preset: self.preset,
+            iterations,
+            round_iterations: self.round_iterations.unwrap_or(iterations.div_ceil(2)),
+            scene: self
+                .scene
+                .clone()
+                .unwrap_or_else(|| "scenes/train.ron".into()),
+            later: Vec::new(),
+            seed: self.seed,
+            trials: self.trials,
+            maps: self.maps.clone(),
+            validation: Some(self.validation.clone()),
+            bc_data: self.bc_data.clone(),
+            bc_model: self.bc_model.clone(),
+            sequence: self.sequence,
+        };
+        settings.check()?;
+        Ok(settings)
     }
-}
-
-/// The settings from the flags (a new run) or from `dagger.json` (`--resume`, extended to
-/// `--rounds`).
-fn settings(args: &DaggerArgs) -> anyhow::Result<Settings> {
-    if args.resume {
-        let settings = Settings::load(&args.out)?;
-        let rounds = args.rounds.unwrap_or(settings.rounds);
-        return settings.extended(&args.out, rounds, args.scene.clone(), args.round_iterations);
-    }
-    let Some(kind) = args.network.model else {
-        bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
-    };
-    if args.out.exists() && std::fs::read_dir(&args.out)?.next().is_some() {
-        bail!(
-            "{}: run folder is not empty; choose another --out, or --resume to continue it",
-            args.out.display()
-        );
-    }
-    let iterations = args.iterations.unwrap_or(args.preset.iterations());
-    let settings = Settings {
-        network: round0_network(args, kind)?,
-        rounds: args.rounds.unwrap_or(3),
-        minutes: args.minutes,
-        teacher: args.teacher.clone(),
-        beta: args.beta,
-        takeover: args.takeover,
-        perturb_rate: args.perturb_rate,
-        preset: args.preset,
-        iterations,
-        round_iterations: args.round_iterations.unwrap_or(iterations.div_ceil(2)),
-        scene: args
-            .scene
-            .clone()
-            .unwrap_or_else(|| "scenes/train.ron".into()),
-        later: Vec::new(),
-        seed: args.seed,
-        trials: args.trials,
-        maps: args.maps.clone(),
-        validation: Some(args.validation.clone()),
-        bc_data: args.bc_data.clone(),
-        bc_model: args.bc_model.clone(),
-        sequence: args.sequence,
-    };
-    settings.check()?;
-    Ok(settings)
 }
 
 /// Round 0's network: the one the flags describe, or `--bc-model`'s (then the flags may name

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 
 use super::train::Sampling;
 use super::{FcInput, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig};
@@ -47,60 +47,33 @@ pub struct NetworkArgs {
 }
 
 impl NetworkArgs {
+    /// The network kind `--model` names; an error without it.
+    pub fn kind(&self) -> anyhow::Result<ModelKind> {
+        match self.model {
+            Some(kind) => Ok(kind),
+            None => bail!("--model is required (3dcnn, cnn or dnn) unless --resume"),
+        }
+    }
+
     /// The network the flags describe, for frames of the CPU camera and `preset`'s input
-    /// size unless `--downsample` says otherwise; an error names the flag at fault.
+    /// size unless `--downsample` says otherwise; an error names the two flags a config
+    /// check can fault, with their values.
     pub fn config(&self, preset: Preset) -> anyhow::Result<ModelConfig> {
-        let Some(kind) = self.model else {
-            bail!("--model is required (3dcnn, cnn or dnn) unless --resume");
-        };
-        let config = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+        let config = ModelConfig::new(self.kind()?, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
             .with_downsample(self.downsample.unwrap_or(preset.downsample()))
             .with_fc_input(self.fc_input)
             .with_temporal(self.temporal)
             .with_reads_heading(!self.no_heading)
             .with_hidden(self.hidden)
             .with_reads_yaw_rate(self.yaw_rate);
-        config
-            .check()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", self.given()))?;
+        config.check().map_err(|e| {
+            anyhow::anyhow!(
+                "--hidden {} --downsample {}: {e}",
+                self.hidden,
+                config.downsample
+            )
+        })?;
         Ok(config)
-    }
-
-    /// The flags given, as on the command line (`--model dnn --hidden 8`).
-    fn given(&self) -> String {
-        let defaults = Self::defaults();
-        let mut flags = Vec::new();
-        if let Some(kind) = self.model {
-            flags.push(format!("--model {}", kind.as_str()));
-        }
-        if let Some(d) = self.downsample {
-            flags.push(format!("--downsample {d}"));
-        }
-        let name = |value: Option<clap::builder::PossibleValue>| {
-            value.expect("no variant is skipped").get_name().to_owned()
-        };
-        if self.fc_input != defaults.fc_input {
-            flags.push(format!(
-                "--fc-input {}",
-                name(self.fc_input.to_possible_value())
-            ));
-        }
-        if self.temporal != defaults.temporal {
-            flags.push(format!(
-                "--temporal {}",
-                name(self.temporal.to_possible_value())
-            ));
-        }
-        if self.no_heading {
-            flags.push("--no-heading".into());
-        }
-        if self.yaw_rate {
-            flags.push("--yaw-rate".into());
-        }
-        if self.hidden != defaults.hidden {
-            flags.push(format!("--hidden {}", self.hidden));
-        }
-        flags.join(" ")
     }
 
     /// Whether any flag beyond `--model` was given: something that shapes a network.
