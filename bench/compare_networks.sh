@@ -79,6 +79,8 @@ for seed in $seeds; do
         esac
     done
 done
+# REPORT=0 stops here: bench/bundle.sh trains through this script and flies its own report.
+[ "${REPORT:-1}" = 0 ] && exit 0
 report="$work/$mode/report"
 if [ -f "$report/run.json" ]; then
     "$bin/trials" --headless --resume --out "$report"

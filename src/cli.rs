@@ -116,6 +116,17 @@ pub const TEST_MAPS: [&str; 4] = [
     "scenes/test_4.ron",
 ];
 
+/// The validation suites, one per obstacle family (EVALUATION.md): every choice is made on
+/// them, and `dagger` flies them after each round unless `--validation` names others.
+pub const VALIDATION_SUITES: [&str; 6] = [
+    "scenes/validation.ron",
+    "scenes/validation_barriers.ron",
+    "scenes/validation_pockets.ron",
+    "scenes/validation_poles.ron",
+    "scenes/validation_widths.ron",
+    "scenes/validation_clusters.ron",
+];
+
 /// Layouts of a `--suite` that names no count.
 pub const DEFAULT_SUITE_LAYOUTS: u32 = 100;
 

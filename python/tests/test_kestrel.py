@@ -276,7 +276,7 @@ def test_dagger_runs_from_python_as_the_command_does_and_refuses_bad_flags(tmp_p
     )
     rounds = (out / "rounds.csv").read_text().splitlines()
     assert len(rounds) == 3 and rounds[0].startswith("round,beta,frames,validation_success")
-    assert chosen["chosen_on"] == "validation" and chosen["round"] in (0, 1)
+    assert chosen["chosen_on"] == ["validation"] and chosen["round"] in (0, 1)
     assert Path(chosen["model"]) == out / f"round-{chosen['round']}" / "model"
     # A flag the command does not have is a ValueError naming it; nothing is written.
     with pytest.raises(ValueError, match="--colour"):

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 
 use super::Settings;
-use crate::cli::SuiteArg;
+use crate::cli::{SuiteArg, VALIDATION_SUITES};
 use crate::learn::args::NetworkArgs;
 use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset};
 
@@ -69,14 +69,11 @@ pub struct DaggerArgs {
     /// Trials per `--map` after each round.
     #[arg(long, default_value_t = 10)]
     pub trials: u32,
-    /// The validation suite each round's student flies, SCENE.ron[:N] (N layouts, one trial
-    /// each): the flights a round is chosen on.
-    #[arg(
-        long,
-        value_name = "SCENE.ron[:N]",
-        default_value = "scenes/validation.ron:100"
-    )]
-    pub validation: SuiteArg,
+    /// A validation suite each round's student flies, SCENE.ron[:N] (N layouts, one trial
+    /// each); repeat for several. The round is chosen on their mean success. Default: the
+    /// shipped suites, `scenes/validation*.ron`, 100 layouts each.
+    #[arg(long, value_name = "SCENE.ron[:N]", default_values = VALIDATION_SUITES)]
+    pub validation: Vec<SuiteArg>,
     /// Round 0's data: an existing session (from `record`) instead of recording one.
     #[arg(long, value_name = "DIR", requires = "bc_model")]
     pub bc_data: Option<PathBuf>,
@@ -146,7 +143,7 @@ impl DaggerArgs {
             seed: self.seed,
             trials: self.trials,
             maps: self.maps.clone(),
-            validation: Some(self.validation.clone()),
+            validation: self.validation.clone(),
             bc_data: self.bc_data.clone(),
             bc_model: self.bc_model.clone(),
             sequence: self.sequence,

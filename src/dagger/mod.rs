@@ -73,9 +73,10 @@ pub struct Settings {
     pub trials: u32,
     /// Report-only maps flown after each round.
     pub maps: Vec<PathBuf>,
-    /// The validation suite flown after each round (`None` in runs older than it).
+    /// The validation suites flown after each round, the round chosen on their mean success
+    /// (none in runs older than them).
     #[serde(default)]
-    pub validation: Option<SuiteArg>,
+    pub validation: Vec<SuiteArg>,
     /// Round 0's data: an existing session instead of recording one.
     #[serde(default)]
     pub bc_data: Option<PathBuf>,
@@ -176,7 +177,7 @@ impl Settings {
             bail!("--minutes {}: expected a positive number", self.minutes);
         }
         Scene::load(&self.scene)?;
-        if let Some(suite) = &self.validation {
+        for suite in &self.validation {
             let validation = Scene::load(&suite.scene)?;
             if validation.generator.is_none() {
                 bail!(
@@ -244,6 +245,17 @@ pub fn upgrade_settings(settings: &mut serde_json::Value) {
     let Some(fields) = settings.as_object_mut() else {
         return;
     };
+    // One validation suite (or none) before there were several.
+    match fields.get("validation") {
+        Some(serde_json::Value::Null) => {
+            fields.remove("validation");
+        }
+        Some(suite @ serde_json::Value::Object(_)) => {
+            let suites = serde_json::Value::Array(vec![suite.clone()]);
+            fields.insert("validation".into(), suites);
+        }
+        _ => {}
+    }
     if fields.contains_key("network") {
         return;
     }
@@ -510,7 +522,7 @@ fn trials_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
             settings.maps.clone(),
             settings.trials,
             0,
-            settings.validation.iter().cloned().collect(),
+            settings.validation.clone(),
         )
     };
     crate::cli::fly(&dir, &run, &Flight::default(), &with_learned_policies)
@@ -549,13 +561,10 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             rates.push(rate);
         }
         csv.push('\n');
-        if let Some(name) = &validation
-            && let Some(cell) = summary.cell(student, name)
-        {
-            let score = (round, cell.success_rate(), cell.mean_farthest_x);
-            // Best success, then farthest point; a later round wins a tie (more data).
-            if chosen.is_none_or(|(_, rate, far)| (score.1, score.2) >= (rate, far)) {
-                chosen = Some(score);
+        if let Some((rate, far)) = validation_score(&summary, student, &validation) {
+            // Best mean success, then farthest point; a later round wins a tie (more data).
+            if chosen.is_none_or(|(_, best, farthest)| (rate, far) >= (best, farthest)) {
+                chosen = Some((round, rate, far));
             }
         }
         rows.push((round, rates));
@@ -563,7 +572,7 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let path = out.join("rounds.csv");
     std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
     if let Some(chosen) = chosen {
-        write_chosen(settings, out, validation.as_deref(), chosen)?;
+        write_chosen(settings, out, &validation, chosen)?;
     }
     let names: Vec<String> = columns
         .into_iter()
@@ -572,6 +581,23 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let title = format!("DAgger: {} success per round", settings.kind().as_str());
     crate::plot::rounds_curve(&out.join("rounds.png"), &title, &names, &rows)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
+}
+
+/// `student`'s mean success and mean farthest point (metres) over the validation suites,
+/// each suite weighing the same; `None` when it did not fly them all.
+fn validation_score(
+    summary: &crate::trials::Summary,
+    student: &str,
+    validation: &[String],
+) -> Option<(f64, f32)> {
+    let cells: Vec<_> = validation
+        .iter()
+        .map(|name| summary.cell(student, name))
+        .collect::<Option<_>>()?;
+    let n = cells.len() as f64;
+    let rate = cells.iter().map(|c| c.success_rate()).sum::<f64>() / n;
+    let far = cells.iter().map(|c| c.mean_farthest_x as f64).sum::<f64>() / n;
+    (!cells.is_empty()).then_some((rate, far as f32))
 }
 
 /// Round `round`'s finished report (none while it is not finished) and the label of its
@@ -599,16 +625,16 @@ fn round_report(
     Ok(Some((summary, student)))
 }
 
-/// The names of the validation suite and of `rounds.csv`'s columns, each with its mark:
-/// the validation suite's unmarked, the report-only maps' `report_only_` (runs from before
+/// The names of the validation suites and of `rounds.csv`'s columns, each with its mark:
+/// the validation suites' unmarked, the report-only maps' `report_only_` (runs from before
 /// the validation suite flew the test maps as their only columns; those are report-only
 /// too).
-fn round_columns(settings: &Settings) -> anyhow::Result<(Option<String>, Vec<(String, &str)>)> {
-    let validation = settings
+fn round_columns(settings: &Settings) -> anyhow::Result<(Vec<String>, Vec<(String, &str)>)> {
+    let validation: Vec<String> = settings
         .validation
-        .as_ref()
+        .iter()
         .map(|suite| Scene::load(&suite.scene).map(|s| s.name))
-        .transpose()?;
+        .collect::<Result<_, _>>()?;
     let maps: Vec<String> = settings
         .maps
         .iter()
@@ -622,12 +648,12 @@ fn round_columns(settings: &Settings) -> anyhow::Result<(Option<String>, Vec<(St
     Ok((validation, columns))
 }
 
-/// `chosen.json`: the round `(round, validation success, mean farthest point)` chosen on the
-/// validation suite `validation`.
+/// `chosen.json`: the round `(round, mean validation success, mean farthest point)` chosen
+/// on the validation suites `validation`.
 fn write_chosen(
     settings: &Settings,
     out: &Path,
-    validation: Option<&str>,
+    validation: &[String],
     (round, rate, far): (usize, f64, f32),
 ) -> anyhow::Result<()> {
     let path = out.join("chosen.json");
@@ -641,8 +667,8 @@ fn write_chosen(
     std::fs::write(&path, serde_json::to_string_pretty(&json).expect("json"))
         .with_context(|| format!("writing {}", path.display()))?;
     println!(
-        "chosen on {}: round {round} ({:.1}% of its layouts), {}",
-        validation.unwrap_or("validation"),
+        "chosen on {}: round {round} ({:.1}% of the layouts, mean over suites), {}",
+        validation.join(", "),
         100.0 * rate,
         settings.model(out, round).display()
     );

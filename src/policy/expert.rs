@@ -5,9 +5,7 @@
 //!   towards θ, then hold θ", which respects the drone's turn rate; it steers towards the
 //!   target whose rollout stays clear and ends where the cost-to-go is lowest.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
+use super::plan::{CostToGo, Grid, PlanCosts};
 use super::{Observation, Policy};
 use crate::vocab::{Command, forward};
 
@@ -59,125 +57,22 @@ impl Default for ExpertConfig {
     }
 }
 
-/// Cost to reach the goal line from each cell of a grid over the map, metres-equivalent.
-#[derive(Debug, Clone)]
-struct CostToGo {
-    x0: f32,
-    z0: f32,
-    cell: f32,
-    nx: usize,
-    nz: usize,
-    cost: Vec<f32>,
-}
-
-impl CostToGo {
-    /// Dijkstra over 8-connected cells, seeded with cost 0 on the goal line.
-    fn plan(obs: &Observation, config: &ExpertConfig) -> Self {
-        let cell = config.cell;
-        let x0 = obs.pose.x.min(0.0) - 1.0;
-        let z0 = -obs.half_width;
-        let nx = ((obs.goal_x - x0) / cell).ceil() as usize + 1;
-        let nz = (2.0 * obs.half_width / cell).ceil() as usize + 1;
-        let body_clearance: Vec<f32> = (0..nx * nz)
-            .map(|i| {
-                let (ix, iz) = (i % nx, i / nx);
-                let at = [x0 + ix as f32 * cell, z0 + iz as f32 * cell];
-                obs.free_space.clearance(at) - obs.radius
-            })
-            .collect();
-        let mut grid = Self {
-            x0,
-            z0,
-            cell,
-            nx,
-            nz,
-            cost: vec![f32::INFINITY; nx * nz],
-        };
-        grid.search_from_goal(&body_clearance, config);
-        grid
-    }
-
-    /// Dijkstra from the goal line's passable cells over the 8-connected passable cells
-    /// (body clearance at least `plan_clearance`), each step costing its length times
-    /// `1 + clearance_cost / clearance`.
-    fn search_from_goal(&mut self, body_clearance: &[f32], config: &ExpertConfig) {
-        let (nx, nz, cell) = (self.nx, self.nz, self.cell);
-        let cost = &mut self.cost;
-        let mut heap = BinaryHeap::new();
-        for iz in 0..nz {
-            let i = iz * nx + nx - 1;
-            if body_clearance[i] >= config.plan_clearance {
-                cost[i] = 0.0;
-                heap.push(Reverse((0u32, i)));
-            }
-        }
-        while let Some(Reverse((bits, i))) = heap.pop() {
-            let here = f32::from_bits(bits);
-            if here > cost[i] {
-                continue;
-            }
-            let (ix, iz) = ((i % nx) as isize, (i / nx) as isize);
-            for (dx, dz) in [
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ] {
-                let (jx, jz) = (ix + dx, iz + dz);
-                if jx < 0 || jz < 0 || jx >= nx as isize || jz >= nz as isize {
-                    continue;
-                }
-                let j = jz as usize * nx + jx as usize;
-                let clear = body_clearance[j];
-                if clear < config.plan_clearance {
-                    continue;
-                }
-                let step = cell * ((dx * dx + dz * dz) as f32).sqrt();
-                let next = here + step * (1.0 + config.clearance_cost / clear);
-                if next < cost[j] {
-                    cost[j] = next;
-                    // Non-negative floats order like their bit patterns.
-                    heap.push(Reverse((next.to_bits(), j)));
-                }
-            }
-        }
-    }
-
-    /// Cost-to-go at a point, bilinear between finite neighbours; infinite off the map or
-    /// where every neighbour is impassable.
-    fn at(&self, x: f32, z: f32) -> f32 {
-        let fx = (x - self.x0) / self.cell;
-        let fz = (z - self.z0) / self.cell;
-        if fx < 0.0 || fz < 0.0 {
-            return f32::INFINITY;
-        }
-        let (ix, iz) = (fx.floor() as usize, fz.floor() as usize);
-        let (tx, tz) = (fx - ix as f32, fz - iz as f32);
-        let (mut sum, mut weight) = (0.0, 0.0);
-        for (cx, cz, w) in [
-            (ix, iz, (1.0 - tx) * (1.0 - tz)),
-            (ix + 1, iz, tx * (1.0 - tz)),
-            (ix, iz + 1, (1.0 - tx) * tz),
-            (ix + 1, iz + 1, tx * tz),
-        ] {
-            if cx < self.nx && cz < self.nz {
-                let c = self.cost[cz * self.nx + cx];
-                if c.is_finite() {
-                    sum += w * c;
-                    weight += w;
-                }
-            }
-        }
-        if weight > 1e-6 {
-            sum / weight
-        } else {
-            f32::INFINITY
-        }
-    }
+/// The expert's plan: the cost-to-go over the map's true clearances.
+fn plan_over_truth(obs: &Observation, config: &ExpertConfig) -> CostToGo {
+    let grid = Grid::corridor(
+        obs.pose.x.min(0.0) - 1.0,
+        obs.goal_x,
+        obs.half_width,
+        config.cell,
+    );
+    let body_clearance: Vec<f32> = (0..grid.len())
+        .map(|i| obs.free_space.clearance(grid.centre(i)) - obs.radius)
+        .collect();
+    let costs = PlanCosts {
+        plan_clearance: config.plan_clearance,
+        clearance_cost: config.clearance_cost,
+    };
+    CostToGo::search(grid, &body_clearance, costs)
 }
 
 /// The privileged expert; see the module docs and [`ExpertConfig`].
@@ -221,7 +116,7 @@ impl Expert {
         let plan = self
             .plan
             .take()
-            .unwrap_or_else(|| CostToGo::plan(obs, &self.config));
+            .unwrap_or_else(|| plan_over_truth(obs, &self.config));
         let c = &self.config;
         let now = obs.free_space.clearance([obs.pose.x, obs.pose.z]) - obs.radius;
         let limit = c.hard_clearance.min(now - 0.02);
@@ -309,7 +204,7 @@ mod tests {
     fn cost_to_go_falls_towards_the_goal_and_is_infinite_inside_obstacles() {
         let free_space = Pole { z: 0.0 };
         let obs = observe(&free_space, 0.0);
-        let plan = CostToGo::plan(&obs, &ExpertConfig::default());
+        let plan = plan_over_truth(&obs, &ExpertConfig::default());
         assert!(plan.at(10.0, 0.0) < plan.at(5.0, 0.0));
         assert!(
             plan.at(3.0, 0.0).is_infinite(),

@@ -7,6 +7,7 @@
 pub mod expert;
 pub mod human;
 pub mod mixing;
+mod plan;
 pub mod recorder;
 pub mod straight;
 pub mod teacher;

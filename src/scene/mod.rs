@@ -5,16 +5,23 @@
 //! angles are degrees in the file (field names end in `_deg`) and radians in code.
 //!
 //! Plain data, below every engine part: [`load`] reads and validates a file, [`generate`]
-//! places a generator's obstacles, [`view`] is the scene as the camera sees it.
+//! places a generator's obstacles (with the [`structures`] it may build first), [`passage`]
+//! checks that a layout leaves the drone a way through, [`view`] is the scene as the camera
+//! sees it.
 
 pub mod generate;
 pub mod load;
+pub mod passage;
+pub mod structures;
 pub mod view;
 
 use std::path::PathBuf;
 
 use bevy::prelude::{Resource, Vec2};
 use serde::{Deserialize, Deserializer, Serialize};
+
+use structures::{Barriers, Clusters, Pockets};
+use view::Footprint;
 
 /// A map, as read from a scene file, with its generated obstacles already filled in.
 #[derive(Resource, Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -358,15 +365,49 @@ impl Obstacle {
             Obstacle::Box { size_x, size_z, .. } => 0.5 * size_x.hypot(size_z),
         }
     }
+
+    /// Its outline in the floor plane.
+    pub fn footprint(&self) -> Footprint {
+        match *self {
+            Obstacle::Cylinder { x, z, radius, .. } => Footprint::Circle {
+                centre: Vec2::new(x, z),
+                radius,
+            },
+            Obstacle::Box {
+                x,
+                z,
+                size_x,
+                size_z,
+                yaw_deg,
+                ..
+            } => {
+                let yaw = yaw_deg.to_radians();
+                Footprint::Rect {
+                    centre: Vec2::new(x, z),
+                    half: Vec2::new(0.5 * size_x, 0.5 * size_z),
+                    axis: Vec2::new(yaw.cos(), -yaw.sin()),
+                }
+            }
+        }
+    }
+
+    /// A lower bound on the free distance between this obstacle's footprint and `other`'s,
+    /// metres: the exact distance from this footprint to `other`'s bounding circle, so a long
+    /// wall is measured by its faces, not by its bounding radius.
+    pub fn gap_to(&self, other: &Obstacle) -> f32 {
+        self.footprint().distance(other.centre()) - other.bounding_radius()
+    }
 }
 
-/// Fills a map with random obstacles, reproducibly from `seed`.
+/// Fills a map with random obstacles, reproducibly from `seed`, after the structures
+/// (barriers, pockets, fences) of the families that are set; a layout may also draw its
+/// corridor width.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Generator {
     /// Seed of the layout; one seed gives one layout.
     pub seed: u64,
-    /// Number of obstacles to place.
+    /// Number of random obstacles to place (structures come on top).
     pub count: usize,
     /// When set, each layout draws its obstacle count uniformly from this inclusive range
     /// instead of `count`, so one scene mixes sparse and dense layouts.
@@ -394,6 +435,21 @@ pub struct Generator {
     /// Obstacle gray levels are drawn uniformly from this range, 0–1.
     #[serde(default = "default_shade_range")]
     pub shade_range: (f32, f32),
+    /// When set, each layout draws its corridor width (the scene's `width`) uniformly from
+    /// this range, metres, at least 4.
+    #[serde(default)]
+    pub width_range: Option<(f32, f32)>,
+    /// Walls across the corridor, placed before the random obstacles. Off by default.
+    #[serde(default)]
+    pub barriers: Option<Barriers>,
+    /// U- and L-shaped pockets opening towards the start, placed before the random
+    /// obstacles. Off by default.
+    #[serde(default)]
+    pub pockets: Option<Pockets>,
+    /// Fences across the whole corridor with one way through, placed before the random
+    /// obstacles. Off by default.
+    #[serde(default)]
+    pub clusters: Option<Clusters>,
 }
 
 /// Why a scene file could not be used. Every variant names the file.

@@ -29,6 +29,21 @@ pub enum Footprint {
     },
 }
 
+impl Footprint {
+    /// Distance from a floor point (x, z, metres) to the footprint's outline, metres:
+    /// positive outside, negative inside.
+    pub fn distance(&self, p: Vec2) -> f32 {
+        match *self {
+            Footprint::Circle { centre, radius } => p.distance(centre) - radius,
+            Footprint::Rect { centre, half, axis } => {
+                let d = p - centre;
+                let outside = Vec2::new(d.dot(axis), d.perp_dot(axis)).abs() - half;
+                outside.max(Vec2::ZERO).length() + outside.max_element().min(0.0)
+            }
+        }
+    }
+}
+
 /// A vertical prism standing on the floor: an obstacle or a wall.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prism {
@@ -101,45 +116,13 @@ pub fn walls(scene: &Scene) -> [(f32, f32, f32, f32); 2] {
 
 /// The prism of one obstacle, drawn with `shade` and `texture`.
 fn obstacle_prism(o: &Obstacle, shade: f32, texture: &Texture) -> Prism {
-    match *o {
-        Obstacle::Cylinder {
-            x,
-            z,
-            radius,
-            height,
-            ..
-        } => Prism {
-            obstacle: true,
-            footprint: Footprint::Circle {
-                centre: Vec2::new(x, z),
-                radius,
-            },
-            height,
-            shade,
-            texture: texture.clone(),
-        },
-        Obstacle::Box {
-            x,
-            z,
-            size_x,
-            size_z,
-            yaw_deg,
-            height,
-            ..
-        } => {
-            let yaw = yaw_deg.to_radians();
-            Prism {
-                obstacle: true,
-                footprint: Footprint::Rect {
-                    centre: Vec2::new(x, z),
-                    half: Vec2::new(0.5 * size_x, 0.5 * size_z),
-                    axis: Vec2::new(yaw.cos(), -yaw.sin()),
-                },
-                height,
-                shade,
-                texture: texture.clone(),
-            }
-        }
+    let (Obstacle::Cylinder { height, .. } | Obstacle::Box { height, .. }) = *o;
+    Prism {
+        obstacle: true,
+        footprint: o.footprint(),
+        height,
+        shade,
+        texture: texture.clone(),
     }
 }
 

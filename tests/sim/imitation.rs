@@ -334,6 +334,8 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
             "1",
             "--validation",
             "scenes/validation.ron:2",
+            "--validation",
+            "scenes/validation_poles.ron:1",
             "--map",
             "scenes/test_1.ron",
             "--out",
@@ -352,15 +354,32 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
     assert!(
         rounds.starts_with(
             "round,beta,frames,validation_success,validation_farthest_m,\
+             validation_poles_success,validation_poles_farthest_m,\
              report_only_test_1_success,report_only_test_1_farthest_m\n"
         ),
-        "the validation suite's columns, then the map's marked report-only:\n{rounds}"
+        "the validation suites' columns, then the map's marked report-only:\n{rounds}"
     );
     let chosen: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("chosen.json")).expect("chosen.json"),
     )
     .expect("json");
-    assert_eq!(chosen["chosen_on"], "validation", "{chosen}");
+    assert_eq!(
+        chosen["chosen_on"],
+        serde_json::json!(["validation", "validation_poles"]),
+        "{chosen}"
+    );
+    // The round chosen has the best mean success over the suites.
+    let mean = |line: &str| {
+        let cells: Vec<f64> = line.split(',').map(|c| c.parse().unwrap_or(0.0)).collect();
+        (cells[3] + cells[5]) / 2.0
+    };
+    let best = rounds
+        .lines()
+        .skip(1)
+        .map(mean)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let rate = chosen["validation_success"].as_f64().expect("a rate");
+    assert!((rate - best).abs() < 1e-3, "{chosen} vs\n{rounds}");
     assert!(dir.join("rounds.png").exists());
     let train = TrainConfig::load(dir.join("round-1/model/train.json")).expect("train.json");
     assert_eq!(
@@ -701,7 +720,14 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
         (ModelKind::Cnn3d, true, 256, false, 4)
     );
     assert!(n.is_causal() && n.fc_input == kestrel::learn::FcInput::All);
-    assert_eq!((settings.rounds, settings.validation), (2, None));
+    assert_eq!((settings.rounds, settings.validation), (2, vec![]));
+    // A run from before there were several validation suites flew one.
+    let mut one_suite = old.clone();
+    one_suite["validation"] = serde_json::json!({"scene": "scenes/validation.ron", "layouts": 100});
+    std::fs::write(dir.join("dagger.json"), one_suite.to_string()).expect("dagger.json");
+    let settings = kestrel::dagger::Settings::load(&dir).expect("a one-suite dagger.json loads");
+    assert_eq!(settings.validation.len(), 1);
+    assert_eq!(settings.validation[0].layouts, 100);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -151,3 +151,30 @@ fn the_core_registers_only_the_scripted_policies_and_binaries_add_the_learned_on
         .to_string();
     assert!(error.contains("unknown policy `cnn`"), "{error}");
 }
+
+#[test]
+fn the_teacher_plans_past_pockets_where_the_rule_without_a_plan_gets_caught() {
+    // Generated U and L pockets opening towards the start. The teacher plans to the goal over
+    // what it has seen this episode; the same teacher without the plan, 3 m of range and 1 s
+    // of memory (the teacher before planning) turns into them and forgets them.
+    let suite = trials::Suite::new(Arc::new(shipped("validation_pockets.ron")), 12).unwrap();
+    let pilots = ["teacher", "teacher:plan=0,range=3,memory=1"].map(String::from);
+    let options = TrialOptions {
+        renderer: None,
+        ..TrialOptions::default()
+    };
+    let results = trials::run_trials(&suite.trials(&pilots), 2, &options, &|_| {}, |_, _| {});
+    let successes = |pilot: &str| {
+        results
+            .iter()
+            .map(|r| r.as_ref().expect("the teacher builds"))
+            .filter(|r| r.policy == pilot && r.outcome == Outcome::Success)
+            .count()
+    };
+    let (planning, rule) = (successes(&pilots[0]), successes(&pilots[1]));
+    assert!(planning >= 11, "the planning teacher: {planning}/12");
+    assert!(
+        rule + 3 <= planning,
+        "without the plan {rule}/12, with it {planning}/12"
+    );
+}

@@ -265,6 +265,14 @@ fn simulation() -> anyhow::Result<()> {
         }
         report(&format!("expert, {label}, all 4 maps, 40 trials"), all);
     }
+    // The teacher plans over what it has seen at every decision; the expert plans once.
+    for pilot in ["teacher", "teacher:plan=0,range=3,memory=1"] {
+        let specs = trials::suite(&maps, &[pilot.to_owned()], 10, 0);
+        report(
+            &format!("{pilot}, no camera, all 4 maps, 40 trials"),
+            time_trials(&specs, &blind),
+        );
+    }
 
     println!("\nCPU renderer, 160×120, one core, 97 poses along each map × 20 rounds");
     let mut renderer = CpuRenderer::default();

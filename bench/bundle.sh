@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Makes the bundle, assets/models/{3dcnn,cnn,dnn}, by the documented pipeline under the
+# protocol of EVALUATION.md, then flies it once where no choice looks:
+#
+#     bench/bundle.sh WORK [SEEDS]
+#
+# 1. Trains every network for every training seed in SEEDS (default "1"): kestrel's pipeline
+#    of bench/compare_networks.sh (one teacher session of 60 simulated minutes, behaviour
+#    cloning, two DAgger rounds of 15 minutes, each round's student flown on the validation
+#    suites, `chosen.json` naming the round with the best mean success over them).
+# 2. For each network, the seed whose chosen round has the best mean validation success
+#    (then the farthest mean point) becomes the bundle (bench/bundle.py; checkpoints left out).
+# 3. After every choice: the bundle, the teacher and the expert flown on the test maps (50
+#    trials each) and on fresh layouts of every validation suite that no file holds (the
+#    suites' generators with seeds from 7 000 000 000, written to WORK/fresh), which no step
+#    above has seen.
+#
+# Resumable: finished steps are kept. Run from the repository root after
+# `cargo build --release`. About 45 minutes per seed on the project's 2-core machine.
+set -euo pipefail
+work="${1:?a work folder}"
+seeds="${2:-1}"
+bin="${CARGO_TARGET_DIR:-target}/release"
+REPORT=0 bench/compare_networks.sh kestrel "$work" "$seeds"
+# shellcheck disable=SC2086 # the seeds are separate arguments
+python3 bench/bundle.py "$work/kestrel" assets/models $seeds
+fly() {
+    local out="$1"
+    shift
+    if [ -f "$out/run.json" ]; then
+        "$bin/trials" --headless --resume --out "$out"
+    else
+        "$bin/trials" --headless "$@" --out "$out"
+    fi
+}
+bundle=()
+for model in 3dcnn cnn dnn; do
+    bundle+=(--policy "$model:assets/models/$model@mirror")
+done
+fly "$work/bundle-test" "${bundle[@]}" --policy teacher --trials 50
+mkdir -p "$work/fresh"
+suites=()
+for scene in scenes/validation*.ron; do
+    fresh="$work/fresh/$(basename "$scene")"
+    sed -E -e 's/seed: 5000000000,/seed: 7000000000,/' -e 's/name: "validation/name: "fresh/' "$scene" >"$fresh"
+    grep -q 'seed: 7000000000,' "$fresh" || { echo "$scene: no seed 5000000000 to move" >&2; exit 1; }
+    suites+=(--suite "$fresh")
+done
+fly "$work/bundle-fresh" "${bundle[@]}" --policy teacher "${suites[@]}"
