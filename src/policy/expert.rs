@@ -59,12 +59,7 @@ impl Default for ExpertConfig {
 
 /// The expert's plan: the cost-to-go over the map's true clearances.
 fn plan_over_truth(obs: &Observation, config: &ExpertConfig) -> CostToGo {
-    let grid = Grid::corridor(
-        obs.pose.x.min(0.0) - 1.0,
-        obs.goal_x,
-        obs.half_width,
-        config.cell,
-    );
+    let grid = Grid::corridor(obs, config.cell);
     let body_clearance: Vec<f32> = (0..grid.len())
         .map(|i| obs.free_space.clearance(grid.centre(i)) - obs.radius)
         .collect();

@@ -5,6 +5,8 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use super::Observation;
+
 /// A grid over the floor plane: cell (ix, iz) has its centre at (x0 + ix·cell, z0 + iz·cell).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Grid {
@@ -21,14 +23,17 @@ pub(crate) struct Grid {
 }
 
 impl Grid {
-    /// The grid from `x_from` to the goal line `goal_x` and across ±`half_width`, metres.
-    pub fn corridor(x_from: f32, goal_x: f32, half_width: f32, cell: f32) -> Self {
+    /// The episode's grid of `cell`-metre cells, laid out at its first decision: from a metre
+    /// behind the start (or behind the drone, if it starts behind x = 0) to the goal line, and
+    /// between the side walls.
+    pub fn corridor(obs: &Observation, cell: f32) -> Self {
+        let x0 = obs.pose.x.min(0.0) - 1.0;
         Self {
-            x0: x_from,
-            z0: -half_width,
+            x0,
+            z0: -obs.half_width,
             cell,
-            nx: ((goal_x - x_from) / cell).ceil() as usize + 1,
-            nz: (2.0 * half_width / cell).ceil() as usize + 1,
+            nx: ((obs.goal_x - x0) / cell).ceil() as usize + 1,
+            nz: (2.0 * obs.half_width / cell).ceil() as usize + 1,
         }
     }
 

@@ -252,12 +252,7 @@ impl Teacher {
     fn sense(&mut self, obs: &Observation) {
         let c = &self.config;
         if c.plan && self.map.grid.is_none() {
-            let grid = Grid::corridor(
-                obs.pose.x.min(0.0) - 1.0,
-                obs.goal_x,
-                obs.half_width,
-                c.cell,
-            );
+            let grid = Grid::corridor(obs, c.cell);
             self.map.half_width = obs.half_width;
             self.map.grid = Some(grid);
             self.map.lay_walls();

@@ -387,10 +387,11 @@ mod tests {
 
     #[test]
     fn fences_leave_one_way_through_and_filling_it_closes_the_corridor() {
+        let mut fences = 0;
         for (scene, structures) in checked_layouts("scenes/validation_clusters.ron", 0..200) {
-            let fences: Vec<_> = of_kind(&structures, Kind::Fence).collect();
-            for (i, a) in fences.iter().enumerate() {
-                for b in &fences[i + 1..] {
+            let all: Vec<_> = of_kind(&structures, Kind::Fence).collect();
+            for (i, a) in all.iter().enumerate() {
+                for b in &all[i + 1..] {
                     let across = (a.ways[0] - b.ways[0]).abs();
                     assert!(
                         x_gap(a, b) >= turn_room(&scene, across) - 1e-4,
@@ -400,9 +401,6 @@ mod tests {
                     );
                 }
             }
-        }
-        let mut fences = 0;
-        for (scene, structures) in checked_layouts("scenes/validation_clusters.ron", 0..200) {
             let (half, diameter) = (0.5 * scene.width, 2.0 * scene.drone.radius);
             for fence in of_kind(&structures, Kind::Fence) {
                 fences += 1;
