@@ -9,8 +9,13 @@
 #    cloning, two DAgger rounds of 15 minutes, each round's student flown on the validation
 #    suites, `chosen.json` naming the round with the best mean success over them).
 # 2. For each network, the seed whose chosen round has the best mean validation success
-#    (then the farthest mean point) becomes the bundle (bench/bundle.py; checkpoints left out).
-# 3. After every choice: the bundle, the teacher and the expert flown on the test maps (50
+#    (then the farthest mean point) becomes the candidate, WORK/candidates/NET
+#    (bench/bundle.py pick; checkpoints left out).
+# 3. The bundle in assets/models and the candidates fly the validation suites with the
+#    mirror view, as the bundle flies (WORK/bundle-validation). A candidate replaces its
+#    network's bundle only if its mean success over the suites is higher (bench/bundle.py
+#    decide, WORK/candidates/decision.json).
+# 4. After every choice: the bundle, the teacher and the expert flown on the test maps (50
 #    trials each) and on fresh layouts of every validation suite that no file holds (the
 #    suites' generators with seeds from 7 000 000 000, written to WORK/fresh), which no step
 #    above has seen.
@@ -23,7 +28,7 @@ seeds="${2:-1}"
 bin="${CARGO_TARGET_DIR:-target}/release"
 REPORT=0 bench/compare_networks.sh kestrel "$work" "$seeds"
 # shellcheck disable=SC2086 # the seeds are separate arguments
-python3 bench/bundle.py "$work/kestrel" assets/models $seeds
+python3 bench/bundle.py pick "$work/kestrel" "$work/candidates" $seeds
 fly() {
     local out="$1"
     shift
@@ -33,6 +38,17 @@ fly() {
         "$bin/trials" --headless "$@" --out "$out"
     fi
 }
+validation=()
+for scene in scenes/validation*.ron; do
+    validation+=(--suite "$scene")
+done
+both=()
+for model in 3dcnn cnn dnn; do
+    both+=(--policy "$model:assets/models/$model@mirror" --policy "$model:$work/candidates/$model@mirror")
+done
+fly "$work/bundle-validation" "${both[@]}" "${validation[@]}"
+[ -f "$work/candidates/decision.json" ] ||
+    python3 bench/bundle.py decide "$work/bundle-validation" "$work/candidates" assets/models
 bundle=()
 for model in 3dcnn cnn dnn; do
     bundle+=(--policy "$model:assets/models/$model@mirror")
