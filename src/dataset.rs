@@ -113,6 +113,27 @@ pub struct EpisodeSummary {
     pub time_s: f64,
 }
 
+/// Which frames of a session carry a label a learner may train on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Labelled {
+    /// Every frame: the pilot chose a command for each, whoever flew it (demonstrations,
+    /// DAgger). Sessions older than this field read so.
+    #[default]
+    Every,
+    /// Only the frames the pilot flew after taking over (`flown_by` = `takeover`), as in
+    /// human-gated DAgger: the pilot watched the rest and gave no command, so their `label`
+    /// is the student's own command, kept as context for the clips.
+    Takeovers,
+}
+
+impl Labelled {
+    /// Whether a frame flown by `flown_by` is a training label.
+    pub fn is_label(self, flown_by: Option<FlownBy>) -> bool {
+        self == Labelled::Every || flown_by == Some(FlownBy::Takeover)
+    }
+}
+
 /// `manifest.json`: what the session recorded and how.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -142,6 +163,9 @@ pub struct Manifest {
     pub frames_written: u64,
     /// Frames captured over all episodes; `frames_written` short of it is a dropped frame.
     pub frames_expected: u64,
+    /// Which frames are training labels.
+    #[serde(default)]
+    pub labelled: Labelled,
 }
 
 impl Manifest {
@@ -164,6 +188,7 @@ impl Manifest {
             episodes: Vec::new(),
             frames_written: 0,
             frames_expected: 0,
+            labelled: Labelled::Every,
         }
     }
 }
@@ -477,6 +502,25 @@ impl Dataset {
             self.problems.len(),
             frames as f64 / m.fps as f64 / 60.0,
             m.frames_expected.saturating_sub(m.frames_written)
+        );
+        // Takeovers (runs of takeover frames) and their frames.
+        let (mut count, mut taken) = (0, 0);
+        for e in &self.episodes {
+            let mut before = false;
+            for l in &e.labels {
+                let now = l.flown_by == Some(FlownBy::Takeover);
+                count += usize::from(now && !before);
+                taken += usize::from(now);
+                before = now;
+            }
+        }
+        let _ = writeln!(
+            text,
+            "takeovers: {count}, {taken} frames{}",
+            match m.labelled {
+                Labelled::Every => ", every frame labelled",
+                Labelled::Takeovers => ", the only labels (human-gated)",
+            }
         );
         text += "class balance:\n";
         for (command, n) in Command::ALL.iter().zip(self.class_counts()) {

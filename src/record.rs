@@ -6,7 +6,7 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use crate::components::camera::CameraConfig;
-use crate::dataset::{DatasetError, EpisodeSummary, Manifest, SessionWriter};
+use crate::dataset::{DatasetError, EpisodeSummary, Labelled, Manifest, SessionWriter};
 use crate::policy::Policy;
 use crate::policy::mixing::{Perturbations, Student};
 use crate::policy::recorder::{Recorder, Tape};
@@ -31,6 +31,8 @@ pub struct RecordPlan<'a> {
     pub shard: Shard,
     /// Recovery perturbations.
     pub perturbations: Perturbations,
+    /// Which frames are labels (all, unless a person gates a student).
+    pub labelled: Labelled,
     /// Go on with the interrupted session in the output folder (see
     /// [`SessionWriter::reopen`]) instead of starting a new one.
     pub resume: bool,
@@ -93,12 +95,15 @@ pub fn record_session(
     if plan.episode_seed(0) >= EVALUATION_SEEDS_FROM {
         return Err(RecordError::EvaluationSeed(plan.episode_seed(0)));
     }
-    let manifest = Manifest::new(
-        RendererKind::Cpu,
-        plan.scene_file,
-        &plan.scene.name,
-        plan.pilot_name,
-    );
+    let manifest = Manifest {
+        labelled: plan.labelled,
+        ..Manifest::new(
+            RendererKind::Cpu,
+            plan.scene_file,
+            &plan.scene.name,
+            plan.pilot_name,
+        )
+    };
     let (mut session, done) = if plan.resume {
         // Check before changing anything: a refused resume leaves the session as it was.
         check_resumable(plan, out)?;

@@ -336,6 +336,8 @@ class Recording:
     z: np.ndarray  #: (N,) float32 metres across the map
     heading: np.ndarray  #: (N,) float32 radians
     flown_by: list  #: per frame: "pilot", "perturbation", "student", "takeover" or None
+    takeover: np.ndarray  #: (N,) bool: the pilot had taken over from a student (False in old sessions)
+    trainable: np.ndarray  #: (N,) bool: ``labels`` is the pilot's; False for the frames a person only watched (human-gated sessions)
     episodes: list  #: episode folder names
     complete: np.ndarray  #: (episodes,) bool: the episode ended cleanly
     problems: list  #: one message per episode that could not be read
@@ -383,6 +385,8 @@ def read_dataset(path: PathLike) -> Recording:
         z=cat("z", np.float32),
         heading=cat("heading", np.float32),
         flown_by=[f for e in eps for f in e["flown_by"]],
+        takeover=np.array([f == "takeover" for e in eps for f in e["flown_by"]], dtype=bool),
+        trainable=cat("trainable", bool),
         episodes=[e["name"] for e in eps],
         complete=np.array([e["complete"] for e in eps], dtype=bool),
         problems=list(raw["problems"]),

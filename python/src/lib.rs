@@ -429,6 +429,13 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
                 .map(|l| l.flown_by.map(|f| f.as_str()))
                 .collect::<Vec<_>>(),
         )?;
+        ep.set_item(
+            "trainable",
+            e.labels
+                .iter()
+                .map(|l| manifest.labelled.is_label(l.flown_by))
+                .collect::<Vec<_>>(),
+        )?;
         episodes.push(ep);
     }
     d.set_item("episodes", episodes)?;

@@ -204,6 +204,7 @@ def test_the_dataset_reader_gives_the_recorded_frames_and_labels(tmp_path):
     label = header.index("label")
     assert [kestrel.ACTIONS[i] for i in data.labels[:n0]] == [r[label] for r in body]
     assert set(np.unique(data.labels)) <= {0, 1, 2} and data.pilot == "expert"
+    assert data.trainable.all() and not data.takeover.any(), "the expert labels every frame"
 
     # A complete episode whose frames file was cut is reported, naming the file, and the
     # other episodes stay readable; a bad manifest is an error naming it.
@@ -286,3 +287,27 @@ def test_dagger_runs_from_python_as_the_command_does_and_refuses_bad_flags(tmp_p
         kestrel.dagger(tmp_path / "bad", model="dnn", beta=2.0)
     assert not (tmp_path / "bad").exists()
 
+
+
+def test_a_human_gated_session_reads_its_takeovers_as_the_only_labels(tmp_path):
+    out = tmp_path / "hg"
+    kestrel.dagger(
+        out,
+        model="dnn",
+        rounds=1,
+        minutes=0.3,
+        iterations=3,
+        round_iterations=2,
+        gate="human",
+        teacher="human-sim:seed=2",
+        scene=ROOT / "scenes" / "train.ron",
+        validation=f"{ROOT / 'scenes' / 'validation.ron'}:1",
+    )
+    demos = kestrel.read_dataset(out / "round-0" / "data")
+    assert demos.trainable.all() and not demos.takeover.any()
+    gated = kestrel.read_dataset(out / "round-1" / "data")
+    assert gated.takeover.any(), "the person took over from the barely trained student"
+    assert (gated.trainable == gated.takeover).all()
+    assert gated.takeover.tolist() == [f == "takeover" for f in gated.flown_by]
+    watched = ~gated.takeover
+    assert (gated.labels[watched] == gated.executed[watched]).all()

@@ -1,4 +1,5 @@
-//! `play`: fly the drone yourself in a window and record demonstrations (feature `play`).
+//! `play`: fly the drone yourself in a window and record demonstrations, or watch a student
+//! fly and take over when it goes wrong (`--student`, human-gated DAgger); feature `play`.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -37,6 +38,12 @@ struct Args {
     /// Write every drone-camera frame as PNG under DIR/episode_NNNN/.
     #[arg(long, value_name = "DIR")]
     dump_frames: Option<PathBuf>,
+    /// A learned policy that flies until you take over, NAME:RUN (e.g. `3dcnn:runs/a`, or
+    /// `3dcnn:assets/models/3dcnn@mirror`): human-gated DAgger. Hold a turn, or the
+    /// take-over input (Shift), to fly yourself until you let go; a recording then labels
+    /// only your takeovers, and `train` or `dagger --bc-data` pool it like any session.
+    #[arg(long, value_name = "NAME:RUN")]
+    student: Option<String>,
     /// Renderer of the drone camera: `cpu` (the default, as in headless trials and expert
     /// recordings) or `gpu` (Bevy render-to-texture with readback).
     #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
@@ -68,6 +75,14 @@ fn main() -> anyhow::Result<()> {
             out.display()
         );
     }
+    if let Some(spec) = &args.student {
+        // Refused before a window opens, naming the run: a missing or broken model.
+        kestrel::systems::policy::policy_registry(
+            &kestrel::systems::learned::with_learned_policies,
+        )
+        .create(spec)
+        .with_context(|| format!("--student {spec}"))?;
+    }
     let dump_root = args.dump_frames.clone();
     App::new()
         .add_plugins(DefaultPlugins.set(WindowPlugin {
@@ -87,7 +102,7 @@ fn main() -> anyhow::Result<()> {
         }))
         .insert_resource(scene)
         .insert_resource(EpisodeSeed(args.seed))
-        .add_plugins(PlayPlugin)
+        .add_plugins((kestrel::systems::learned::LearnedPoliciesPlugin, PlayPlugin))
         .insert_resource(PlaySession {
             scene_file: args.scene.clone(),
             bindings_file: args.bindings.clone(),
@@ -96,6 +111,9 @@ fn main() -> anyhow::Result<()> {
             episodes: 0,
             layouts: 0,
             input: Arc::new(Mutex::new(Command::Straight)),
+            student: args.student.clone(),
+            taking_over: Arc::default(),
+            flying: Arc::default(),
             tape: Arc::new(Mutex::new(Tape::default())),
             writer: None,
             frames_recorded: 0,

@@ -80,6 +80,7 @@ fn main() -> anyhow::Result<()> {
             rate_hz: args.perturb_rate,
             ..Perturbations::default()
         },
+        labelled: kestrel::dataset::Labelled::Every,
         resume: args.resume,
     };
     let bar = ProgressBar::new(plan.seconds.ceil() as u64).with_style(

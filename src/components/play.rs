@@ -1,6 +1,7 @@
 //! Play mode data: the pilot's actions, their rebindable bindings, and the session state.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use bevy::prelude::*;
@@ -8,7 +9,7 @@ use leafwing_input_manager::prelude::*;
 use serde::Deserialize;
 
 use crate::dataset::SessionWriter;
-use crate::policy::recorder::Tape;
+use crate::policy::recorder::{Flying, Tape};
 use crate::vocab::Command;
 
 /// What the pilot can do. No turn held means Straight.
@@ -18,6 +19,9 @@ pub enum PlayAction {
     TurnLeft,
     /// Hold to turn right.
     TurnRight,
+    /// With a student flying (`play --student`), hold to fly it yourself (Straight unless a
+    /// turn is held too); a held turn takes over as well.
+    TakeOver,
     /// Start or stop recording.
     ToggleRecording,
     /// Restart the episode from the start pose (new jitter).
@@ -58,6 +62,10 @@ pub struct Bindings {
     pub turn_left: Vec<Binding>,
     /// Inputs for [`PlayAction::TurnRight`].
     pub turn_right: Vec<Binding>,
+    /// Inputs for [`PlayAction::TakeOver`]; bindings files older than it get Shift and the
+    /// gamepad's left trigger.
+    #[serde(default = "default_take_over")]
+    pub take_over: Vec<Binding>,
     /// Inputs for [`PlayAction::ToggleRecording`].
     pub toggle_recording: Vec<Binding>,
     /// Inputs for [`PlayAction::ResetEpisode`].
@@ -68,6 +76,14 @@ pub struct Bindings {
     pub pause: Vec<Binding>,
     /// Inputs for [`PlayAction::Quit`].
     pub quit: Vec<Binding>,
+}
+
+fn default_take_over() -> Vec<Binding> {
+    vec![
+        Binding::Key(KeyCode::ShiftLeft),
+        Binding::Key(KeyCode::ShiftRight),
+        Binding::Pad(GamepadButton::LeftTrigger),
+    ]
 }
 
 impl Bindings {
@@ -92,6 +108,7 @@ impl Bindings {
         for (action, inputs) in [
             (PlayAction::TurnLeft, &self.turn_left),
             (PlayAction::TurnRight, &self.turn_right),
+            (PlayAction::TakeOver, &self.take_over),
             (PlayAction::ToggleRecording, &self.toggle_recording),
             (PlayAction::ResetEpisode, &self.reset_episode),
             (PlayAction::NewLayout, &self.new_layout),
@@ -134,6 +151,13 @@ pub struct PlaySession {
     pub layouts: u64,
     /// The command the pilot holds, read by the human policy.
     pub input: Arc<Mutex<Command>>,
+    /// The learned policy that flies until the pilot takes over (`--student NAME:RUN`),
+    /// built afresh for every episode; `None`: the pilot flies.
+    pub student: Option<String>,
+    /// Set while the pilot holds a turn or the take-over input.
+    pub taking_over: Arc<AtomicBool>,
+    /// Who flew the last tick, and the student's probabilities, for the HUD.
+    pub flying: Arc<Mutex<Flying>>,
     /// The recorder's tape: a writer while recording.
     pub tape: Arc<Mutex<Tape>>,
     /// The dataset, created on the first recording.

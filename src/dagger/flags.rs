@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 
-use super::Settings;
+use super::{Gating, Settings};
 use crate::cli::{SuiteArg, VALIDATION_SUITES};
 use crate::learn::args::NetworkArgs;
 use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset};
@@ -31,7 +31,7 @@ pub struct DaggerArgs {
     /// Continue the run in --out with its saved settings (only --rounds, --scene and
     /// --round-iterations may change them, for the rounds they add).
     #[arg(long, conflicts_with_all = [
-        "model", "minutes", "teacher", "beta", "takeover", "perturb_rate", "preset",
+        "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
         "validation", "downsample", "fc_input", "temporal",
     ])]
@@ -39,12 +39,20 @@ pub struct DaggerArgs {
     /// The labelling pilot, NAME[:ARG].
     #[arg(long, default_value = "teacher")]
     pub teacher: String,
-    /// Round k flies the teacher's own command on a tick with probability BETA^k.
+    /// Round k flies the teacher's own command on a tick with probability BETA^k (with
+    /// `--gate dagger`).
     #[arg(long, default_value_t = 0.5)]
     pub beta: f32,
-    /// The teacher takes over while the drone's body clearance is below this, metres.
-    #[arg(long, default_value_t = 0.15)]
-    pub takeover: f32,
+    /// Who flies the later rounds' ticks: `dagger` (β mixing; the teacher labels every
+    /// frame) or `human` (HG-DAgger: the student flies until the teacher takes over as a
+    /// person watching would, late and for at least 1 s; only those frames are labels). With
+    /// `--teacher human-sim` the person is simulated.
+    #[arg(long, value_enum, default_value_t = Gating::Dagger)]
+    pub gate: Gating,
+    /// The teacher takes over when the drone's body clearance is below this, metres
+    /// [default: 0.15 with `--gate dagger`, 0.75 with `--gate human`].
+    #[arg(long)]
+    pub takeover: Option<f32>,
     /// Recovery perturbations per simulated second in round 0 (later rounds have none: the
     /// student's own mistakes take their place).
     #[arg(long, default_value_t = 0.15)]
@@ -130,7 +138,8 @@ impl DaggerArgs {
             minutes: self.minutes,
             teacher: self.teacher.clone(),
             beta: self.beta,
-            takeover: self.takeover,
+            gate: self.gate,
+            takeover: self.takeover.unwrap_or(self.gate.default_takeover()),
             perturb_rate: self.perturb_rate,
             preset: self.preset,
             iterations,

@@ -10,6 +10,12 @@
 //! validation success, the one to keep. Test maps fly only when `--map` names them, and their
 //! columns in `rounds.csv` are marked `report_only_`: no choice may read them (EVALUATION.md).
 //!
+//! With `--gate human`, the later rounds are human-gated DAgger (HG-DAgger, Kelly et al.
+//! 2019) instead: the student flies every tick, the pilot takes over as a person watching
+//! would ([`Gate::Person`]), and only the takeover frames are labels
+//! ([`Labelled::Takeovers`]); with `--teacher human-sim` it runs headless, end to end.
+//! `rounds.csv` counts the takeovers per simulated minute of each round.
+//!
 //! [`run`] resumes an interrupted run where it stopped: every finished step is kept.
 
 mod flags;
@@ -26,8 +32,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::cli::{Flight, RunSettings, SuiteArg};
+use crate::dataset::{FlownBy, Labelled};
 use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset, TrainConfig, Trainer};
-use crate::policy::mixing::{Perturbations, Student};
+use crate::policy::mixing::{Gate, Perturbations, Student};
 use crate::record::{RecordPlan, record_session};
 use crate::scene::Scene;
 use crate::systems::learned::with_learned_policies;
@@ -50,9 +57,13 @@ pub struct Settings {
     pub minutes: f64,
     /// The labelling pilot, `NAME[:ARG]`.
     pub teacher: String,
-    /// Round k flies the teacher's own command on a tick with probability `beta^k`.
+    /// Round k flies the teacher's own command on a tick with probability `beta^k`
+    /// (DAgger's gate only).
     pub beta: f32,
-    /// The teacher takes over while the body clearance is below this, metres.
+    /// Who hands the later rounds' ticks to the teacher.
+    #[serde(default)]
+    pub gate: Gating,
+    /// The teacher takes over when the body clearance is below this, metres.
     pub takeover: f32,
     /// Recovery perturbations per simulated second in round 0.
     pub perturb_rate: f32,
@@ -86,6 +97,30 @@ pub struct Settings {
     /// Sequence training's window (0: clips).
     #[serde(default)]
     pub sequence: usize,
+}
+
+/// Who flies the later rounds' ticks: DAgger's β mixing, or a person watching the student.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Gating {
+    /// DAgger: the teacher flies a tick with probability β^round and takes over at once
+    /// near a collision; it labels every frame.
+    #[default]
+    Dagger,
+    /// HG-DAgger: the student flies until the teacher takes over as a person would (late,
+    /// and for a while); only the takeover frames are labels.
+    Human,
+}
+
+impl Gating {
+    /// The default takeover clearance, metres: DAgger's teacher reacts at once, a person a
+    /// reaction delay later, when the drone has flown some 0.45 m more at 1.5 m/s.
+    pub fn default_takeover(self) -> f32 {
+        match self {
+            Gating::Dagger => 0.15,
+            Gating::Human => 0.75,
+        }
+    }
 }
 
 /// From round `from_round` on, the layouts come from `scene` and each round trains
@@ -360,7 +395,12 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
         let policy = LearnedPolicy::load(model, settings.kind()).map_err(|e| e.to_string())?;
         Ok(Some(Student {
             policy: Box::new(policy),
-            beta: settings.beta(round),
+            gate: match settings.gate {
+                Gating::Dagger => Gate::Mixed {
+                    beta: settings.beta(round),
+                },
+                Gating::Human => Gate::Person,
+            },
             takeover_clearance: settings.takeover,
         }))
     };
@@ -403,6 +443,10 @@ fn record_plan<'a>(settings: &'a Settings, scene: &'a Scene, round: usize) -> Re
         seconds: settings.minutes * 60.0,
         seed: settings.seed + 100_000 * round as u64,
         shard: Shard::WHOLE,
+        labelled: match settings.gate {
+            Gating::Human if round > 0 => Labelled::Takeovers,
+            _ => Labelled::Every,
+        },
         perturbations: Perturbations {
             rate_hz: if round == 0 {
                 settings.perturb_rate
@@ -535,9 +579,9 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     for (name, mark) in &columns {
         write!(csv, ",{mark}{name}_success,{mark}{name}_farthest_m").expect("writing to a String");
     }
-    csv.push('\n');
+    csv.push_str(",labels,takeovers_per_min\n");
     let mut rows = Vec::new();
-    let mut frames = 0;
+    let (mut frames, mut labels) = (0, 0);
     let mut chosen: Option<(usize, f64, f32)> = None;
     // Each round's student, found by kind: the folder may have moved since it flew.
     let kind = format!("{}:", settings.kind().as_str());
@@ -545,11 +589,10 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
         let Some((summary, student)) = round_report(out, round, &kind)? else {
             break;
         };
-        frames += crate::dataset::Dataset::open(&settings.data(out, round))?
-            .episodes
-            .iter()
-            .map(|e| e.labels.len())
-            .sum::<usize>();
+        let data = crate::dataset::Dataset::open(&settings.data(out, round))?;
+        let tally = Tally::of(&data);
+        frames += tally.frames;
+        labels += tally.labels;
         let student = &student;
         let mut rates = Vec::new();
         write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
@@ -560,7 +603,7 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             write!(csv, ",{rate:.3},{far:.2}").expect("writing to a String");
             rates.push(rate);
         }
-        csv.push('\n');
+        writeln!(csv, ",{labels},{:.2}", tally.takeovers_per_min()).expect("writing to a String");
         if let Some((rate, far)) = validation_score(&summary, student, &validation) {
             // Best mean success, then farthest point; a later round wins a tie (more data).
             if chosen.is_none_or(|(_, best, farthest)| (rate, far) >= (best, farthest)) {
@@ -581,6 +624,42 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     let title = format!("DAgger: {} success per round", settings.kind().as_str());
     crate::plot::rounds_curve(&out.join("rounds.png"), &title, &names, &rows)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
+}
+
+/// What one round recorded: its frames, how many are labels, and its takeovers.
+struct Tally {
+    frames: usize,
+    labels: usize,
+    takeovers: usize,
+    minutes: f64,
+}
+
+impl Tally {
+    fn of(data: &crate::dataset::Dataset) -> Self {
+        let mut tally = Tally {
+            frames: 0,
+            labels: 0,
+            takeovers: 0,
+            minutes: 0.0,
+        };
+        for e in &data.episodes {
+            let mut before = false;
+            for l in &e.labels {
+                let taken = l.flown_by == Some(FlownBy::Takeover);
+                tally.takeovers += usize::from(taken && !before);
+                tally.labels += usize::from(data.manifest.labelled.is_label(l.flown_by));
+                before = taken;
+            }
+            tally.frames += e.labels.len();
+        }
+        tally.minutes = tally.frames as f64 / data.manifest.fps as f64 / 60.0;
+        tally
+    }
+
+    /// Takeovers per simulated minute of flight.
+    fn takeovers_per_min(&self) -> f64 {
+        self.takeovers as f64 / self.minutes.max(1e-9)
+    }
 }
 
 /// `student`'s mean success and mean farthest point (metres) over the validation suites,

@@ -31,6 +31,10 @@ pub struct EpisodeFrames {
     pub labels: Vec<u8>,
     /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
     pub headings: Vec<f32>,
+    /// Whether each frame's label may be trained on: all of them, except in a human-gated
+    /// session ([`dataset::Labelled::Takeovers`]), where only the frames the pilot flew after
+    /// taking over are; the rest are context for the clips that end at those.
+    pub targets: Vec<bool>,
     /// What the episode flew, independent of where its files lie: the scene's name, the
     /// layout seed and the start seed (`SCENE/LAYOUT/START`); for an episode that did not
     /// end cleanly, the session's scene and pilot and the episode's folder. An episode's
@@ -114,6 +118,11 @@ fn episode_frames(
             .map(|l| l.label.index() as u8)
             .collect(),
         headings: episode.labels.iter().map(|l| l.heading).collect(),
+        targets: episode
+            .labels
+            .iter()
+            .map(|l| m.labelled.is_label(l.flown_by))
+            .collect(),
         key,
         origin: dir
             .join("episodes")
@@ -219,11 +228,16 @@ impl Recordings {
     }
 
     /// Every (episode, labelled frame) of the episodes `take` accepts, in order: the items a
-    /// [`ClipDataset`] holds.
+    /// [`ClipDataset`] holds. Frames that are not [`EpisodeFrames::targets`] are left out.
     fn items(&self, take: impl Fn(usize) -> bool) -> Vec<(u32, u32)> {
         (0..self.episodes.len())
             .filter(|&e| take(e))
-            .flat_map(|e| (0..self.episodes[e].labels.len()).map(move |f| (e as u32, f as u32)))
+            .flat_map(|e| {
+                let targets = &self.episodes[e].targets;
+                (0..targets.len())
+                    .filter(|&f| targets[f])
+                    .map(move |f| (e as u32, f as u32))
+            })
             .collect()
     }
 
@@ -452,7 +466,8 @@ pub struct Window {
     /// `steps + frames_used − 1` frames, oldest first, padded with the episode's first.
     pub frames: Vec<u8>,
     /// The label of the clip ending at each of the last `steps` frames; `None` for a clip
-    /// that would end before the episode's first frame (it is not trained on).
+    /// that would end before the episode's first frame, or at a frame that is no training
+    /// label (it is not trained on).
     pub labels: Vec<Option<usize>>,
     /// The compass at the end of each of those clips (the first frame's before it).
     pub compasses: Vec<Compass>,
@@ -485,7 +500,7 @@ impl ClipDataset {
         let labels = (0..steps as isize)
             .map(|s| {
                 let f = first + s;
-                (f >= 0).then(|| episode.labels[f as usize] as usize)
+                (f >= 0 && episode.targets[f as usize]).then(|| episode.labels[f as usize] as usize)
             })
             .collect();
         let compasses = (0..steps as isize)

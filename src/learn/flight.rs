@@ -135,6 +135,8 @@ pub struct LearnedPolicy {
     device: Device,
     actor: Actor,
     gyro: Gyro,
+    /// The probabilities of the last decision.
+    last: Option<[f32; 3]>,
 }
 
 /// The yaw rate in flight, from the headings of consecutive frames as training computes it
@@ -221,6 +223,7 @@ impl LearnedPolicy {
             device,
             actor: Actor::new(Act::default()),
             gyro: Gyro::default(),
+            last: None,
         })
     }
 
@@ -541,8 +544,13 @@ impl Policy for LearnedPolicy {
         }
         let newest = history.last().expect("not empty").index;
         let compass = self.gyro.read(newest, observation.compass);
-        let logits = self.flight_logits(&history, compass);
-        self.actor.choose(softmax(logits))
+        let p = softmax(self.flight_logits(&history, compass));
+        self.last = Some(p);
+        self.actor.choose(p)
+    }
+
+    fn probabilities(&self) -> Option<[f32; 3]> {
+        self.last
     }
 
     fn check_camera(&self, camera: &CameraSpec) -> Result<(), String> {
@@ -591,6 +599,7 @@ mod tests {
             frames: Vec::new(),
             labels: vec![1; headings.len()],
             headings: headings.clone(),
+            targets: vec![true; headings.len()],
             key: String::new(),
             origin: String::new(),
         };

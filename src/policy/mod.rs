@@ -6,6 +6,7 @@
 
 pub mod expert;
 pub mod human;
+pub mod human_sim;
 pub mod mixing;
 mod plan;
 pub mod recorder;
@@ -110,6 +111,13 @@ pub trait Policy: Send + Sync {
     /// Called once before a run; the default accepts any camera.
     fn check_camera(&self, _camera: &CameraSpec) -> Result<(), String> {
         Ok(())
+    }
+
+    /// The probabilities of Left, Straight and Right behind the last decision (0–1, summing
+    /// to 1), for displays such as the play mode's HUD; `None` (the default) for a policy
+    /// that has none.
+    fn probabilities(&self) -> Option<[f32; 3]> {
+        None
     }
 }
 

@@ -1,12 +1,13 @@
 //! Demonstrations: [`Recorder`] is a policy wrapper that flies what its [`Mixer`] chooses
 //! and writes every frame with the pilot's own choice as the label (and who flew it), so the
-//! data shows recoveries as well as clean flight.
+//! data shows recoveries as well as clean flight. When a person gates a student, only the
+//! takeover frames carry the pilot's choice; the others carry the student's.
 
 use std::sync::{Arc, Mutex};
 
 use super::mixing::{Mixer, Perturbations, Student};
 use super::{Observation, Policy};
-use crate::dataset::{DatasetError, EpisodeWriter, Label};
+use crate::dataset::{DatasetError, EpisodeWriter, FlownBy, Label};
 use crate::vocab::Command;
 
 /// What the recorder hands back after an episode.
@@ -18,11 +19,21 @@ pub struct Tape {
     pub error: Option<DatasetError>,
 }
 
+/// Who flew the last tick, and the student's probabilities then: what a display shows.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Flying {
+    /// Who chose the last command flown; `None` before the first tick.
+    pub flown_by: Option<FlownBy>,
+    /// The student's probabilities of Left, Straight and Right at the last tick, if any.
+    pub probabilities: Option<[f32; 3]>,
+}
+
 /// Flies what its [`Mixer`] chooses and writes each frame with the pilot's label.
 pub struct Recorder {
     pilot: Box<dyn Policy>,
     tape: Arc<Mutex<Tape>>,
     mixer: Mixer,
+    monitor: Option<Arc<Mutex<Flying>>>,
 }
 
 impl Recorder {
@@ -37,7 +48,14 @@ impl Recorder {
             pilot,
             tape,
             mixer: Mixer::new(perturbations, seed),
+            monitor: None,
         }
+    }
+
+    /// The same recorder, telling `monitor` who flies each tick.
+    pub fn with_monitor(mut self, monitor: Arc<Mutex<Flying>>) -> Self {
+        self.monitor = Some(monitor);
+        self
     }
 
     /// The same recorder with `student` flying instead of the pilot.
@@ -52,6 +70,18 @@ impl Policy for Recorder {
         let label = self.pilot.decide(obs);
         let clearance = obs.free_space.clearance([obs.pose.x, obs.pose.z]) - obs.radius;
         let (executed, flown_by) = self.mixer.choose(label, obs, clearance);
+        if let Some(monitor) = &self.monitor {
+            *monitor.lock().expect("the monitor is only ever copied") = Flying {
+                flown_by: Some(flown_by),
+                probabilities: self.mixer.student_probabilities(),
+            };
+        }
+        // A person who watched gave no command: the frame keeps the student's as context.
+        let label = if self.mixer.person_gated() && flown_by != FlownBy::Takeover {
+            executed
+        } else {
+            label
+        };
         let mut tape = self
             .tape
             .lock()

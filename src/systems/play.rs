@@ -1,6 +1,11 @@
 //! Play mode: a human flies the drone in a window. Leafwing turns keys and gamepad into
 //! [`PlayAction`]s; the held turn becomes the command the human policy flies at 15 Hz; the
 //! drone camera's frames are recorded with that command, in the same format as `record`.
+//!
+//! With a student (`play --student NAME:RUN`) it is human-gated DAgger: the learned policy
+//! flies, and a held turn or take-over input hands the controls to the person until they
+//! let go ([`Gate::Hand`]). The recording then labels only the takeover frames
+//! ([`Labelled::Takeovers`]), and the HUD shows who flies and the student's probabilities.
 
 use bevy::asset::RenderAssetUsages;
 use bevy::core_pipeline::tonemapping::Tonemapping;
@@ -13,11 +18,11 @@ use crate::components::camera::{CameraConfig, CameraWorld, DroneCamera, Frames};
 use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::{Episode, EpisodeSeed, SimClock};
 use crate::components::play::{ChaseCamera, FrameView, Hud, PlayAction, PlaySession};
-use crate::components::policy::Pilot;
+use crate::components::policy::{Pilot, PolicyRegistry};
 use crate::components::scene::{ObstacleIndex, Wall};
-use crate::dataset::{EpisodeSummary, Manifest, SessionWriter};
+use crate::dataset::{EpisodeSummary, FlownBy, Labelled, Manifest, SessionWriter};
 use crate::policy::human::Human;
-use crate::policy::mixing::Perturbations;
+use crate::policy::mixing::{Gate, Perturbations, Student};
 use crate::policy::recorder::Recorder;
 use crate::render::gpu::{Surface, SurfaceMaterialPlugin, spawn_surfaces};
 use crate::scene::Scene;
@@ -112,13 +117,14 @@ pub fn begin_play(world: &mut World) {
     attach_human(world);
 }
 
-/// The human pilot, wrapped in a recorder without perturbations.
+/// The human pilot, wrapped in a recorder without perturbations; with a student, the
+/// student flies until the pilot takes over.
 fn attach_human(world: &mut World) {
     let session = world.resource::<PlaySession>();
     let human = Human {
         input: session.input.clone(),
     };
-    let recorder = Recorder::new(
+    let mut recorder = Recorder::new(
         Box::new(human),
         session.tape.clone(),
         Perturbations {
@@ -126,7 +132,20 @@ fn attach_human(world: &mut World) {
             ..Perturbations::default()
         },
         0,
-    );
+    )
+    .with_monitor(session.flying.clone());
+    if let Some(spec) = &session.student {
+        // `play` built it once before opening the window, so it builds again here.
+        let policy = world
+            .resource::<PolicyRegistry>()
+            .create(spec)
+            .expect("the student was checked at start");
+        recorder = recorder.with_student(Student {
+            policy,
+            gate: Gate::Hand(session.taking_over.clone()),
+            takeover_clearance: 0.0,
+        });
+    }
     let mut drones = world.query_filtered::<(Entity, &Drone), With<Drone>>();
     let (drone, radius) = drones
         .single(world)
@@ -138,13 +157,18 @@ fn attach_human(world: &mut World) {
     world.entity_mut(drone).insert(Pilot(Box::new(recorder)));
 }
 
-/// Keeps the shared command equal to the turn the pilot holds.
+/// Keeps the shared command equal to the turn the pilot holds, and the take-over flag set
+/// while a turn or the take-over input is held.
 pub fn hold_turn_command(session: Res<PlaySession>, actions: Query<&ActionState<PlayAction>>) {
     let Ok(actions) = actions.single() else {
         return;
     };
     let left = actions.pressed(&PlayAction::TurnLeft);
     let right = actions.pressed(&PlayAction::TurnRight);
+    let take_over = left || right || actions.pressed(&PlayAction::TakeOver);
+    session
+        .taking_over
+        .store(take_over, std::sync::atomic::Ordering::Relaxed);
     let command = match (left, right) {
         (true, false) => Command::Left,
         (false, true) => Command::Right,
@@ -213,6 +237,9 @@ fn open_recording(world: &mut World) {
     if session.writer.is_none() {
         let mut manifest = Manifest::new(renderer, &session.scene_file, &scene_name, "human");
         manifest.bindings = Some(session.bindings_file.display().to_string());
+        if session.student.is_some() {
+            manifest.labelled = Labelled::Takeovers;
+        }
         match SessionWriter::create(&session.out, manifest) {
             Ok(writer) => session.writer = Some(writer),
             Err(e) => {
@@ -367,8 +394,25 @@ pub fn update_hud(
     };
     let command = crate::dataset::command_name(command.0).to_uppercase();
     let renderer = config.renderer.as_str();
+    let flying = *session
+        .flying
+        .lock()
+        .expect("the monitor is only ever copied");
+    let who = match (&session.student, flying.flown_by) {
+        (None, _) => String::new(),
+        (Some(_), Some(FlownBy::Takeover)) => {
+            "\nflying: YOU (takeover, recorded as a label)".into()
+        }
+        (Some(spec), _) => {
+            let p = flying.probabilities.unwrap_or([0.0; 3]);
+            format!(
+                "\nflying: STUDENT {spec}\np left {:.2}  straight {:.2}  right {:.2}   (hold a turn or Shift to take over)",
+                p[0], p[1], p[2]
+            )
+        }
+    };
     text.0 = format!(
-        "command {command}   [{rec}]{}\nepisode {}  t {:.1} s  x {:.1} m\nframes recorded {}   camera {renderer}\nlast episode: {}\nArrows or A/D turn, R record, Backspace reset, N new layout, Space pause, Esc quit",
+        "command {command}   [{rec}]{}{who}\nepisode {}  t {:.1} s  x {:.1} m\nframes recorded {}   camera {renderer}\nlast episode: {}\nArrows or A/D turn, R record, Backspace reset, N new layout, Space pause, Esc quit",
         if time.is_paused() { "  PAUSED" } else { "" },
         session.episodes,
         episode.time_s,

@@ -1,14 +1,16 @@
-//! The scripted-policy plugin: `expert`, `teacher` and `straight` in the [`PolicyRegistry`].
+//! The scripted-policy plugin: `expert`, `teacher`, `human-sim` and `straight` in the
+//! [`PolicyRegistry`].
 //! The core [`crate::SimPlugin`] adds it; they need no model files.
 
 use bevy::prelude::*;
 
 use crate::components::policy::PolicyRegistry;
 use crate::policy::expert::Expert;
+use crate::policy::human_sim::HumanSim;
 use crate::policy::straight::Straight;
 use crate::policy::teacher::{Teacher, TeacherConfig};
 
-/// Registers the scripted policies: `expert`, `teacher` and `straight`.
+/// Registers the scripted policies: `expert`, `teacher`, `human-sim` and `straight`.
 pub struct BuiltinPoliciesPlugin;
 
 impl Plugin for BuiltinPoliciesPlugin {
@@ -23,6 +25,11 @@ impl Plugin for BuiltinPoliciesPlugin {
             "teacher",
             "imitable scripted teacher: decides only from what the camera has seen; teacher[:range=M,memory=S,engage=DEG,release=DEG]",
             |arg| Ok(Box::new(Teacher::new(TeacherConfig::parse(arg)?))),
+        );
+        registry.register(
+            "human-sim",
+            "the teacher as a person at a keyboard flies it: late, with key holds and errors; human-sim[:seed=S,delay=S,hold=S,late=P,over=P,errors=0]",
+            |arg| Ok(Box::new(HumanSim::parse(arg)?)),
         );
         registry.register("straight", "always straight: the floor to beat", |_| {
             Ok(Box::new(Straight))

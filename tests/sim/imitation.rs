@@ -10,7 +10,9 @@ use burn::data::dataloader::batcher::Batcher;
 use burn::data::dataset::Dataset as _;
 use burn::nn::pool::MaxPool2dConfig;
 use burn::prelude::*;
-use kestrel::dataset::{Dataset, EpisodeSummary, FlownBy, Label, Manifest, SessionWriter};
+use kestrel::dataset::{
+    Dataset, EpisodeSummary, FlownBy, Label, Labelled, Manifest, SessionWriter,
+};
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
@@ -25,7 +27,20 @@ use crate::learn::{config, synthetic_session, tiny_run};
 /// One episode of `frames` frames, frame i a flat gray of level `10 + i` at heading
 /// `i / 100` rad, labels cycling.
 fn gray_ramp_session(dir: &Path, frames: usize) -> PathBuf {
-    let manifest = Manifest::new(RendererKind::Cpu, Path::new("x.ron"), "x", "synthetic");
+    gray_ramp_session_flown(dir, frames, Labelled::Every, |_| FlownBy::Pilot)
+}
+
+/// [`gray_ramp_session`] with frame i flown by `flown_by(i)`, the session's labels `labelled`.
+fn gray_ramp_session_flown(
+    dir: &Path,
+    frames: usize,
+    labelled: Labelled,
+    flown_by: impl Fn(usize) -> FlownBy,
+) -> PathBuf {
+    let manifest = Manifest {
+        labelled,
+        ..Manifest::new(RendererKind::Cpu, Path::new("x.ron"), "x", "synthetic")
+    };
     let mut session = SessionWriter::create(dir, manifest).expect("session");
     let mut episode = session.begin_episode().expect("episode");
     for i in 0..frames {
@@ -37,7 +52,7 @@ fn gray_ramp_session(dir: &Path, frames: usize) -> PathBuf {
             x: 0.0,
             z: 0.0,
             heading: i as f32 / 100.0,
-            flown_by: Some(FlownBy::Pilot),
+            flown_by: Some(flown_by(i)),
         };
         episode
             .append(&vec![10 + i as u8; WIDTH * HEIGHT], &label)
@@ -99,6 +114,62 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
             );
         }
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context() {
+    let dir = temp_dir("takeover-ramp");
+    let taken = |i: usize| (20..30).contains(&i);
+    let by = |i| {
+        if taken(i) {
+            FlownBy::Takeover
+        } else {
+            FlownBy::Student
+        }
+    };
+    let session = gray_ramp_session_flown(&dir, 40, Labelled::Takeovers, by);
+    let recordings = Recordings::load(std::slice::from_ref(&session), 8).expect("load");
+    let (all, _) = recordings.split_frames(1.0, 15, 0);
+    let mut ends: Vec<usize> = (0..all.len()).map(|i| all.clip(i).end).collect();
+    let at = |end: usize| {
+        ends.iter()
+            .position(|&e| e == end)
+            .expect("a clip ends there")
+    };
+    let (first, third) = (at(20), at(22));
+    ends.sort_unstable();
+    assert_eq!(
+        ends,
+        (20..30).collect::<Vec<_>>(),
+        "clips end at takeover frames only"
+    );
+    // The first takeover clip sees the student's frames 6..=19 before it.
+    let size = (WIDTH / 8) * (HEIGHT / 8);
+    let clip = all.clip(first);
+    let levels: Vec<u8> = clip.frames.chunks_exact(size).map(|f| f[0] - 10).collect();
+    assert_eq!(levels, (6..=20).collect::<Vec<u8>>());
+    // A window ending at frame 22 trains on the clips ending at 20..=22 only.
+    let window = all.window(third, 5);
+    assert_eq!(
+        window.labels,
+        vec![None, None, Some(20 % 3), Some(21 % 3), Some(22 % 3)]
+    );
+    let stats = Dataset::open(&session).expect("open").stats(&session);
+    assert!(
+        stats.contains("takeovers: 1, 10 frames, the only labels (human-gated)"),
+        "{stats}"
+    );
+    // The same frames in a session that labels every frame, or one written before the
+    // field existed, train on all 40.
+    let every = gray_ramp_session_flown(&dir.join("every"), 40, Labelled::Every, by);
+    let manifest = every.join("manifest.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest).expect("read")).expect("json");
+    json.as_object_mut().expect("object").remove("labelled");
+    std::fs::write(&manifest, json.to_string()).expect("write");
+    let recordings = Recordings::load(&[every], 8).expect("load");
+    assert_eq!(recordings.split_frames(1.0, 15, 0).0.len(), 40);
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -355,7 +426,8 @@ fn dagger_aggregates_rounds_and_resumes_after_a_stop_between_rounds() {
         rounds.starts_with(
             "round,beta,frames,validation_success,validation_farthest_m,\
              validation_poles_success,validation_poles_farthest_m,\
-             report_only_test_1_success,report_only_test_1_farthest_m\n"
+             report_only_test_1_success,report_only_test_1_farthest_m,\
+             labels,takeovers_per_min\n"
         ),
         "the validation suites' columns, then the map's marked report-only:\n{rounds}"
     );
@@ -611,6 +683,66 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
 /// Trials of the bundle regression test that must reach the goal: what the bundle reaches
 /// (25 of 28: test_3 #0 and test_4 #0 and #1 fail), less one.
 const BUNDLE_FLOOR: usize = 24;
+
+#[test]
+fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
+    let run = tiny_run("hg-dagger-bc", ModelKind::Dnn, RendererKind::Cpu);
+    let data = run.parent().expect("run in a folder").join("data");
+    let dir = temp_dir("hg-dagger");
+    run_ok(
+        dagger()
+            .args(["--model", "dnn", "--rounds", "1", "--minutes", "0.5"])
+            .args(["--round-iterations", "2", "--gate", "human"])
+            .args(["--teacher", "human-sim:seed=1"])
+            .args(["--validation", "scenes/validation.ron:1", "--bc-data"])
+            .arg(&data)
+            .arg("--bc-model")
+            .arg(&run)
+            .arg("--out")
+            .arg(&dir),
+    );
+    let settings: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("dagger.json")).expect("json"))
+            .expect("json");
+    assert_eq!(settings["gate"], "human");
+    assert_eq!(settings["takeover"], 0.75, "a person's takeover clearance");
+    let round = Dataset::open(&dir.join("round-1/data")).expect("round 1's data");
+    assert_eq!(round.manifest.labelled, Labelled::Takeovers);
+    let (mut taken, mut takeovers) = (0, 0);
+    for e in &round.episodes {
+        let mut before = false;
+        for l in &e.labels {
+            let now = l.flown_by == Some(FlownBy::Takeover);
+            if !now {
+                assert_eq!(l.flown_by, Some(FlownBy::Student), "no β, no perturbation");
+                assert_eq!(
+                    l.label, l.executed,
+                    "an untaken frame keeps the student's command"
+                );
+            }
+            taken += usize::from(now);
+            takeovers += usize::from(now && !before);
+            before = now;
+        }
+    }
+    assert!(takeovers > 0, "the barely trained student needs the person");
+    let frames: usize = round.episodes.iter().map(|e| e.labels.len()).sum();
+    let first = Dataset::open(&data).expect("round 0's data");
+    let first: usize = first.episodes.iter().map(|e| e.labels.len()).sum();
+    let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
+    let lines: Vec<&str> = rounds.lines().collect();
+    assert!(lines[0].ends_with(",labels,takeovers_per_min"), "{rounds}");
+    let row: Vec<&str> = lines[2].split(',').collect();
+    let per_min = takeovers as f64 / (frames as f64 / 15.0 / 60.0);
+    assert_eq!(row[2], (first + frames).to_string(), "frames: {rounds}");
+    assert_eq!(
+        row[row.len() - 2],
+        (first + taken).to_string(),
+        "labels: {rounds}"
+    );
+    assert_eq!(row[row.len() - 1], format!("{per_min:.2}"), "{rounds}");
+    std::fs::remove_dir_all(&dir).ok();
+}
 
 #[test]
 fn dagger_can_start_from_an_existing_behaviour_cloning_run() {

@@ -1,5 +1,6 @@
 //! Play mode as a person uses it (feature `play`): a real window under Xvfb, key presses
-//! injected with xdotool, a screenshot of scene and HUD, and the recording it wrote.
+//! injected with xdotool, a screenshot of scene and HUD, and the recording it wrote; with a
+//! student flying, a held key taking over and letting go handing back.
 //!
 //! Needs `xvfb`, `xdotool` and ImageMagick's `import` (installed by .ci/run). Run alone:
 //! `cargo test --features play --test sim play -- --nocapture`.
@@ -8,7 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use kestrel::dataset::Dataset;
+use kestrel::dataset::{Dataset, FlownBy, Labelled};
+use kestrel::learn::ModelKind;
+use kestrel::vocab::{Command as Cmd, RendererKind};
 
 /// A child process ended when the test ends: SIGTERM first, so that Xvfb removes its lock
 /// file, then SIGKILL.
@@ -74,73 +77,112 @@ fn press(display: &str, key: &str, hold: Duration) {
     assert!(xdotool(display, &["keyup", key]), "keyup {key}");
 }
 
+/// `play` running in a window of its own X server, with the flags `args`, focused.
+struct Window {
+    display: String,
+    dir: PathBuf,
+    log: PathBuf,
+    play: Killed,
+    _xvfb: Killed,
+}
+
+impl Window {
+    fn open(name: &str, args: &[&std::ffi::OsStr]) -> Self {
+        let display = free_display();
+        let dir = std::env::temp_dir().join(format!("kestrel-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let xvfb = Killed(
+            Command::new("Xvfb")
+                .args([
+                    display.as_str(),
+                    "-screen",
+                    "0",
+                    "1280x800x24",
+                    "-nolisten",
+                    "tcp",
+                    // An X server resets when its last client disconnects; the readiness
+                    // probe below is such a client, and `play` connecting during that reset
+                    // failed with XOpenDisplayFailed (about 3 runs in 11).
+                    "-noreset",
+                ])
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("Xvfb is installed"),
+        );
+        let log = dir.join("play.log");
+        wait_for("Xvfb", Duration::from_secs(20), &log, || {
+            xdotool(&display, &["getmouselocation"])
+        });
+        let play = Killed(
+            Command::new(env!("CARGO_BIN_EXE_play"))
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .args(args)
+                .env("DISPLAY", &display)
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(&log).expect("log file"))
+                .spawn()
+                .expect("play starts"),
+        );
+        let find = ["search", "--name", "kestrel play"];
+        wait_for("the play window", Duration::from_secs(90), &log, || {
+            xdotool(&display, &find)
+        });
+        std::thread::sleep(Duration::from_secs(3));
+        let focus = ["search", "--name", "kestrel play", "windowfocus", "--sync"];
+        assert!(xdotool(&display, &focus));
+        Window {
+            display,
+            dir,
+            log,
+            play,
+            _xvfb: xvfb,
+        }
+    }
+
+    fn press(&self, key: &str, hold: Duration) {
+        press(&self.display, key, hold);
+    }
+
+    /// Esc, and play's exit.
+    fn quit(&mut self) {
+        self.press("Escape", Duration::from_millis(250));
+        let play = &mut self.play.0;
+        wait_for("play to exit", Duration::from_secs(30), &self.log, || {
+            play.try_wait().ok().flatten().is_some()
+        });
+    }
+}
+
 #[test]
 fn play_under_xvfb_records_what_the_pilot_flies() {
-    let display = free_display();
-    let dir = std::env::temp_dir().join(format!("kestrel-play-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let _xvfb = Killed(
-        Command::new("Xvfb")
-            .args([
-                display.as_str(),
-                "-screen",
-                "0",
-                "1280x800x24",
-                "-nolisten",
-                "tcp",
-                // An X server resets when its last client disconnects; the readiness probe
-                // below is such a client, and `play` connecting during that reset failed
-                // with XOpenDisplayFailed (about 3 runs in 11).
-                "-noreset",
-            ])
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("Xvfb is installed"),
-    );
-    let log = dir.join("play.log");
-    wait_for("Xvfb", Duration::from_secs(20), &log, || {
-        xdotool(&display, &["getmouselocation"])
-    });
+    let dir = std::env::temp_dir().join(format!("kestrel-play-rec-{}", std::process::id()));
     let data: PathBuf = dir.join("rec");
-    let mut play = Killed(
-        Command::new(env!("CARGO_BIN_EXE_play"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["--scene", "scenes/train.ron", "--out"])
-            .arg(&data)
-            .env("DISPLAY", &display)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&log).expect("log file"))
-            .spawn()
-            .expect("play starts"),
-    );
-    let find = ["search", "--name", "kestrel play"];
-    wait_for("the play window", Duration::from_secs(90), &log, || {
-        xdotool(&display, &find)
-    });
-    std::thread::sleep(Duration::from_secs(3));
-    let focus = ["search", "--name", "kestrel play", "windowfocus", "--sync"];
-    assert!(xdotool(&display, &focus));
+    let args = [
+        "--scene".as_ref(),
+        "scenes/train.ron".as_ref(),
+        "--out".as_ref(),
+        data.as_os_str(),
+    ];
+    let mut window = Window::open("play", &args);
     let tap = Duration::from_millis(250);
-    press(&display, "r", tap);
+    window.press("r", tap);
     std::thread::sleep(Duration::from_millis(300));
-    press(&display, "Left", Duration::from_millis(1500));
+    window.press("Left", Duration::from_millis(1500));
     std::thread::sleep(Duration::from_millis(1500));
-    let shot = dir.join("screenshot.png");
+    let shot = window.dir.join("screenshot.png");
     let status = Command::new("import")
         .args(["-window", "root"])
         .arg(&shot)
-        .env("DISPLAY", &display)
+        .env("DISPLAY", &window.display)
         .status()
         .expect("ImageMagick import is installed");
     assert!(status.success());
-    press(&display, "Escape", tap);
-    wait_for("play to exit", Duration::from_secs(30), &log, || {
-        play.0.try_wait().ok().flatten().is_some()
-    });
+    window.quit();
 
     let data = Dataset::open(&data).expect("the session was recorded");
     assert_eq!(data.manifest.pilot, "human");
+    assert_eq!(data.manifest.labelled, Labelled::Every);
     assert!(
         data.manifest
             .bindings
@@ -164,6 +206,65 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
     );
     assert_eq!(data.manifest.frames_written, data.manifest.frames_expected);
     assert_screenshot_shows_a_scene(&shot);
+    std::fs::remove_dir_all(&window.dir).ok();
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn play_with_a_student_hands_the_controls_to_a_held_key_and_back() {
+    let run = crate::learn::tiny_run("play-student", ModelKind::Dnn, RendererKind::Cpu);
+    let dir = run.parent().expect("run in a folder").to_owned();
+    let data = dir.join("rec");
+    let student = format!("dnn:{}", run.display());
+    let args = [
+        "--scene".as_ref(),
+        "scenes/train.ron".as_ref(),
+        "--student".as_ref(),
+        student.as_ref(),
+        "--out".as_ref(),
+        data.as_os_str(),
+    ];
+    let mut window = Window::open("play-student", &args);
+    window.press("r", Duration::from_millis(250));
+    std::thread::sleep(Duration::from_millis(1500));
+    window.press("Left", Duration::from_millis(1500));
+    std::thread::sleep(Duration::from_millis(1500));
+    window.quit();
+
+    let data = Dataset::open(&data).expect("the session was recorded");
+    assert_eq!(data.manifest.labelled, Labelled::Takeovers);
+    let labels: Vec<_> = data.episodes.iter().flat_map(|e| &e.labels).collect();
+    let by = |l: &&kestrel::dataset::Label| l.flown_by;
+    let first_taken = labels
+        .iter()
+        .position(|l| by(l) == Some(FlownBy::Takeover))
+        .expect("holding Left took over");
+    let taken = labels.iter().filter(|l| by(l) == Some(FlownBy::Takeover));
+    assert!(
+        taken
+            .clone()
+            .all(|l| l.label == Cmd::Left && l.executed == Cmd::Left),
+        "a takeover frame holds the pressed command"
+    );
+    assert!(taken.count() >= 10, "held for 1.5 s: {labels:?}");
+    assert!(
+        labels[..first_taken]
+            .iter()
+            .any(|l| by(l) == Some(FlownBy::Student)),
+        "the student flew before"
+    );
+    let handed_back = labels[first_taken..]
+        .iter()
+        .skip_while(|l| by(l) == Some(FlownBy::Takeover))
+        .collect::<Vec<_>>();
+    assert!(
+        handed_back.len() >= 10
+            && handed_back
+                .iter()
+                .all(|l| by(l) == Some(FlownBy::Student) && l.label == l.executed),
+        "letting go hands back to the student: {handed_back:?}"
+    );
+    std::fs::remove_dir_all(&window.dir).ok();
     std::fs::remove_dir_all(&dir).ok();
 }
 

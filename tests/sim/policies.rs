@@ -76,7 +76,7 @@ fn a_plugin_policy_is_flown_by_name_and_unknown_names_are_listed() {
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("unknown policy `nope`") && err.contains("expert, straight"),
+        err.contains("unknown policy `nope`") && err.contains("expert, human-sim, straight"),
         "{err}"
     );
 }
@@ -132,10 +132,21 @@ fn the_core_registers_only_the_scripted_policies_and_binaries_add_the_learned_on
             .map(|(name, _)| name.to_owned())
             .collect()
     };
-    assert_eq!(names(&|_| {}), ["expert", "straight", "teacher"]);
+    assert_eq!(
+        names(&|_| {}),
+        ["expert", "human-sim", "straight", "teacher"]
+    );
     assert_eq!(
         names(&with_learned_policies),
-        ["3dcnn", "cnn", "dnn", "expert", "straight", "teacher"]
+        [
+            "3dcnn",
+            "cnn",
+            "dnn",
+            "expert",
+            "human-sim",
+            "straight",
+            "teacher"
+        ]
     );
     // A trial app of the core alone refuses a learned policy by name, listing what it has.
     let spec = TrialSpec {
