@@ -503,25 +503,7 @@ impl Dataset {
             frames as f64 / m.fps as f64 / 60.0,
             m.frames_expected.saturating_sub(m.frames_written)
         );
-        // Takeovers (runs of takeover frames) and their frames.
-        let (mut count, mut taken) = (0, 0);
-        for e in &self.episodes {
-            let mut before = false;
-            for l in &e.labels {
-                let now = l.flown_by == Some(FlownBy::Takeover);
-                count += usize::from(now && !before);
-                taken += usize::from(now);
-                before = now;
-            }
-        }
-        let _ = writeln!(
-            text,
-            "takeovers: {count}, {taken} frames{}",
-            match m.labelled {
-                Labelled::Every => ", every frame labelled",
-                Labelled::Takeovers => ", the only labels (human-gated)",
-            }
-        );
+        text += &self.takeover_line();
         text += "class balance:\n";
         for (command, n) in Command::ALL.iter().zip(self.class_counts()) {
             let _ = writeln!(
@@ -548,6 +530,19 @@ impl Dataset {
             let _ = writeln!(text, "unreadable: {problem}");
         }
         text
+    }
+
+    /// `record --stats`'s line on the takeovers and which frames are labels.
+    fn takeover_line(&self) -> String {
+        let (count, taken) = self.episodes.iter().fold((0, 0), |(n, f), e| {
+            let (en, ef) = takeovers(&e.labels);
+            (n + en, f + ef)
+        });
+        let labels = match self.manifest.labelled {
+            Labelled::Every => "every frame labelled",
+            Labelled::Takeovers => "the only labels (human-gated)",
+        };
+        format!("takeovers: {count}, {taken} frames, {labels}\n")
     }
 
     /// Reads a session folder. A missing or corrupt manifest is an error; a bad episode is
@@ -596,6 +591,19 @@ impl Dataset {
 }
 
 /// Lengths of the runs of consecutive equal labels within episodes, per class in
+/// The takeovers in one episode's `labels` (runs of frames flown by
+/// [`FlownBy::Takeover`]) and the frames they hold.
+pub fn takeovers(labels: &[Label]) -> (usize, usize) {
+    let (mut count, mut frames, mut before) = (0, 0, false);
+    for l in labels {
+        let now = l.flown_by == Some(FlownBy::Takeover);
+        count += usize::from(now && !before);
+        frames += usize::from(now);
+        before = now;
+    }
+    (count, frames)
+}
+
 /// [`Command::ALL`] order: how long the pilot holds each command, in frames.
 pub fn label_runs(episodes: &[EpisodeData]) -> [Vec<usize>; 3] {
     let mut runs: [Vec<usize>; 3] = Default::default();

@@ -83,7 +83,6 @@ fn main() -> anyhow::Result<()> {
         .create(spec)
         .with_context(|| format!("--student {spec}"))?;
     }
-    let dump_root = args.dump_frames.clone();
     App::new()
         .add_plugins(DefaultPlugins.set(WindowPlugin {
             primary_window: Some(Window {
@@ -93,36 +92,46 @@ fn main() -> anyhow::Result<()> {
             }),
             ..default()
         }))
-        .add_plugins(SimPlugin::default().with_camera(CameraConfig {
-            renderer: match args.renderer {
-                RendererArg::Cpu => RendererKind::Cpu,
-                RendererArg::Gpu => RendererKind::Gpu,
-            },
-            dump_dir: dump_root.as_ref().map(|root| root.join("episode_0000")),
-        }))
+        .add_plugins(
+            SimPlugin::default().with_camera(CameraConfig {
+                renderer: match args.renderer {
+                    RendererArg::Cpu => RendererKind::Cpu,
+                    RendererArg::Gpu => RendererKind::Gpu,
+                },
+                dump_dir: args
+                    .dump_frames
+                    .as_ref()
+                    .map(|root| root.join("episode_0000")),
+            }),
+        )
         .insert_resource(scene)
         .insert_resource(EpisodeSeed(args.seed))
         .add_plugins((kestrel::systems::learned::LearnedPoliciesPlugin, PlayPlugin))
-        .insert_resource(PlaySession {
-            scene_file: args.scene.clone(),
-            bindings_file: args.bindings.clone(),
-            out,
-            seed: args.seed,
-            episodes: 0,
-            layouts: 0,
-            input: Arc::new(Mutex::new(Command::Straight)),
-            student: args.student.clone(),
-            taking_over: Arc::default(),
-            flying: Arc::default(),
-            tape: Arc::new(Mutex::new(Tape::default())),
-            writer: None,
-            frames_recorded: 0,
-            last_outcome: None,
-            dump_root,
-        })
+        .insert_resource(session(&args, out))
         .add_systems(Startup, move |mut commands: Commands| {
             commands.spawn((Name::new("pilot_input"), bindings.input_map()));
         })
         .run();
     Ok(())
+}
+
+/// The play session of `args`, recording into `out`.
+fn session(args: &Args, out: PathBuf) -> PlaySession {
+    PlaySession {
+        scene_file: args.scene.clone(),
+        bindings_file: args.bindings.clone(),
+        out,
+        seed: args.seed,
+        episodes: 0,
+        layouts: 0,
+        input: Arc::new(Mutex::new(Command::Straight)),
+        student: args.student.clone(),
+        taking_over: Arc::default(),
+        flying: Arc::default(),
+        tape: Arc::new(Mutex::new(Tape::default())),
+        writer: None,
+        frames_recorded: 0,
+        last_outcome: None,
+        dump_root: args.dump_frames.clone(),
+    }
 }

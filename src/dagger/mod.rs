@@ -32,7 +32,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::cli::{Flight, RunSettings, SuiteArg};
-use crate::dataset::{FlownBy, Labelled};
+use crate::dataset::Labelled;
 use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset, TrainConfig, Trainer};
 use crate::policy::mixing::{Gate, Perturbations, Student};
 use crate::record::{RecordPlan, record_session};
@@ -388,22 +388,7 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
         // Fail before recording anything if the student cannot fly.
         LearnedPolicy::load(model, settings.kind())?;
     }
-    let student = || -> Result<Option<Student>, String> {
-        let Some(model) = &previous else {
-            return Ok(None);
-        };
-        let policy = LearnedPolicy::load(model, settings.kind()).map_err(|e| e.to_string())?;
-        Ok(Some(Student {
-            policy: Box::new(policy),
-            gate: match settings.gate {
-                Gating::Dagger => Gate::Mixed {
-                    beta: settings.beta(round),
-                },
-                Gating::Human => Gate::Person,
-            },
-            takeover_clearance: settings.takeover,
-        }))
-    };
+    let student = || student(settings, previous.as_deref(), round);
     let pilot = || {
         registry
             .create(&settings.teacher)
@@ -431,6 +416,29 @@ fn record_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     );
     std::fs::write(&done, "").with_context(|| format!("writing {}", done.display()))?;
     Ok(())
+}
+
+/// The student flying round `round` (none in round 0): the previous round's model, gated as
+/// `settings` say.
+fn student(
+    settings: &Settings,
+    previous: Option<&Path>,
+    round: usize,
+) -> Result<Option<Student>, String> {
+    let Some(model) = previous else {
+        return Ok(None);
+    };
+    let policy = LearnedPolicy::load(model, settings.kind()).map_err(|e| e.to_string())?;
+    Ok(Some(Student {
+        policy: Box::new(policy),
+        gate: match settings.gate {
+            Gating::Dagger => Gate::Mixed {
+                beta: settings.beta(round),
+            },
+            Gating::Human => Gate::Person,
+        },
+        takeover_clearance: settings.takeover,
+    }))
 }
 
 /// What round `round` records: `minutes` of the teacher (with recovery perturbations in
@@ -643,13 +651,12 @@ impl Tally {
             minutes: 0.0,
         };
         for e in &data.episodes {
-            let mut before = false;
-            for l in &e.labels {
-                let taken = l.flown_by == Some(FlownBy::Takeover);
-                tally.takeovers += usize::from(taken && !before);
-                tally.labels += usize::from(data.manifest.labelled.is_label(l.flown_by));
-                before = taken;
-            }
+            tally.takeovers += crate::dataset::takeovers(&e.labels).0;
+            tally.labels += e
+                .labels
+                .iter()
+                .filter(|l| data.manifest.labelled.is_label(l.flown_by))
+                .count();
             tally.frames += e.labels.len();
         }
         tally.minutes = tally.frames as f64 / data.manifest.fps as f64 / 60.0;

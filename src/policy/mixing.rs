@@ -116,6 +116,22 @@ impl Mixer {
         self.student.as_ref()?.policy.probabilities()
     }
 
+    /// With a person gating the student, whether they fly this tick; `None` for DAgger's
+    /// gate.
+    fn person_at_the_keys(
+        &mut self,
+        gate: &Gate,
+        now: f64,
+        clearance: f32,
+        takeover: f32,
+    ) -> Option<bool> {
+        match gate {
+            Gate::Person => Some(self.person_takes_over(now, clearance, takeover)),
+            Gate::Hand(held) => Some(held.load(Ordering::Relaxed)),
+            Gate::Mixed { .. } => None,
+        }
+    }
+
     /// Whether a person watching takes over (or keeps control) now, at `now` seconds with
     /// the body clearance `clearance` metres.
     fn person_takes_over(&mut self, now: f64, clearance: f32, takeover: f32) -> bool {
@@ -158,17 +174,14 @@ impl Mixer {
             .student
             .as_mut()
             .map(|s| (s.policy.decide(obs), s.gate.clone(), s.takeover_clearance));
-        let taken = match &student {
-            Some((_, Gate::Person, takeover)) => {
-                Some(self.person_takes_over(now, clearance, *takeover))
-            }
-            Some((_, Gate::Hand(held), _)) => Some(held.load(Ordering::Relaxed)),
-            _ => None,
-        };
-        match (taken, &student) {
-            (Some(true), _) => return (label, FlownBy::Takeover),
-            (Some(false), Some((command, _, _))) => return (*command, FlownBy::Student),
-            _ => {}
+        if let Some((command, gate, takeover)) = &student
+            && let Some(taken) = self.person_at_the_keys(gate, now, clearance, *takeover)
+        {
+            return if taken {
+                (label, FlownBy::Takeover)
+            } else {
+                (*command, FlownBy::Student)
+            };
         }
         // Drawn every tick when a student flies, so that neither gate shifts later draws
         // (and not at all without one, so pilot-only recordings keep their draws).
