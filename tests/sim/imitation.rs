@@ -614,24 +614,39 @@ fn the_bundled_models_load_and_the_3d_cnn_still_flies_validation_layouts_and_tes
         let policy = LearnedPolicy::load(&run, kind).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(policy.config().kind, kind);
     }
-    // The bundled 3D-CNN as `trials` flies it, on the first 20 validation layouts and 2
-    // starts of each test map. Outcomes are deterministic; the floor sits just under what
-    // the bundle reaches (BENCHMARKS.md, "The evaluation protocol"), so a regression fails.
+    // The bundled 3D-CNN as `trials` flies it, on the first 5 layouts of each of the six
+    // validation suites and 1 start of each test map. Outcomes are deterministic; the floor
+    // sits just under what the bundle reaches (BENCHMARKS.md, "The bundle, replaced on the
+    // validation suites"), so a regression fails.
     let policy = vec![kestrel::cli::BUNDLED_POLICIES[0].to_owned()];
-    let validation = Arc::new(crate::common::shipped("validation.ron"));
-    let mut specs = kestrel::trials::Suite::new(validation, 20)
-        .expect("a generator scene")
-        .trials(&policy);
+    let mut specs = Vec::new();
+    for suite in kestrel::cli::VALIDATION_SUITES {
+        let name = Path::new(suite)
+            .file_name()
+            .expect("a file")
+            .to_str()
+            .expect("utf-8");
+        let scene = Arc::new(crate::common::shipped(name));
+        specs.extend(
+            kestrel::trials::Suite::new(scene, 5)
+                .expect("a generator scene")
+                .trials(&policy),
+        );
+    }
     let maps: Vec<_> = (1..=4)
         .map(|i| Arc::new(crate::common::shipped(&format!("test_{i}.ron"))))
         .collect();
-    specs.extend(kestrel::trials::suite(&maps, &policy, 2, 0));
+    specs.extend(kestrel::trials::suite(&maps, &policy, 1, 0));
     let failed: Vec<String> = fly_with_camera(&specs)
         .iter()
         .filter(|r| r.outcome != kestrel::vocab::Outcome::Success)
         .map(|r| format!("{} #{}: {}", r.map, r.trial, r.outcome.as_str()))
         .collect();
     let reached = specs.len() - failed.len();
+    println!(
+        "bundle regression: {reached} of {} reached the goal; failed: {failed:?}",
+        specs.len()
+    );
     assert!(
         reached >= BUNDLE_FLOOR,
         "the bundled 3D-CNN reached the goal in {reached} of {} trials, below {BUNDLE_FLOOR}; \
@@ -681,8 +696,9 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
 }
 
 /// Trials of the bundle regression test that must reach the goal: what the bundle reaches
-/// (25 of 28: test_3 #0 and test_4 #0 and #1 fail), less one.
-const BUNDLE_FLOOR: usize = 24;
+/// (23 of 34: 2 of validation's first 5 layouts, 3 of barriers', 1 of fences', 3 of poles',
+/// all of pockets' and widths', and the four test maps' first starts), less one.
+const BUNDLE_FLOOR: usize = 22;
 
 #[test]
 fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
