@@ -63,6 +63,16 @@ pub fn read_results(dir: &Path) -> Result<Vec<TrialResult>, String> {
         .collect()
 }
 
+/// `text` as one CSV field: quoted (and its quotes doubled) when it holds a comma, a quote or
+/// a line break, as a policy spec such as `teacher:range=3,memory=1` does.
+pub fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into()
+    } else {
+        text.into()
+    }
+}
+
 /// One row per trial, without the trajectory: `DIR/trials.csv`.
 pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<()> {
     let mut csv = String::from(
@@ -72,8 +82,8 @@ pub fn write_trials_csv(dir: &Path, results: &[TrialResult]) -> std::io::Result<
         writeln!(
             csv,
             "{},{},{},{},{},{},{:.3},{:.4},{:.4}",
-            r.policy,
-            r.map,
+            csv_field(&r.policy),
+            csv_field(&r.map),
             r.trial,
             r.seed,
             r.renderer.map_or("none", RendererKind::as_str),

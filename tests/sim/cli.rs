@@ -42,6 +42,8 @@ fn a_run_prints_both_tables_and_writes_per_trial_results() {
             "2",
             "--policy",
             "straight",
+            "--policy",
+            "teacher:plan=0,range=3",
             "--out",
         ])
         .arg(&dir)
@@ -65,8 +67,14 @@ fn a_run_prints_both_tables_and_writes_per_trial_results() {
     let csv = std::fs::read_to_string(dir.join("trials.csv")).expect("trials.csv");
     assert_eq!(
         csv.lines().count(),
-        1 + 4,
-        "header + 2 policies × 2 trials:\n{csv}"
+        1 + 6,
+        "header + 3 policies × 2 trials:\n{csv}"
+    );
+    // A spec with a comma is one quoted field: every row has the header's nine.
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("\"teacher:plan=0,range=3\",test_1,0,")),
+        "{csv}"
     );
     let json =
         std::fs::read_to_string(dir.join("trials/straight__test_1__001.json")).expect("json");
