@@ -157,6 +157,15 @@ impl Settings {
         self.beta.powi(round as i32)
     }
 
+    /// Round `round`'s β as `rounds.csv` writes it: empty for a human-gated round, where the
+    /// student flies every tick the pilot does not take.
+    pub fn beta_column(&self, round: usize) -> String {
+        match self.gate {
+            Gating::Human if round > 0 => String::new(),
+            _ => format!("{}", self.beta(round)),
+        }
+    }
+
     /// The session of round `round`.
     pub fn data(&self, out: &Path, round: usize) -> PathBuf {
         match (&self.bc_data, round) {
@@ -326,9 +335,12 @@ pub fn run(settings: &Settings, out: &Path) -> anyhow::Result<()> {
     for round in 0..=settings.rounds {
         let dir = round_dir(out, round);
         println!(
-            "== round {round} of {} (β = {:.3}, data {}): {}",
+            "== round {round} of {} ({}, data {}): {}",
             settings.rounds,
-            settings.beta(round),
+            match settings.beta_column(round) {
+                b if b.is_empty() => "human-gated".to_owned(),
+                b => format!("β = {b}"),
+            },
             match (&settings.bc_data, round) {
                 (Some(data), 0) => data.display().to_string(),
                 _ => format!("from layouts of {}", settings.scene(round).display()),
@@ -603,7 +615,8 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
         labels += tally.labels;
         let student = &student;
         let mut rates = Vec::new();
-        write!(csv, "{round},{},{frames}", settings.beta(round)).expect("writing to a String");
+        write!(csv, "{round},{},{frames}", settings.beta_column(round))
+            .expect("writing to a String");
         for (name, _) in &columns {
             let (rate, far) = summary
                 .cell(student, name)

@@ -749,6 +749,7 @@ fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
     let lines: Vec<&str> = rounds.lines().collect();
     assert!(lines[0].ends_with(",labels,takeovers_per_min"), "{rounds}");
     let row: Vec<&str> = lines[2].split(',').collect();
+    assert_eq!(row[1], "", "no β in a human-gated round: {rounds}");
     let per_min = takeovers as f64 / (frames as f64 / 15.0 / 60.0);
     assert_eq!(row[2], (first + frames).to_string(), "frames: {rounds}");
     assert_eq!(
