@@ -590,20 +590,18 @@ impl Dataset {
     }
 }
 
-/// Lengths of the runs of consecutive equal labels within episodes, per class in
 /// The takeovers in one episode's `labels` (runs of frames flown by
 /// [`FlownBy::Takeover`]) and the frames they hold.
 pub fn takeovers(labels: &[Label]) -> (usize, usize) {
-    let (mut count, mut frames, mut before) = (0, 0, false);
-    for l in labels {
-        let now = l.flown_by == Some(FlownBy::Takeover);
-        count += usize::from(now && !before);
-        frames += usize::from(now);
-        before = now;
-    }
-    (count, frames)
+    labels
+        .chunk_by(|a, b| a.flown_by == b.flown_by)
+        .filter(|run| run[0].flown_by == Some(FlownBy::Takeover))
+        .fold((0, 0), |(count, frames), run| {
+            (count + 1, frames + run.len())
+        })
 }
 
+/// Lengths of the runs of consecutive equal labels within episodes, per class in
 /// [`Command::ALL`] order: how long the pilot holds each command, in frames.
 pub fn label_runs(episodes: &[EpisodeData]) -> [Vec<usize>; 3] {
     let mut runs: [Vec<usize>; 3] = Default::default();

@@ -624,7 +624,7 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
             write!(csv, ",{rate:.3},{far:.2}").expect("writing to a String");
             rates.push(rate);
         }
-        writeln!(csv, ",{labels},{:.2}", tally.takeovers_per_min()).expect("writing to a String");
+        writeln!(csv, ",{labels},{:.2}", tally.takeovers_per_min).expect("writing to a String");
         if let Some((rate, far)) = validation_score(&summary, student, &validation) {
             // Best mean success, then farthest point; a later round wins a tie (more data).
             if chosen.is_none_or(|(_, best, farthest)| (rate, far) >= (best, farthest)) {
@@ -647,38 +647,32 @@ fn write_rounds(settings: &Settings, out: &Path) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.join("rounds.png").display()))
 }
 
-/// What one round recorded: its frames, how many are labels, and its takeovers.
+/// What one round recorded: its frames, how many are labels, and its takeovers per
+/// simulated minute of flight.
 struct Tally {
     frames: usize,
     labels: usize,
-    takeovers: usize,
-    minutes: f64,
+    takeovers_per_min: f64,
 }
 
 impl Tally {
     fn of(data: &crate::dataset::Dataset) -> Self {
-        let mut tally = Tally {
-            frames: 0,
-            labels: 0,
-            takeovers: 0,
-            minutes: 0.0,
-        };
+        let (mut frames, mut labels, mut takeovers) = (0, 0, 0);
         for e in &data.episodes {
-            tally.takeovers += crate::dataset::takeovers(&e.labels).0;
-            tally.labels += e
+            takeovers += crate::dataset::takeovers(&e.labels).0;
+            labels += e
                 .labels
                 .iter()
                 .filter(|l| data.manifest.labelled.is_label(l.flown_by))
                 .count();
-            tally.frames += e.labels.len();
+            frames += e.labels.len();
         }
-        tally.minutes = tally.frames as f64 / data.manifest.fps as f64 / 60.0;
-        tally
-    }
-
-    /// Takeovers per simulated minute of flight.
-    fn takeovers_per_min(&self) -> f64 {
-        self.takeovers as f64 / self.minutes.max(1e-9)
+        let minutes = frames as f64 / data.manifest.fps as f64 / 60.0;
+        Tally {
+            frames,
+            labels,
+            takeovers_per_min: takeovers as f64 / minutes.max(1e-9),
+        }
     }
 }
 

@@ -700,22 +700,40 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
 /// all of pockets' and widths', and the four test maps' first starts), less one.
 const BUNDLE_FLOOR: usize = 22;
 
-#[test]
-fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
-    let run = tiny_run("hg-dagger-bc", ModelKind::Dnn, RendererKind::Cpu);
+/// One DAgger round into `dir` on top of a tiny DNN trained on a synthetic session (named
+/// `name`), with `flags` added; the run and its session.
+fn dagger_from_a_tiny_bc_run(name: &str, dir: &Path, flags: &[&str]) -> (PathBuf, PathBuf) {
+    let run = tiny_run(name, ModelKind::Dnn, RendererKind::Cpu);
     let data = run.parent().expect("run in a folder").join("data");
-    let dir = temp_dir("hg-dagger");
     run_ok(
         dagger()
-            .args(["--model", "dnn", "--rounds", "1", "--minutes", "0.5"])
-            .args(["--round-iterations", "2", "--gate", "human"])
-            .args(["--teacher", "human-sim:seed=1"])
-            .args(["--validation", "scenes/validation.ron:1", "--bc-data"])
+            .args(["--model", "dnn", "--rounds", "1", "--round-iterations", "2"])
+            .args(["--validation", "scenes/validation.ron:1"])
+            .args(flags)
+            .arg("--bc-data")
             .arg(&data)
             .arg("--bc-model")
             .arg(&run)
             .arg("--out")
-            .arg(&dir),
+            .arg(dir),
+    );
+    (run, data)
+}
+
+#[test]
+fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
+    let dir = temp_dir("hg-dagger");
+    let (_, data) = dagger_from_a_tiny_bc_run(
+        "hg-dagger-bc",
+        &dir,
+        &[
+            "--minutes",
+            "0.5",
+            "--gate",
+            "human",
+            "--teacher",
+            "human-sim:seed=1",
+        ],
     );
     let settings: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("dagger.json")).expect("json"))
@@ -763,20 +781,8 @@ fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
 
 #[test]
 fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
-    let run = tiny_run("dagger-bc", ModelKind::Dnn, RendererKind::Cpu);
-    let data = run.parent().expect("run in a folder").join("data");
     let dir = temp_dir("dagger-from-bc");
-    run_ok(
-        dagger()
-            .args(["--model", "dnn", "--rounds", "1", "--minutes", "0.2"])
-            .args(["--round-iterations", "2"])
-            .args(["--validation", "scenes/validation.ron:1", "--bc-data"])
-            .arg(&data)
-            .arg("--bc-model")
-            .arg(&run)
-            .arg("--out")
-            .arg(&dir),
-    );
+    let (run, data) = dagger_from_a_tiny_bc_run("dagger-bc", &dir, &["--minutes", "0.2"]);
     assert!(
         !dir.join("round-0/data").exists(),
         "round 0 is not recorded again"
