@@ -48,6 +48,11 @@ struct Args {
     /// recordings) or `gpu` (Bevy render-to-texture with readback).
     #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
     renderer: RendererArg,
+    /// Leave after SECONDS of wall-clock time unpaused, as Esc does (closing any recording);
+    /// on leaving, `play` prints whether it kept up with real time (frames shown, unshown
+    /// and lost to lag).
+    #[arg(long, value_name = "SECONDS")]
+    quit_after: Option<f64>,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,5 +138,6 @@ fn session(args: &Args, out: PathBuf) -> PlaySession {
         frames_recorded: 0,
         last_outcome: None,
         dump_root: args.dump_frames.clone(),
+        quit_after_s: args.quit_after,
     }
 }

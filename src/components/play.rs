@@ -168,6 +168,48 @@ pub struct PlaySession {
     pub last_outcome: Option<String>,
     /// Root for `--dump-frames`, one sub-folder per episode.
     pub dump_root: Option<PathBuf>,
+    /// Leave after this many seconds of wall-clock time unpaused (`--quit-after`), as Quit.
+    pub quit_after_s: Option<f64>,
+}
+
+/// Whether the window keeps up with real time. Simulated time trails the wall clock when an
+/// update takes longer than `Time<Virtual>`'s largest step (the simulation slows down), and
+/// a camera frame goes unshown when a later one arrives before the window draws it.
+#[derive(Resource, Debug, Default, Clone, Copy, PartialEq)]
+pub struct Pace {
+    /// Wall-clock time while unpaused, seconds.
+    pub wall_s: f64,
+    /// Simulated time over the same updates, seconds.
+    pub sim_s: f64,
+    /// Updates whose wall-clock step was longer than the largest simulated step.
+    pub late_updates: u64,
+    /// Drone-camera frames shown in the window.
+    pub shown: u64,
+    /// Drone-camera frames never shown: a later one came first.
+    pub unshown: u64,
+}
+
+impl Pace {
+    /// Camera frames the simulation did not make because it trailed the wall clock (15 per
+    /// second of lag).
+    pub fn frames_lost_to_lag(&self) -> u64 {
+        ((self.wall_s - self.sim_s).max(0.0) * crate::vocab::DECISION_HZ as f64).round() as u64
+    }
+}
+
+impl std::fmt::Display for Pace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "pace: {:.1} s wall, {:.1} s simulated, {} late updates; camera frames: {} shown, {} unshown, {} lost to lag",
+            self.wall_s,
+            self.sim_s,
+            self.late_updates,
+            self.shown,
+            self.unshown,
+            self.frames_lost_to_lag()
+        )
+    }
 }
 
 /// Marks the chase camera of the 3D view.

@@ -17,7 +17,7 @@ use leafwing_input_manager::prelude::*;
 use crate::components::camera::{CameraConfig, CameraWorld, DroneCamera, Frames};
 use crate::components::drone::{Drone, HeadingCommand, heading};
 use crate::components::episode::{Episode, EpisodeSeed, SimClock};
-use crate::components::play::{ChaseCamera, FrameView, Hud, PlayAction, PlaySession};
+use crate::components::play::{ChaseCamera, FrameView, Hud, Pace, PlayAction, PlaySession};
 use crate::components::policy::{Pilot, PolicyRegistry};
 use crate::components::scene::{ObstacleIndex, Wall};
 use crate::dataset::{EpisodeSummary, FlownBy, Labelled, Manifest, SessionWriter};
@@ -41,9 +41,11 @@ impl Plugin for PlayPlugin {
             Startup,
             begin_play.after(crate::systems::camera::mount_cameras),
         )
+        .init_resource::<Pace>()
         .add_systems(
             Update,
             (
+                keep_pace,
                 hold_turn_command,
                 episode_flow,
                 follow_drone,
@@ -187,13 +189,17 @@ pub fn episode_flow(world: &mut World) {
         return;
     };
     let pressed = |action| a.just_pressed(&action);
-    let (toggle, reset, layout, pause, quit) = (
+    let (toggle, reset, layout, pause) = (
         pressed(PlayAction::ToggleRecording),
         pressed(PlayAction::ResetEpisode),
         pressed(PlayAction::NewLayout),
         pressed(PlayAction::Pause),
-        pressed(PlayAction::Quit),
     );
+    let time_up = world
+        .resource::<PlaySession>()
+        .quit_after_s
+        .is_some_and(|limit| world.resource::<Pace>().wall_s >= limit);
+    let quit = pressed(PlayAction::Quit) || time_up;
     if pause {
         let mut time = world.resource_mut::<Time<Virtual>>();
         if time.is_paused() {
@@ -211,6 +217,7 @@ pub fn episode_flow(world: &mut World) {
     }
     if quit {
         close_recording(world);
+        println!("{}", world.resource::<Pace>());
         world.write_message(AppExit::Success);
         return;
     }
@@ -350,11 +357,25 @@ pub fn follow_drone(
     *camera = Transform::from_translation(eye).looking_at(drone.translation + ahead * 2.0, Vec3::Y);
 }
 
-/// Copies the drone camera's newest frame into the on-screen image.
+/// Adds the update's wall-clock and simulated time to [`Pace`], unless paused.
+pub fn keep_pace(real: Res<Time<Real>>, virt: Res<Time<Virtual>>, mut pace: ResMut<Pace>) {
+    if virt.is_paused() {
+        return;
+    }
+    pace.wall_s += real.delta_secs_f64();
+    pace.sim_s += virt.delta_secs_f64();
+    if real.delta() > virt.max_delta() {
+        pace.late_updates += 1;
+    }
+}
+
+/// Copies the drone camera's newest frame into the on-screen image, counting in [`Pace`]
+/// the frames that came and went between two updates.
 pub fn show_frame(
     cameras: Query<&Frames, With<DroneCamera>>,
     mut views: Query<&mut FrameView>,
     mut images: ResMut<Assets<Image>>,
+    mut pace: ResMut<Pace>,
 ) {
     let (Ok(frames), Ok(mut view)) = (cameras.single(), views.single_mut()) else {
         return;
@@ -365,6 +386,13 @@ pub fn show_frame(
     if view.shown == Some(frame.index) {
         return;
     }
+    // Frame indices restart at 0 with each episode.
+    let first_unseen = match view.shown {
+        Some(shown) if shown < frame.index => shown + 1,
+        _ => 0,
+    };
+    pace.unshown += frame.index - first_unseen;
+    pace.shown += 1;
     view.shown = Some(frame.index);
     if let Some(mut image) = images.get_mut(&view.image)
         && let Some(data) = image.data.as_mut()

@@ -19,6 +19,9 @@ struct Killed(Child);
 
 impl Drop for Killed {
     fn drop(&mut self) {
+        if self.0.try_wait().ok().flatten().is_some() {
+            return;
+        }
         let _ = Command::new("kill").arg(self.0.id().to_string()).status();
         for _ in 0..50 {
             if self.0.try_wait().ok().flatten().is_some() {
@@ -119,7 +122,7 @@ impl Window {
                 .current_dir(env!("CARGO_MANIFEST_DIR"))
                 .args(args)
                 .env("DISPLAY", &display)
-                .stdout(Stdio::null())
+                .stdout(std::fs::File::create(dir.join("play.out")).expect("output file"))
                 .stderr(std::fs::File::create(&log).expect("log file"))
                 .spawn()
                 .expect("play starts"),
@@ -147,10 +150,32 @@ impl Window {
     /// Esc, and play's exit.
     fn quit(&mut self) {
         self.press("Escape", Duration::from_millis(250));
+        self.wait_for_exit(Duration::from_secs(30));
+    }
+
+    fn wait_for_exit(&mut self, limit: Duration) {
         let play = &mut self.play.0;
-        wait_for("play to exit", Duration::from_secs(30), &self.log, || {
+        wait_for("play to exit", limit, &self.log, || {
             play.try_wait().ok().flatten().is_some()
         });
+    }
+
+    /// The numbers of the pace line `play` prints on leaving, by name: wall and simulated
+    /// seconds, and the frames shown, unshown and lost to lag.
+    fn pace(&self) -> [f64; 5] {
+        let out = std::fs::read_to_string(self.dir.join("play.out")).expect("play's output");
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("pace:"))
+            .unwrap_or_else(|| panic!("no pace line in {out:?}"));
+        let numbers: Vec<f64> = line
+            .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .filter_map(|w| w.parse().ok())
+            .collect();
+        let [wall, sim, _late, shown, unshown, lost] = numbers[..] else {
+            panic!("six numbers in {line:?}");
+        };
+        [wall, sim, shown, unshown, lost]
     }
 }
 
@@ -230,6 +255,15 @@ fn play_with_a_student_hands_the_controls_to_a_held_key_and_back() {
     window.press("Left", Duration::from_millis(1500));
     std::thread::sleep(Duration::from_millis(1500));
     window.quit();
+    let [wall, sim, shown, ..] = window.pace();
+    assert!(
+        wall > 4.0 && sim > 0.0,
+        "flown for 4.5 s and more: {wall} s, {sim} s"
+    );
+    assert!(
+        shown >= 15.0,
+        "the window showed the camera's frames: {shown}"
+    );
 
     let data = Dataset::open(&data).expect("the session was recorded");
     assert_eq!(data.manifest.labelled, Labelled::Takeovers);
@@ -266,6 +300,23 @@ fn play_with_a_student_hands_the_controls_to_a_held_key_and_back() {
     );
     std::fs::remove_dir_all(&window.dir).ok();
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn play_quits_after_the_given_wall_clock_seconds() {
+    // Long enough for the test to find and focus the window first.
+    let args = ["--quit-after".as_ref(), "12".as_ref()];
+    let mut window = Window::open("play-quit", &args);
+    window.wait_for_exit(Duration::from_secs(60));
+    let [wall, sim, shown, unshown, _] = window.pace();
+    assert!((12.0..20.0).contains(&wall), "left at {wall} s");
+    assert!(sim <= wall + 0.1, "{sim} s simulated in {wall} s");
+    // Every frame the simulation made is shown or counted as unshown.
+    assert!(
+        shown >= 1.0 && shown + unshown <= sim * 15.0 + 2.0,
+        "{shown} + {unshown} in {sim} s"
+    );
+    std::fs::remove_dir_all(&window.dir).ok();
 }
 
 /// The screenshot is not blank: it has the many gray levels of a rendered scene.
