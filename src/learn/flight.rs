@@ -16,6 +16,7 @@ use super::data::{
 };
 pub use super::eval::View;
 use super::eval::{evaluate, mean_logits, softmax};
+use super::explain::{Explanation, explain};
 use super::kernels::{Kernels, kernels};
 use super::model::{Compass, ModelConfig, ModelKind, Net, Stream, yaw_rate};
 use crate::policy::{CameraSpec, Observation, Policy};
@@ -227,9 +228,18 @@ impl LearnedPolicy {
         })
     }
 
+    /// Its networks: one, or an ensemble's members.
+    pub fn networks(&self) -> Vec<&Net> {
+        self.members
+            .iter()
+            .filter(|m| !m.mirrored)
+            .map(|m| &m.net)
+            .collect()
+    }
+
     /// How many networks decide together (1 unless the run is an ensemble).
     pub fn members(&self) -> usize {
-        self.members.iter().filter(|m| !m.mirrored).count()
+        self.networks().len()
     }
 
     /// The same policy asking its networks about `view`.
@@ -294,14 +304,15 @@ impl LearnedPolicy {
         }
         let episodes = recordings.episodes.len();
         let (all, _) = recordings.split_frames(1.0, c.frames_used(), 0);
-        let nets: Vec<&Net> = self
-            .members
-            .iter()
-            .filter(|m| !m.mirrored)
-            .map(|m| &m.net)
-            .collect();
         let batcher = ClipBatcher::new(c);
-        let confusion = evaluate(&nets, self.view(), &all, batcher, max_clips, &self.device);
+        let confusion = evaluate(
+            &self.networks(),
+            self.view(),
+            &all,
+            batcher,
+            max_clips,
+            &self.device,
+        );
         Ok((confusion, episodes))
     }
 
@@ -328,6 +339,26 @@ impl LearnedPolicy {
             .iter()
             .map(|m| self.member_logits(m, self.frame_trunk(m, frames), heading));
         mean_logits(each)
+    }
+
+    /// Explains the decision on the clip ending at the newest of `frames` with the compass
+    /// `heading`, as [`Self::logits`] takes them: its probabilities and the saliency of
+    /// `command`, or of the most probable command when `None` ([`explain`]).
+    pub fn explain(
+        &self,
+        frames: &[&[u8]],
+        heading: impl Into<Compass>,
+        command: Option<Command>,
+    ) -> Explanation {
+        explain(
+            &self.networks(),
+            self.view(),
+            &self.config,
+            frames,
+            heading.into(),
+            command,
+            &self.device,
+        )
     }
 
     /// The network input of one camera frame, seen in a mirror when `mirrored`.

@@ -7,12 +7,14 @@
 pub mod args;
 pub mod data;
 pub mod eval;
+pub mod explain;
 pub mod flight;
 pub mod kernels;
 pub mod model;
 pub mod train;
 
 pub use data::{Clip, ClipBatcher, ClipDataset, EpisodeSplit, Recordings, Role, SplitMode, Window};
+pub use explain::{Explanation, explain};
 pub use flight::{LearnedPolicy, RunError};
 pub use model::{CAUSAL_REACH, Compass, FcInput, ModelConfig, ModelKind, Net, Temporal};
 pub use train::{Preset, SplitFile, TrainConfig, Trained, Trainer};

@@ -436,6 +436,66 @@ impl Net {
     }
 }
 
+/// Replaces, output end first, the layers of `$a` by those of `$b` while `$n` > 0: first the
+/// optional layers present in `$a`, then the others; counts them instead without `$b`.
+macro_rules! top_layers {
+    ($a:ident, $b:ident, $n:ident; $($opt:ident)*; $($layer:ident)*) => {{
+        $(if $n > 0 && $a.$opt.is_some() {
+            $a.$opt = $b.$opt;
+            $n -= 1;
+        })*
+        $(if $n > 0 {
+            $a.$layer = $b.$layer;
+            $n -= 1;
+        })*
+    }};
+    ($a:ident; $($opt:ident)*; $($layer:ident)*) => {
+        0 $(+ usize::from($a.$opt.is_some()))* $(+ { let _ = &$a.$layer; 1 })*
+    };
+}
+
+impl Net {
+    /// Its layers with weights: convolutions and fully connected layers, the heading's among
+    /// them where it reads the heading.
+    pub fn layers(&self) -> usize {
+        match self {
+            Net::Cnn3d(a) => top_layers!(a; out heading; fc conv4 conv3 conv2 conv1),
+            Net::CausalCnn3d(a) => top_layers!(a; out heading; fc conv4 conv3 conv2 conv1),
+            Net::Cnn(a) => top_layers!(a; out heading; fc conv4 conv3 conv2 conv1),
+            Net::Dnn(a) => top_layers!(a; heading; out fc3 fc2 fc1),
+        }
+    }
+
+    /// This network with its top `layers` layers (of [`Self::layers`], the output end
+    /// first) taken from `fresh`, a network of the same config: the cascading randomisation
+    /// of Adebayo et al. (2018), which a saliency method must not survive unchanged.
+    ///
+    /// # Panics
+    /// If `fresh` is another kind of network.
+    pub fn with_top_layers_of(self, fresh: Net, layers: usize) -> Net {
+        let mut n = layers;
+        match (self, fresh) {
+            (Net::Cnn3d(mut a), Net::Cnn3d(b)) => {
+                top_layers!(a, b, n; out heading; fc conv4 conv3 conv2 conv1);
+                Net::Cnn3d(a)
+            }
+            (Net::CausalCnn3d(mut a), Net::CausalCnn3d(b)) => {
+                top_layers!(a, b, n; out heading; fc conv4 conv3 conv2 conv1);
+                Net::CausalCnn3d(a)
+            }
+            (Net::Cnn(mut a), Net::Cnn(b)) => {
+                top_layers!(a, b, n; out heading; fc conv4 conv3 conv2 conv1);
+                Net::Cnn(a)
+            }
+            (Net::Dnn(mut a), Net::Dnn(b)) => {
+                top_layers!(a, b, n; heading; out fc3 fc2 fc1);
+                Net::Dnn(a)
+            }
+            _ => panic!("with_top_layers_of: `fresh` is another kind of network"),
+        }
+    }
+}
+
 /// The layers of a network after its trunk: the heading's linear term, where it reads the
 /// heading, and the output layer behind the hidden layer's ReLU, where it has one. (The
 /// layers stay fields of each network, so that the weight files keep their names.)

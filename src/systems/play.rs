@@ -12,6 +12,7 @@ use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::ecs::system::RunSystemOnce;
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use bevy::render::view::Msaa;
 use leafwing_input_manager::prelude::*;
 
 use crate::components::camera::{CameraConfig, CameraWorld, DroneCamera, Frames};
@@ -70,6 +71,8 @@ pub fn begin_play(world: &mut World) {
             ..default()
         },
         Tonemapping::None,
+        // With multisampling, lavapipe drew a fifth of the camera frames too late to show.
+        Msaa::Off,
         Transform::from_xyz(-4.0, 3.0, 0.0).looking_at(Vec3::new(2.0, 1.0, 0.0), Vec3::Y),
     ));
     let image = Image::new_fill(

@@ -8,6 +8,7 @@ mod cli;
 mod dataset;
 mod env;
 mod episode;
+mod explain;
 mod faults;
 mod heading;
 mod imitation;

@@ -1,0 +1,315 @@
+//! Why a learned policy decides as it does: the saliency of a decision, the gradient of the
+//! chosen command's probability with respect to every pixel of the network's input clip
+//! (Simonyan et al. 2014), computed with burn's autodiff, summed per frame for the 3D-CNN.
+//!
+//! Plain gradients pass the model-randomisation sanity check of Adebayo et al. (2018): the
+//! maps change when the trained weights are re-initialised from the top ([`Net::
+//! with_top_layers_of`]); tests/sim/explain.rs checks that on the bundled networks.
+
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+
+use super::data::{ClipBatcher, clip_frames, shrink};
+use super::eval::View;
+use super::model::{Compass, ModelConfig, Net};
+use crate::vocab::Command;
+
+/// One decision explained.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Explanation {
+    /// Probabilities of left, straight, right, as the policy computes them: the mean over an
+    /// ensemble's networks and, with the mirror view, over both views.
+    pub probabilities: [f32; 3],
+    /// The command explained: the most probable one unless another was asked for.
+    pub command: Command,
+    /// Frames of the input clip (the network's, oldest first: 15 for the 3D-CNN, else 1).
+    pub frames: usize,
+    /// Input height, pixels (the camera's, shrunk by the model's `downsample`).
+    pub height: usize,
+    /// Input width, pixels.
+    pub width: usize,
+    /// |∂p/∂x|: how much the explained command's probability moves per unit of each input
+    /// pixel's gray level (0–1 scale), `frames × height × width`, row-major, top row first.
+    pub saliency: Vec<f32>,
+}
+
+impl Explanation {
+    /// Each frame's share of the saliency, oldest first, summing to 1 (all 0 when the
+    /// gradient is zero everywhere).
+    pub fn per_frame(&self) -> Vec<f32> {
+        let sums: Vec<f32> = self
+            .saliency
+            .chunks(self.height * self.width)
+            .map(|frame| frame.iter().sum())
+            .collect();
+        let total: f32 = sums.iter().sum();
+        if total > 0.0 {
+            sums.iter().map(|s| s / total).collect()
+        } else {
+            vec![0.0; sums.len()]
+        }
+    }
+}
+
+/// Explains the decision of `nets` (one network or an ensemble of one `config`, each also
+/// asked about the mirror image with [`View::Mirror`]) on the clip ending at the newest of
+/// `frames` (camera frames, oldest first, fewer than the clip padded with the oldest as in
+/// flight) with the drone's compass `compass`; `command`: the command to explain, or `None`
+/// for the most probable.
+///
+/// # Panics
+/// If `nets` or `frames` is empty.
+pub fn explain(
+    nets: &[&Net],
+    view: View,
+    config: &ModelConfig,
+    frames: &[&[u8]],
+    compass: Compass,
+    command: Option<Command>,
+    device: &Device,
+) -> Explanation {
+    assert!(
+        !nets.is_empty() && !frames.is_empty(),
+        "a network and a frame"
+    );
+    let c = config;
+    let device = device.clone().autodiff();
+    let batcher = ClipBatcher::new(c);
+    let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
+        .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
+        .collect();
+    let input = batcher.frames(&pixels, &device);
+    let views: &[bool] = match view {
+        View::Plain => &[false],
+        View::Mirror => &[false, true],
+    };
+    let nets: Vec<Net> = nets
+        .iter()
+        .map(|n| (*n).clone().fork(&device).no_grad())
+        .collect();
+    let mean_probabilities = |input: Tensor<4>| {
+        let mut answers = Vec::new();
+        for net in &nets {
+            for &mirrored in views {
+                let (clip, compass) = if mirrored {
+                    (input.clone().flip([3]), compass.mirrored())
+                } else {
+                    (input.clone(), compass)
+                };
+                let features = batcher.compass_features(&[compass], &device);
+                let p = softmax(net.logits(clip, features), 1);
+                // Left and right of the mirror image swap back.
+                answers.push(if mirrored { p.flip([1]) } else { p });
+            }
+        }
+        let count = answers.len() as f32;
+        Tensor::cat(answers, 0).sum_dim(0) / count
+    };
+    let (probabilities, command, saliency) = saliency(input, mean_probabilities, command);
+    Explanation {
+        probabilities,
+        command,
+        frames: c.frames_used(),
+        height: c.height(),
+        width: c.width(),
+        saliency,
+    }
+}
+
+/// The probabilities `forward` gives for `input` (`[1, frames, height, width]` on an
+/// autodiff device) as `[1, 3]`, the command explained (`command`, or the most probable),
+/// and |∂p/∂input| of its probability, one value per input pixel.
+fn saliency(
+    input: Tensor<4>,
+    forward: impl FnOnce(Tensor<4>) -> Tensor<2>,
+    command: Option<Command>,
+) -> ([f32; 3], Command, Vec<f32>) {
+    let input = input.require_grad();
+    let p = forward(input.clone());
+    let values: Vec<f32> = p
+        .clone()
+        .into_data()
+        .try_to_vec()
+        .expect("probabilities are f32");
+    let probabilities = [values[0], values[1], values[2]];
+    let command = command.unwrap_or_else(|| most_probable(probabilities));
+    let gradients = p.narrow(1, command.index(), 1).sum().backward();
+    let saliency = input
+        .grad(&gradients)
+        .expect("the input requires its gradient")
+        .abs()
+        .into_data()
+        .try_to_vec()
+        .expect("gradients are f32");
+    (probabilities, command, saliency)
+}
+
+/// Left, straight or right, whichever is most probable (the first of a tie).
+fn most_probable(p: [f32; 3]) -> Command {
+    let best = (0..3).fold(0, |best, k| if p[k] > p[best] { k } else { best });
+    Command::ALL[best]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::model::{ModelKind, Temporal};
+    use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+
+    /// A clip of `frames` × 30 × 40 gray levels between 0.1 and 0.9 on an autodiff device.
+    fn clip(frames: usize, device: &Device) -> Tensor<4> {
+        let values: Vec<f32> = (0..frames * 30 * 40)
+            .map(|k| 0.1 + 0.8 * ((k * 7919 % 1000) as f32 / 1000.0))
+            .collect();
+        Tensor::from_data(TensorData::new(values, [1, frames, 30, 40]), device)
+    }
+
+    /// Probabilities from a left logit and zero logits for straight and right.
+    fn from_left_logit(left: Tensor<2>) -> Tensor<2> {
+        let zeros = left.zeros_like();
+        softmax(Tensor::cat(vec![left, zeros.clone(), zeros], 1), 1)
+    }
+
+    #[test]
+    fn a_network_that_reads_one_pixel_gets_all_the_saliency_there() {
+        let device = Device::flex().autodiff();
+        let one_pixel = |x: Tensor<4>| {
+            let pixel = x.narrow(1, 7, 1).narrow(2, 12, 1).narrow(3, 20, 1);
+            from_left_logit(pixel.reshape([1, 1]) * 4.0)
+        };
+        let (p, command, map) = saliency(clip(15, &device), one_pixel, None);
+        assert_eq!(command, Command::Left, "{p:?}");
+        let at = (7 * 30 + 12) * 40 + 20;
+        assert!(map[at] > 0.0);
+        assert!(map.iter().enumerate().all(|(k, &v)| k == at || v == 0.0));
+    }
+
+    #[test]
+    fn a_network_that_reads_one_frame_gets_all_the_saliency_there() {
+        let device = Device::flex().autodiff();
+        let weights = clip(1, &device) - 0.5;
+        let one_frame = move |x: Tensor<4>| {
+            let frame = x.narrow(1, 3, 1);
+            from_left_logit((frame * weights).sum().reshape([1, 1]))
+        };
+        let (_, _, map) = saliency(clip(15, &device), one_frame, Some(Command::Right));
+        let explanation = Explanation {
+            probabilities: [0.0; 3],
+            command: Command::Right,
+            frames: 15,
+            height: 30,
+            width: 40,
+            saliency: map,
+        };
+        let shares = explanation.per_frame();
+        assert!((shares[3] - 1.0).abs() < 1e-6, "{shares:?}");
+        assert!(shares.iter().enumerate().all(|(k, &s)| k == 3 || s == 0.0));
+    }
+
+    /// A 40 × 30 network of `kind` with seeded weights, its config, and 15 camera frames.
+    fn network(kind: ModelKind, seed: u64) -> (ModelConfig, Net, Vec<Vec<u8>>) {
+        let config = ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_downsample(4)
+            .with_temporal(Temporal::Causal)
+            .with_reads_heading(true)
+            .with_hidden(if kind == ModelKind::Dnn { 0 } else { 16 });
+        let net = config.init_seeded(seed, &Device::flex());
+        let frames = (0..HISTORY_LEN)
+            .map(|f| {
+                (0..WIDTH * HEIGHT)
+                    .map(|k| ((k / WIDTH + 3 * f + k % 37) % 256) as u8)
+                    .collect()
+            })
+            .collect();
+        (config, net, frames)
+    }
+
+    #[test]
+    fn explanations_repeat_and_give_the_policys_probabilities() {
+        let device = Device::flex();
+        for kind in [ModelKind::Cnn3d, ModelKind::Cnn, ModelKind::Dnn] {
+            let (config, net, frames) = network(kind, 5);
+            let frames: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+            let compass = Compass::from(0.3);
+            let first = explain(
+                &[&net],
+                View::Plain,
+                &config,
+                &frames,
+                compass,
+                None,
+                &device,
+            );
+            let again = explain(
+                &[&net],
+                View::Plain,
+                &config,
+                &frames,
+                compass,
+                None,
+                &device,
+            );
+            assert_eq!(first, again, "{kind:?}: deterministic");
+            assert_eq!(first.saliency.len(), config.frames_used() * 30 * 40);
+            assert!(first.saliency.iter().any(|&v| v > 0.0), "{kind:?}");
+            // The probabilities are the network's own, computed without autodiff.
+            let batcher = ClipBatcher::new(&config);
+            let pixels: Vec<u8> = clip_frames(frames.len() - 1, config.frames_used())
+                .flat_map(|f| shrink(frames[f], WIDTH, HEIGHT, 4))
+                .collect();
+            let logits = net.logits(
+                batcher.frames(&pixels, &device),
+                batcher.compass_features(&[compass], &device),
+            );
+            let p: Vec<f32> = softmax(logits, 1).into_data().try_to_vec().unwrap();
+            for (a, b) in p.iter().zip(first.probabilities) {
+                assert!((a - b).abs() < 1e-5, "{kind:?}");
+            }
+            // The mirror view's probabilities are the mean of both views'.
+            let mirror = explain(
+                &[&net],
+                View::Mirror,
+                &config,
+                &frames,
+                compass,
+                None,
+                &device,
+            );
+            assert!((mirror.probabilities.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+            assert_ne!(
+                mirror.saliency, first.saliency,
+                "{kind:?}: both views count"
+            );
+        }
+    }
+
+    #[test]
+    fn cascading_randomisation_replaces_layers_from_the_top() {
+        let (config, trained, _) = network(ModelKind::Cnn3d, 5);
+        let fresh = config.init_seeded(6, &Device::flex());
+        // Hidden layer's output, heading, fc, four convolutions.
+        assert_eq!(trained.layers(), 7);
+        let weights = |net: &Net| -> Vec<Vec<f32>> {
+            let mut all = Vec::new();
+            struct Collect<'a>(&'a mut Vec<Vec<f32>>);
+            impl burn::module::ModuleVisitor for Collect<'_> {
+                fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+                    self.0.push(p.val().into_data().try_to_vec().unwrap());
+                }
+            }
+            net.visit(&mut Collect(&mut all));
+            all
+        };
+        let before = weights(&trained);
+        let none = trained.clone().with_top_layers_of(fresh.clone(), 0);
+        assert_eq!(weights(&none), before);
+        let changed = |layers| {
+            let after = weights(&trained.clone().with_top_layers_of(fresh.clone(), layers));
+            before.iter().zip(&after).filter(|(a, b)| a != b).count()
+        };
+        // Each layer has a weight and a bias.
+        assert_eq!(changed(1), 2);
+        assert_eq!(changed(3), 6);
+        assert_eq!(changed(7), before.len());
+    }
+}

@@ -1,0 +1,118 @@
+//! Explanations of the bundled networks' decisions: the saliency maps follow the trained
+//! weights, not the image (the model-randomisation sanity check of Adebayo et al. 2018).
+
+use std::process::Command as Process;
+
+use burn::prelude::*;
+use kestrel::dataset::Dataset;
+use kestrel::learn::eval::View;
+use kestrel::learn::{Compass, LearnedPolicy, explain};
+use kestrel::vocab::{HEIGHT, WIDTH};
+
+use crate::common::{ok, temp_dir};
+
+/// Spearman's rank correlation of two equally long samples, ties ranked by their mean rank.
+fn rank_correlation(a: &[f32], b: &[f32]) -> f64 {
+    fn ranks(v: &[f32]) -> Vec<f64> {
+        let mut order: Vec<usize> = (0..v.len()).collect();
+        order.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut ranks = vec![0.0; v.len()];
+        let mut start = 0;
+        while start < order.len() {
+            let end = (start..order.len())
+                .find(|&k| v[order[k]] != v[order[start]])
+                .unwrap_or(order.len());
+            for &i in &order[start..end] {
+                ranks[i] = (start + end - 1) as f64 / 2.0;
+            }
+            start = end;
+        }
+        ranks
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let mean = (ra.len() as f64 - 1.0) / 2.0;
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        ab += (x - mean) * (y - mean);
+        aa += (x - mean) * (x - mean);
+        bb += (y - mean) * (y - mean);
+    }
+    if aa == 0.0 || bb == 0.0 {
+        return 0.0;
+    }
+    ab / (aa * bb).sqrt()
+}
+
+#[test]
+fn the_bundled_networks_saliency_changes_when_their_layers_are_re_initialised_from_the_top() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = temp_dir("explain-frames");
+    ok(Process::new(env!("CARGO_BIN_EXE_record"))
+        .current_dir(root)
+        .args(["--headless", "--policy", "expert", "--minutes", "0.1"])
+        .args(["--seed", "3", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("record runs"));
+    let data = Dataset::open(&dir).expect("the session");
+    let episode = &data.episodes[0];
+    let pixels = episode.frames().expect("frames");
+    let frames: Vec<&[u8]> = pixels.chunks(WIDTH * HEIGHT).collect();
+    let device = Device::flex();
+    for kind in ["3dcnn", "cnn", "dnn"] {
+        let policy = LearnedPolicy::open(&root.join("assets/models").join(kind)).expect(kind);
+        let config = policy.config();
+        let nets = policy.networks();
+        let trained = nets[0];
+        let fresh = config.init_seeded(99, &device);
+        let mut similarity = vec![0.0; trained.layers() + 1];
+        let decisions: Vec<usize> = (20..frames.len()).step_by(20).collect();
+        for &end in &decisions {
+            let clip = &frames[..=end];
+            let compass = Compass::from(episode.labels[end].heading);
+            let base = explain(
+                &[trained],
+                View::Plain,
+                config,
+                clip,
+                compass,
+                None,
+                &device,
+            );
+            // The policy explains its own network alike.
+            assert_eq!(policy.explain(clip, compass, None), base);
+            for (layers, s) in similarity.iter_mut().enumerate() {
+                let net = trained.clone().with_top_layers_of(fresh.clone(), layers);
+                let command = Some(base.command);
+                let map = explain(
+                    &[&net],
+                    View::Plain,
+                    config,
+                    clip,
+                    compass,
+                    command,
+                    &device,
+                );
+                *s += rank_correlation(&base.saliency, &map.saliency) / decisions.len() as f64;
+            }
+        }
+        eprintln!(
+            "{kind}: rank correlation with the trained map, layers re-initialised 0..: {similarity:.2?}"
+        );
+        assert!(similarity[0] > 0.999, "{kind}: the trained map is itself");
+        let last = similarity[similarity.len() - 1];
+        assert!(
+            last < 0.5,
+            "{kind}: with every layer re-initialised the maps still correlate at {last:.2}"
+        );
+        // A map that stayed put while the weights change (an edge detector, Guided
+        // Backprop) stays near 1 along the cascade.
+        let cascade = &similarity[1..];
+        let mean = cascade.iter().sum::<f64>() / cascade.len() as f64;
+        assert!(
+            mean < 0.75,
+            "{kind}: along the cascade the maps still correlate at {mean:.2} on average"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
