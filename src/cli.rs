@@ -76,6 +76,12 @@ struct Args {
     /// DIR/<policy>__<map>__<trial>/.
     #[arg(long, value_name = "DIR")]
     dump_frames: Option<PathBuf>,
+    /// Explain every decision of the learned policies: their probabilities and a saliency
+    /// map (the gradient of the chosen command's probability over the input frames), per
+    /// trial in OUT/explain/<policy>__<map>__<trial>/ (`explain.json`, `saliency.png`).
+    /// Off by default: it adds a backward pass to every decision.
+    #[arg(long)]
+    explain: bool,
     /// Convolution kernels of the learned policies: `kestrel` (default; a causal 3D-CNN
     /// streams, computing only the newest frame) or `burn` (burn's own operations on the
     /// whole clip, the reference). Outcomes do not depend on it.
@@ -296,6 +302,7 @@ where
     let flight = Flight {
         jobs: args.jobs,
         dump_frames: args.dump_frames.clone(),
+        explain: args.explain,
         allow_camera_mismatch: args.allow_camera_mismatch,
     };
     fly(&out, &settings, &flight, extend)
@@ -308,6 +315,9 @@ pub struct Flight {
     pub jobs: usize,
     /// Where each trial writes its camera frames, if anywhere (`--dump-frames`).
     pub dump_frames: Option<PathBuf>,
+    /// Whether each trial writes its learned policy's explanations under `OUT/explain/`
+    /// (`--explain`).
+    pub explain: bool,
     /// Fly learned policies whose training camera differs, with a warning.
     pub allow_camera_mismatch: bool,
 }
@@ -318,6 +328,7 @@ impl Default for Flight {
         Self {
             jobs: default_jobs(),
             dump_frames: None,
+            explain: false,
             allow_camera_mismatch: false,
         }
     }
@@ -344,6 +355,7 @@ pub fn fly(
     let options = TrialOptions {
         renderer,
         dump_frames: flight.dump_frames.clone(),
+        explain: flight.explain.then(|| out.join("explain")),
     };
     let shard = settings.shard.unwrap_or(Shard::WHOLE);
     let specs: Vec<TrialSpec> = plan

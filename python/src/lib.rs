@@ -335,7 +335,7 @@ fn trial<'py>(
     };
     let options = TrialOptions {
         renderer: self::renderer(renderer)?,
-        dump_frames: None,
+        ..TrialOptions::default()
     };
     let result = py
         .detach(|| run_trial(&spec, &options, &with_learned_policies))

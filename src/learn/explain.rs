@@ -12,49 +12,39 @@ use burn::tensor::activation::softmax;
 use super::data::{ClipBatcher, clip_frames, shrink};
 use super::eval::View;
 use super::model::{Compass, ModelConfig, Net};
+pub use crate::policy::explained::Explanation;
 use crate::vocab::Command;
 
-/// One decision explained.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Explanation {
-    /// Probabilities of left, straight, right, as the policy computes them: the mean over an
-    /// ensemble's networks and, with the mirror view, over both views.
-    pub probabilities: [f32; 3],
-    /// The command explained: the most probable one unless another was asked for.
-    pub command: Command,
-    /// Frames of the input clip (the network's, oldest first: 15 for the 3D-CNN, else 1).
-    pub frames: usize,
-    /// Input height, pixels (the camera's, shrunk by the model's `downsample`).
-    pub height: usize,
-    /// Input width, pixels.
-    pub width: usize,
-    /// |∂p/∂x|: how much the explained command's probability moves per unit of each input
-    /// pixel's gray level (0–1 scale), `frames × height × width`, row-major, top row first.
-    pub saliency: Vec<f32>,
+/// A decision to explain: the network's input clip, the compass and the command.
+#[derive(Debug, Clone)]
+pub struct Question {
+    /// The clip as the network reads it: `frames_used × height × width` gray levels, camera
+    /// frames shrunk by the model's `downsample`, oldest first ([`input_clip`]).
+    pub clip: Vec<u8>,
+    /// The drone's compass at the newest frame.
+    pub compass: Compass,
+    /// The command to explain, or `None` for the most probable.
+    pub command: Option<Command>,
+    /// Simulated time of the decision, seconds (kept in the explanation).
+    pub time_s: f64,
 }
 
-impl Explanation {
-    /// Each frame's share of the saliency, oldest first, summing to 1 (all 0 when the
-    /// gradient is zero everywhere).
-    pub fn per_frame(&self) -> Vec<f32> {
-        let sums: Vec<f32> = self
-            .saliency
-            .chunks(self.height * self.width)
-            .map(|frame| frame.iter().sum())
-            .collect();
-        let total: f32 = sums.iter().sum();
-        if total > 0.0 {
-            sums.iter().map(|s| s / total).collect()
-        } else {
-            vec![0.0; sums.len()]
-        }
-    }
+/// The network input of the clip ending at the newest of `frames` (camera frames, oldest
+/// first, fewer than the clip padded with the oldest as in flight).
+///
+/// # Panics
+/// If `frames` is empty.
+pub fn input_clip(config: &ModelConfig, frames: &[&[u8]]) -> Vec<u8> {
+    let c = config;
+    assert!(!frames.is_empty(), "a frame to explain");
+    clip_frames(frames.len() - 1, c.frames_used())
+        .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
+        .collect()
 }
 
 /// Explains the decision of `nets` (one network or an ensemble of one `config`, each also
 /// asked about the mirror image with [`View::Mirror`]) on the clip ending at the newest of
-/// `frames` (camera frames, oldest first, fewer than the clip padded with the oldest as in
-/// flight) with the drone's compass `compass`; `command`: the command to explain, or `None`
+/// `frames` with the drone's compass `compass`; `command`: the command to explain, or `None`
 /// for the most probable.
 ///
 /// # Panics
@@ -68,62 +58,102 @@ pub fn explain(
     command: Option<Command>,
     device: &Device,
 ) -> Explanation {
-    assert!(
-        !nets.is_empty() && !frames.is_empty(),
-        "a network and a frame"
-    );
+    let question = Question {
+        clip: input_clip(config, frames),
+        compass,
+        command,
+        time_s: 0.0,
+    };
+    explain_all(nets, view, config, &[question], device)
+        .pop()
+        .expect("one answer per question")
+}
+
+/// Explains many decisions at once, as [`explain`] explains one: one forward and one
+/// backward pass over the batch (the rows do not interact), as fast per clip as training.
+///
+/// # Panics
+/// If `nets` is empty.
+pub fn explain_all(
+    nets: &[&Net],
+    view: View,
+    config: &ModelConfig,
+    questions: &[Question],
+    device: &Device,
+) -> Vec<Explanation> {
+    assert!(!nets.is_empty(), "a network");
+    if questions.is_empty() {
+        return Vec::new();
+    }
     let c = config;
     let device = device.clone().autodiff();
     let batcher = ClipBatcher::new(c);
-    let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
-        .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
+    let pixels: Vec<u8> = questions
+        .iter()
+        .flat_map(|q| q.clip.iter().copied())
         .collect();
     let input = batcher.frames(&pixels, &device);
-    let views: &[bool] = match view {
-        View::Plain => &[false],
-        View::Mirror => &[false, true],
-    };
     let nets: Vec<Net> = nets
         .iter()
         .map(|n| (*n).clone().fork(&device).no_grad())
         .collect();
-    let mean_probabilities = |input: Tensor<4>| {
-        let mut answers = Vec::new();
-        for net in &nets {
-            for &mirrored in views {
-                let (clip, compass) = if mirrored {
-                    (input.clone().flip([3]), compass.mirrored())
-                } else {
-                    (input.clone(), compass)
-                };
-                let features = batcher.compass_features(&[compass], &device);
-                let p = softmax(net.logits(clip, features), 1);
-                // Left and right of the mirror image swap back.
-                answers.push(if mirrored { p.flip([1]) } else { p });
-            }
-        }
-        let count = answers.len() as f32;
-        Tensor::cat(answers, 0).sum_dim(0) / count
-    };
-    let (probabilities, command, saliency) = saliency(input, mean_probabilities, command);
-    Explanation {
-        probabilities,
-        command,
-        frames: c.frames_used(),
-        height: c.height(),
-        width: c.width(),
-        saliency,
+    let n = questions.len();
+    // Both views go through each network as one batch: the mirror images after the clips.
+    let mut compasses: Vec<Compass> = questions.iter().map(|q| q.compass).collect();
+    if view == View::Mirror {
+        compasses.extend(questions.iter().map(|q| q.compass.mirrored()));
     }
+    let features = batcher.compass_features(&compasses, &device);
+    let mean_probabilities = |input: Tensor<4>| {
+        let clips = match view {
+            View::Plain => input,
+            View::Mirror => Tensor::cat(vec![input.clone(), input.flip([3])], 0),
+        };
+        let mut sum: Option<Tensor<2>> = None;
+        let mut answers = 0.0;
+        for net in &nets {
+            let p = softmax(net.logits(clips.clone(), features.clone()), 1);
+            let mut each = p.clone().narrow(0, 0, n);
+            answers += 1.0;
+            if view == View::Mirror {
+                // Left and right of the mirror image swap back.
+                each = each + p.narrow(0, n, n).flip([1]);
+                answers += 1.0;
+            }
+            sum = Some(match sum {
+                Some(s) => s + each,
+                None => each,
+            });
+        }
+        sum.expect("a network") / answers
+    };
+    let commands: Vec<Option<Command>> = questions.iter().map(|q| q.command).collect();
+    saliency(input, mean_probabilities, &commands)
+        .into_iter()
+        .zip(questions)
+        .map(|((probabilities, command, saliency), q)| Explanation {
+            time_s: q.time_s,
+            probabilities,
+            command,
+            frames: c.frames_used(),
+            height: c.height(),
+            width: c.width(),
+            saliency,
+        })
+        .collect()
 }
 
-/// The probabilities `forward` gives for `input` (`[1, frames, height, width]` on an
-/// autodiff device) as `[1, 3]`, the command explained (`command`, or the most probable),
-/// and |∂p/∂input| of its probability, one value per input pixel.
+/// For each row of `input` (`[n, frames, height, width]` on an autodiff device): the
+/// probabilities `forward` gives it (`[n, 3]`, rows independent), the command explained
+/// (its entry of `commands`, or the most probable), and |∂p/∂input| of that command's
+/// probability, one value per pixel of the row.
 fn saliency(
     input: Tensor<4>,
     forward: impl FnOnce(Tensor<4>) -> Tensor<2>,
-    command: Option<Command>,
-) -> ([f32; 3], Command, Vec<f32>) {
+    commands: &[Option<Command>],
+) -> Vec<([f32; 3], Command, Vec<f32>)> {
+    let n = commands.len();
+    let device = input.device();
     let input = input.require_grad();
     let p = forward(input.clone());
     let values: Vec<f32> = p
@@ -131,17 +161,35 @@ fn saliency(
         .into_data()
         .try_to_vec()
         .expect("probabilities are f32");
-    let probabilities = [values[0], values[1], values[2]];
-    let command = command.unwrap_or_else(|| most_probable(probabilities));
-    let gradients = p.narrow(1, command.index(), 1).sum().backward();
-    let saliency = input
+    let rows: Vec<([f32; 3], Command)> = values
+        .chunks(3)
+        .zip(commands)
+        .map(|(v, c)| {
+            let probabilities = [v[0], v[1], v[2]];
+            (
+                probabilities,
+                c.unwrap_or_else(|| most_probable(probabilities)),
+            )
+        })
+        .collect();
+    let pick: Vec<f32> = rows
+        .iter()
+        .flat_map(|(_, c)| Command::ALL.map(|k| if k == *c { 1.0 } else { 0.0 }))
+        .collect();
+    let pick = Tensor::<2>::from_data(TensorData::new(pick, [n, 3]), &device);
+    let gradients = (p * pick).sum().backward();
+    let saliency: Vec<f32> = input
         .grad(&gradients)
         .expect("the input requires its gradient")
         .abs()
         .into_data()
         .try_to_vec()
         .expect("gradients are f32");
-    (probabilities, command, saliency)
+    let per_row = saliency.len() / n;
+    rows.into_iter()
+        .zip(saliency.chunks(per_row))
+        .map(|((p, c), map)| (p, c, map.to_vec()))
+        .collect()
 }
 
 /// Left, straight or right, whichever is most probable (the first of a tie).
@@ -177,7 +225,7 @@ mod tests {
             let pixel = x.narrow(1, 7, 1).narrow(2, 12, 1).narrow(3, 20, 1);
             from_left_logit(pixel.reshape([1, 1]) * 4.0)
         };
-        let (p, command, map) = saliency(clip(15, &device), one_pixel, None);
+        let (p, command, map) = saliency(clip(15, &device), one_pixel, &[None]).remove(0);
         assert_eq!(command, Command::Left, "{p:?}");
         let at = (7 * 30 + 12) * 40 + 20;
         assert!(map[at] > 0.0);
@@ -192,8 +240,9 @@ mod tests {
             let frame = x.narrow(1, 3, 1);
             from_left_logit((frame * weights).sum().reshape([1, 1]))
         };
-        let (_, _, map) = saliency(clip(15, &device), one_frame, Some(Command::Right));
+        let (_, _, map) = saliency(clip(15, &device), one_frame, &[Some(Command::Right)]).remove(0);
         let explanation = Explanation {
+            time_s: 0.0,
             probabilities: [0.0; 3],
             command: Command::Right,
             frames: 15,
@@ -280,6 +329,40 @@ mod tests {
                 mirror.saliency, first.saliency,
                 "{kind:?}: both views count"
             );
+        }
+    }
+
+    #[test]
+    fn a_batch_explains_each_decision_as_it_would_alone() {
+        let device = Device::flex();
+        let (config, net, frames) = network(ModelKind::Cnn3d, 7);
+        let frames: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+        let questions: Vec<Question> = (2..frames.len())
+            .step_by(4)
+            .map(|end| Question {
+                clip: input_clip(&config, &frames[..=end]),
+                compass: Compass::from(0.1 * end as f32),
+                command: None,
+                time_s: end as f64,
+            })
+            .collect();
+        let all = explain_all(&[&net], View::Mirror, &config, &questions, &device);
+        assert_eq!(all.len(), questions.len());
+        for (q, e) in questions.iter().zip(&all) {
+            let one = std::slice::from_ref(q);
+            let alone = explain_all(&[&net], View::Mirror, &config, one, &device).remove(0);
+            assert_eq!((e.time_s, e.command), (alone.time_s, alone.command));
+            let peak = alone.saliency.iter().copied().fold(0.0f32, f32::max);
+            let worst = e
+                .saliency
+                .iter()
+                .zip(&alone.saliency)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst <= 1e-4 * peak, "{worst} of {peak}");
+            for (a, b) in e.probabilities.iter().zip(alone.probabilities) {
+                assert!((a - b).abs() < 1e-5);
+            }
         }
     }
 

@@ -16,7 +16,7 @@ use super::data::{
 };
 pub use super::eval::View;
 use super::eval::{evaluate, mean_logits, softmax};
-use super::explain::{Explanation, explain};
+use super::explain::{Explanation, Question, explain, explain_all, input_clip};
 use super::kernels::{Kernels, kernels};
 use super::model::{Compass, ModelConfig, ModelKind, Net, Stream, yaw_rate};
 use crate::policy::{CameraSpec, Observation, Policy};
@@ -138,7 +138,12 @@ pub struct LearnedPolicy {
     gyro: Gyro,
     /// The probabilities of the last decision.
     last: Option<[f32; 3]>,
+    /// Decisions asked about and not yet explained (`trials --explain`).
+    pending: Vec<Question>,
 }
+
+/// Decisions explained together: a batch as large as training's, as fast per clip.
+const EXPLAIN_BATCH: usize = 50;
 
 /// The yaw rate in flight, from the headings of consecutive frames as training computes it
 /// from a recording ([`EpisodeFrames::compass`](super::data::EpisodeFrames::compass)).
@@ -225,6 +230,7 @@ impl LearnedPolicy {
             actor: Actor::new(Act::default()),
             gyro: Gyro::default(),
             last: None,
+            pending: Vec::new(),
         })
     }
 
@@ -582,6 +588,39 @@ impl Policy for LearnedPolicy {
 
     fn probabilities(&self) -> Option<[f32; 3]> {
         self.last
+    }
+
+    fn explain_decision(
+        &mut self,
+        observation: &Observation,
+        command: Command,
+    ) -> Vec<Explanation> {
+        let history: Vec<&Frame> = observation.frames.frames().collect();
+        let Some(newest) = history.last() else {
+            return Vec::new();
+        };
+        let compass = self.gyro.read(newest.index, observation.compass);
+        self.pending.push(Question {
+            clip: input_clip(&self.config, &pixels_of(&history)),
+            compass,
+            command: Some(command),
+            time_s: observation.time_s,
+        });
+        if self.pending.len() < EXPLAIN_BATCH {
+            return Vec::new();
+        }
+        self.finish_explaining()
+    }
+
+    fn finish_explaining(&mut self) -> Vec<Explanation> {
+        let questions = std::mem::take(&mut self.pending);
+        explain_all(
+            &self.networks(),
+            self.view(),
+            &self.config,
+            &questions,
+            &self.device,
+        )
     }
 
     fn check_camera(&self, camera: &CameraSpec) -> Result<(), String> {

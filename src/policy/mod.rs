@@ -5,6 +5,7 @@
 //! observation at each 15 Hz decision tick and applies the command.
 
 pub mod expert;
+pub mod explained;
 pub mod human;
 pub mod human_sim;
 pub mod mixing;
@@ -118,6 +119,24 @@ pub trait Policy: Send + Sync {
     /// that has none.
     fn probabilities(&self) -> Option<[f32; 3]> {
         None
+    }
+
+    /// Asks why the decision just taken on `observation` was `command`: for a learned
+    /// policy, its probabilities and the saliency of that command over its input
+    /// ([`explained::Explanation`]). Returns the explanations ready now, oldest first: a
+    /// policy may answer later, in batches, and [`Self::finish_explaining`] gives the rest.
+    /// Asked only when explanations are wanted (`trials --explain`). The default: none.
+    fn explain_decision(
+        &mut self,
+        _observation: &Observation,
+        _command: Command,
+    ) -> Vec<explained::Explanation> {
+        Vec::new()
+    }
+
+    /// The explanations still owed at the end of a flight, oldest first.
+    fn finish_explaining(&mut self) -> Vec<explained::Explanation> {
+        Vec::new()
     }
 }
 

@@ -25,6 +25,7 @@ use crate::components::camera::CameraConfig;
 use crate::components::drone::Drone;
 use crate::components::episode::{Episode, EpisodeSeed, TrajectoryPoint};
 use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
+use crate::policy::explained::{ExplainLog, Explained, write_explanations};
 use crate::scene::Scene;
 use crate::vocab::{Outcome, RendererKind};
 
@@ -44,6 +45,9 @@ pub struct TrialOptions {
     /// When set, each trial writes its frames and a contact sheet to
     /// `DIR/<policy>__<map>__<trial>/`.
     pub dump_frames: Option<PathBuf>,
+    /// When set, each trial of a policy that explains its decisions (a learned one) writes
+    /// them to `DIR/<policy>__<map>__<trial>/` ([`crate::policy::explained`]).
+    pub explain: Option<PathBuf>,
 }
 
 /// Builds the headless app of one episode: the scene spawned, the drone's start jittered by
@@ -150,6 +154,9 @@ pub enum TrialError {
     /// The policy (or the simulation) panicked mid-trial.
     #[error("trial stopped by a panic: {0}")]
     Panicked(String),
+    /// Its explanations could not be written (`--explain`).
+    #[error("writing explanations: {0}")]
+    Explain(String),
 }
 
 /// Runs one trial to its end.
@@ -189,8 +196,21 @@ pub fn run_trial(
         .world()
         .resource::<PolicyRegistry>()
         .create(&spec.policy)?;
+    let log = ExplainLog::default();
+    let policy = match &options.explain {
+        Some(_) => Box::new(Explained::new(policy, log.clone())),
+        None => policy,
+    };
     attach_pilot(&mut app, policy);
     let episode = run_episode(&mut app);
+    if let Some(root) = &options.explain {
+        let world = app.world_mut();
+        for mut pilot in world.query::<&mut Pilot>().iter_mut(world) {
+            pilot.0.finish_explaining();
+        }
+        let log = log.lock().expect("the flight is over");
+        write_explanations(&root.join(spec.stem()), &log).map_err(TrialError::Explain)?;
+    }
     Ok(TrialResult {
         map: spec.scene.name.clone(),
         trial: spec.trial,

@@ -39,7 +39,7 @@ fn the_expert_asked_each_step_flies_the_trial() {
         };
         let options = TrialOptions {
             renderer: Some(RendererKind::Cpu),
-            dump_frames: None,
+            ..TrialOptions::default()
         };
         let trial = run_trial(&spec, &options, &|_| {}).unwrap();
         let end = env.tick().unwrap();

@@ -116,3 +116,93 @@ fn the_bundled_networks_saliency_changes_when_their_layers_are_re_initialised_fr
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `trials --headless --trials 1 --explain` on test_1 with `policies`, into `out`.
+fn fly_explained(out: &std::path::Path, policies: &[&str]) {
+    let mut command = Process::new(env!("CARGO_BIN_EXE_trials"));
+    command.current_dir(env!("CARGO_MANIFEST_DIR"));
+    command.args([
+        "--headless",
+        "--map",
+        "scenes/test_1.ron",
+        "--trials",
+        "1",
+        "--explain",
+    ]);
+    for policy in policies {
+        command.args(["--policy", policy]);
+    }
+    ok(command.arg("--out").arg(out).output().expect("trials runs"));
+}
+
+#[test]
+fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
+    let root = temp_dir("explain-trials");
+    let (a, b) = (root.join("a"), root.join("b"));
+    fly_explained(&a, &["cnn:assets/models/cnn@mirror", "expert"]);
+    fly_explained(&b, &["cnn:assets/models/cnn@mirror"]);
+    let stem = "cnn_assets_models_cnn_mirror__test_1__000";
+    let read = |dir: &std::path::Path, file: &str| {
+        std::fs::read(dir.join("explain").join(stem).join(file))
+    };
+    let json = read(&a, "explain.json").expect("explain.json");
+    // Deterministic, whatever else flies beside it.
+    assert_eq!(json, read(&b, "explain.json").unwrap());
+    assert_eq!(
+        read(&a, "saliency.png").unwrap(),
+        read(&b, "saliency.png").unwrap()
+    );
+    // The expert cannot explain itself, and writes nothing.
+    let written: Vec<_> = std::fs::read_dir(a.join("explain")).unwrap().collect();
+    assert_eq!(written.len(), 1);
+
+    let file: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    let decisions = file["decisions"].as_array().unwrap();
+    let trial: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(a.join("trials").join(format!("{stem}.json"))).unwrap(),
+    )
+    .unwrap();
+    let trajectory = trial["trajectory"].as_array().unwrap();
+    // One decision per tick that had a frame: all but the first.
+    assert_eq!(decisions.len() + 1, trajectory.len());
+    let tick = |t: &serde_json::Value| (t.as_f64().unwrap() * 15.0).round() as i64;
+    for d in decisions {
+        let flown = trajectory
+            .iter()
+            .find(|p| tick(&p["t"]) == tick(&d["t"]))
+            .expect("a trajectory point at each decision");
+        assert_eq!(
+            flown["command"].as_str().unwrap().to_lowercase(),
+            d["command"].as_str().unwrap(),
+            "the command explained is the command flown"
+        );
+        let p: f64 = d["probabilities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .sum();
+        assert!((p - 1.0).abs() < 1e-4);
+        assert_eq!(
+            d["frame_shares"].as_array().unwrap().len(),
+            1,
+            "the CNN reads one frame"
+        );
+    }
+    let png = image::open(a.join("explain").join(stem).join("saliency.png"))
+        .unwrap()
+        .to_luma8();
+    assert_eq!(
+        (png.width(), png.height()),
+        (40, 30 * decisions.len() as u32)
+    );
+    // Each decision's map is scaled to its own peak.
+    for k in 0..decisions.len() as u32 {
+        let peak = (0..30)
+            .flat_map(|y| (0..40).map(move |x| (x, 30 * k + y)))
+            .map(|(x, y)| png.get_pixel(x, y).0[0])
+            .max();
+        assert_eq!(peak, Some(255), "decision {k}");
+    }
+    std::fs::remove_dir_all(&root).ok();
+}

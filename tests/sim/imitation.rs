@@ -686,7 +686,7 @@ fn an_exact_compass_flies_bit_for_bit_as_before_and_a_biased_one_changes_the_fli
 fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials::TrialResult> {
     let options = kestrel::trials::TrialOptions {
         renderer: Some(RendererKind::Cpu),
-        dump_frames: None,
+        ..kestrel::trials::TrialOptions::default()
     };
     let extend = kestrel::systems::learned::with_learned_policies;
     kestrel::trials::run_trials(specs, 2, &options, &extend, |_, _| {})

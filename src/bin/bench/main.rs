@@ -129,20 +129,36 @@ fn policies() -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, _>>()?;
     let seeing = TrialOptions {
         renderer: Some(RendererKind::Cpu),
-        dump_frames: None,
+        ..TrialOptions::default()
     };
     println!("policies on test_1..4, one trial each, CPU camera, one trial at a time");
-    let mut specs: Vec<String> = kestrel::cli::BUNDLED_POLICIES.map(String::from).to_vec();
-    specs.push("expert".into());
-    for policy in specs {
+    let explain =
+        std::env::temp_dir().join(format!("kestrel-bench-explain-{}", std::process::id()));
+    let explaining = TrialOptions {
+        explain: Some(explain.clone()),
+        ..seeing.clone()
+    };
+    let bundled = kestrel::cli::BUNDLED_POLICIES.map(String::from);
+    let runs = bundled
+        .iter()
+        .map(|p| (p.clone(), &seeing, ""))
+        .chain(std::iter::once(("expert".to_owned(), &seeing, "")))
+        .chain(
+            bundled
+                .iter()
+                .map(|p| (p.clone(), &explaining, " --explain")),
+        );
+    for (policy, options, flag) in runs {
         let suite = trials::suite(&maps, std::slice::from_ref(&policy), 1, 0);
-        let (sim, wall) = time_trials(&suite, &seeing);
+        let (sim, wall) = time_trials(&suite, options);
         println!(
-            "{policy:<28} {sim:>7.1} sim s {wall:>7.2} wall s {:>7.1}× real time {:>8.0} trials/hour",
+            "{:<38} {sim:>7.1} sim s {wall:>7.2} wall s {:>7.1}× real time {:>8.0} trials/hour",
+            format!("{policy}{flag}"),
             sim / wall,
             suite.len() as f64 * 3600.0 / wall
         );
     }
+    std::fs::remove_dir_all(&explain).ok();
     Ok(())
 }
 
@@ -234,7 +250,7 @@ fn simulation() -> anyhow::Result<()> {
     let blind = TrialOptions::default();
     let seeing = TrialOptions {
         renderer: Some(RendererKind::Cpu),
-        dump_frames: None,
+        ..TrialOptions::default()
     };
     // The core loop alone: a 1 km empty corridor flown straight (≈ 667 s simulated).
     let corridor = Arc::new(Scene::parse(
