@@ -97,38 +97,14 @@ pub fn explain_all(
         .iter()
         .map(|n| (*n).clone().fork(&device).no_grad())
         .collect();
-    let n = questions.len();
-    // Both views go through each network as one batch: the mirror images after the clips.
     let mut compasses: Vec<Compass> = questions.iter().map(|q| q.compass).collect();
     if view == View::Mirror {
         compasses.extend(questions.iter().map(|q| q.compass.mirrored()));
     }
     let features = batcher.compass_features(&compasses, &device);
-    let mean_probabilities = |input: Tensor<4>| {
-        let clips = match view {
-            View::Plain => input,
-            View::Mirror => Tensor::cat(vec![input.clone(), input.flip([3])], 0),
-        };
-        let mut sum: Option<Tensor<2>> = None;
-        let mut answers = 0.0;
-        for net in &nets {
-            let p = softmax(net.logits(clips.clone(), features.clone()), 1);
-            let mut each = p.clone().narrow(0, 0, n);
-            answers += 1.0;
-            if view == View::Mirror {
-                // Left and right of the mirror image swap back.
-                each = each + p.narrow(0, n, n).flip([1]);
-                answers += 1.0;
-            }
-            sum = Some(match sum {
-                Some(s) => s + each,
-                None => each,
-            });
-        }
-        sum.expect("a network") / answers
-    };
+    let forward = |input| mean_probabilities(&nets, view, input, &features);
     let commands: Vec<Option<Command>> = questions.iter().map(|q| q.command).collect();
-    saliency(input, mean_probabilities, &commands)
+    saliency(input, forward, &commands)
         .into_iter()
         .zip(questions)
         .map(|((probabilities, command, saliency), q)| Explanation {
@@ -141,6 +117,40 @@ pub fn explain_all(
             saliency,
         })
         .collect()
+}
+
+/// The mean probabilities of `nets` for each of the `n` clips of `clips` (`[n, …]`), with
+/// [`View::Mirror`] over both views: `[n, 3]`. `features`: the compasses of the clips, then
+/// with the mirror view the mirrored ones.
+fn mean_probabilities(
+    nets: &[Net],
+    view: View,
+    clips: Tensor<4>,
+    features: &Tensor<2>,
+) -> Tensor<2> {
+    let n = clips.dims()[0];
+    // Both views go through each network as one batch: the mirror images after the clips.
+    let clips = match view {
+        View::Plain => clips,
+        View::Mirror => Tensor::cat(vec![clips.clone(), clips.flip([3])], 0),
+    };
+    let mut sum: Option<Tensor<2>> = None;
+    let mut answers = 0.0;
+    for net in nets {
+        let p = softmax(net.logits(clips.clone(), features.clone()), 1);
+        let mut each = p.clone().narrow(0, 0, n);
+        answers += 1.0;
+        if view == View::Mirror {
+            // Left and right of the mirror image swap back.
+            each = each + p.narrow(0, n, n).flip([1]);
+            answers += 1.0;
+        }
+        sum = Some(match sum {
+            Some(s) => s + each,
+            None => each,
+        });
+    }
+    sum.expect("a network") / answers
 }
 
 /// For each row of `input` (`[n, frames, height, width]` on an autodiff device): the
