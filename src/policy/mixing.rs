@@ -56,9 +56,8 @@ pub enum Gate {
     },
     /// Human-gated DAgger (Kelly et al. 2019): the student flies every tick until the
     /// clearance has been below the takeover clearance for a person's reaction delay,
-    /// [`PERSON_DELAY_S`]. The pilot then flies for at least [`PERSON_HOLD_S`] and hands
-    /// back as a person lets go of the key: at the first tick they fly straight with the
-    /// clearance back to [`PERSON_CLEAR_FACTOR`] times the takeover clearance.
+    /// [`PERSON_DELAY_S`]. The pilot then flies until the clearance is back to twice the
+    /// takeover clearance and at least [`PERSON_HOLD_S`] have passed, and hands back.
     Person,
     /// Human-gated DAgger with a real person (`play --student`): the pilot flies every tick
     /// the flag is set (the play mode sets it while a turn or the take-over input is held).
@@ -71,10 +70,6 @@ pub const PERSON_DELAY_S: f64 = 0.3;
 
 /// The least time a person keeps control once they have taken it, seconds.
 pub const PERSON_HOLD_S: f64 = 1.0;
-
-/// The clearance, as a multiple of the takeover clearance, a person wants back before they
-/// hand the controls back (hysteresis, so that one pass by an obstacle is one takeover).
-pub const PERSON_CLEAR_FACTOR: f32 = 1.25;
 
 /// Chooses the flown command of each tick from the pilot's label, perturbations and an
 /// optional student.
@@ -129,24 +124,17 @@ impl Mixer {
         now: f64,
         clearance: f32,
         takeover: f32,
-        label: Command,
     ) -> Option<bool> {
         match gate {
-            Gate::Person => Some(self.person_takes_over(now, clearance, takeover, label)),
+            Gate::Person => Some(self.person_takes_over(now, clearance, takeover)),
             Gate::Hand(held) => Some(held.load(Ordering::Relaxed)),
             Gate::Mixed { .. } => None,
         }
     }
 
     /// Whether a person watching takes over (or keeps control) now, at `now` seconds with
-    /// the body clearance `clearance` metres, when they would fly `label`.
-    fn person_takes_over(
-        &mut self,
-        now: f64,
-        clearance: f32,
-        takeover: f32,
-        label: Command,
-    ) -> bool {
+    /// the body clearance `clearance` metres.
+    fn person_takes_over(&mut self, now: f64, clearance: f32, takeover: f32) -> bool {
         let low = clearance < takeover;
         self.danger_since = match (low, self.danger_since) {
             (false, _) => None,
@@ -155,9 +143,7 @@ impl Mixer {
         // Times are whole ticks apart; the margin keeps float sums from missing one.
         let lasted = |since: f64, span: f64| now - since + 1e-6 >= span;
         if let Some(since) = self.took_over_at {
-            let settled = label == Command::Straight
-                && clearance >= PERSON_CLEAR_FACTOR * takeover
-                && lasted(since, PERSON_HOLD_S);
+            let settled = clearance >= 2.0 * takeover && lasted(since, PERSON_HOLD_S);
             if !settled {
                 return true;
             }
@@ -189,7 +175,7 @@ impl Mixer {
             .as_mut()
             .map(|s| (s.policy.decide(obs), s.gate.clone(), s.takeover_clearance));
         if let Some((command, gate, takeover)) = &student
-            && let Some(taken) = self.person_at_the_keys(gate, now, clearance, *takeover, label)
+            && let Some(taken) = self.person_at_the_keys(gate, now, clearance, *takeover)
         {
             return if taken {
                 (label, FlownBy::Takeover)
@@ -255,9 +241,9 @@ mod tests {
         }
     }
 
-    /// Who flies each tick when the body clearance and the pilot's label follow `ticks`
-    /// (one per tick), the student flying Straight.
-    fn flown_by(gate: Gate, ticks: &[(f32, Command)]) -> Vec<FlownBy> {
+    /// Who flies each tick when the body clearance follows `clearances` (one per tick), the
+    /// pilot labelling Left and the student flying Straight.
+    fn flown_by(gate: Gate, clearances: &[f32]) -> Vec<FlownBy> {
         let no_perturbations = Perturbations {
             rate_hz: 0.0,
             ..Perturbations::default()
@@ -267,16 +253,16 @@ mod tests {
             gate,
             takeover_clearance: 0.5,
         });
-        ticks
+        clearances
             .iter()
             .enumerate()
-            .map(|(k, &(c, label))| {
+            .map(|(k, &c)| {
                 let obs = observe_at_origin(&Open, k as f64 / DECISION_HZ as f64, 0.0);
-                let (command, by) = mixer.choose(label, &obs, c);
+                let (command, by) = mixer.choose(Command::Left, &obs, c);
                 let expected = if by == FlownBy::Student {
                     Command::Straight
                 } else {
-                    label
+                    Command::Left
                 };
                 assert_eq!(command, expected, "tick {k}: {by:?} flew {command:?}");
                 by
@@ -284,42 +270,28 @@ mod tests {
             .collect()
     }
 
-    /// `n` ticks of each (clearance, label) in turn.
-    fn ticks(spans: &[(f32, Command, usize)]) -> Vec<(f32, Command)> {
-        spans
-            .iter()
-            .flat_map(|&(c, label, n)| std::iter::repeat_n((c, label), n))
-            .collect()
-    }
-
     #[test]
     fn a_person_takes_over_late_keeps_control_and_hands_back() {
-        use Command::{Left as L, Straight as St};
         use FlownBy::{Student as S, Takeover as T};
-        // Safe for 3 ticks, in danger for 10; then flying straight just above the takeover
-        // clearance (0.55 m, below 1.25 × 0.5), turning at 0.8 m, and straight at 0.8 m.
-        let path = ticks(&[
-            (1.2, St, 3),
-            (0.3, L, 10),
-            (0.55, St, 10),
-            (0.8, L, 10),
-            (0.8, St, 20),
-        ]);
-        let by = flown_by(Gate::Person, &path);
+        // Safe for 3 ticks, in danger for 10, then clear at 0.8 m (above 0.5, below 2 × 0.5)
+        // for 20 ticks, then at 1.2 m.
+        let clearances: Vec<f32> = [(1.2, 3), (0.3, 10), (0.8, 20), (1.2, 20)]
+            .iter()
+            .flat_map(|&(c, n)| std::iter::repeat_n(c, n))
+            .collect();
+        let by = flown_by(Gate::Person, &clearances);
         let delay = (PERSON_DELAY_S * DECISION_HZ as f64).ceil() as usize;
         let start = 3 + delay;
         assert!(by[..start].iter().all(|&b| b == S), "{by:?}");
-        // Held while the clearance is short of the margin or the person still turns, then
-        // handed back at their first straight tick with room.
+        // Held while the clearance is below twice the takeover's, then handed back.
         assert!(by[start..33].iter().all(|&b| b == T), "{by:?}");
         assert!(by[33..].iter().all(|&b| b == S), "{by:?}");
         // A short dip shorter than the reaction delay goes unnoticed.
-        let dip: Vec<(f32, Command)> = (0..20)
-            .map(|k| (if k == 5 { 0.3 } else { 1.2 }, L))
-            .collect();
+        let dip: Vec<f32> = (0..20).map(|k| if k == 5 { 0.3 } else { 1.2 }).collect();
         assert!(flown_by(Gate::Person, &dip).iter().all(|&b| b == S));
         // A takeover lasts at least PERSON_HOLD_S even when the danger passes at once.
-        let brief = ticks(&[(0.3, L, delay + 1), (1.2, St, 40)]);
+        let mut brief = vec![0.3; delay + 1];
+        brief.extend([1.2; 40]);
         let by = flown_by(Gate::Person, &brief);
         let hold = (PERSON_HOLD_S * DECISION_HZ as f64).round() as usize;
         assert_eq!(by.iter().filter(|&&b| b == T).count(), hold, "{by:?}");
@@ -343,7 +315,7 @@ mod tests {
             .collect();
         assert_eq!(by, expected);
         // DAgger's gate takes over at once and only while the clearance is low.
-        let by = flown_by(Gate::Mixed { beta: 0.0 }, &path);
+        let by = flown_by(Gate::Mixed { beta: 0.0 }, &clearances);
         assert!(by[3..13].iter().all(|&b| b == T) && by[13..].iter().all(|&b| b == S));
     }
 }
