@@ -39,6 +39,7 @@ pub mod plot;
 pub mod policy;
 pub mod record;
 pub mod render;
+pub mod replay;
 pub mod report;
 pub mod scene;
 pub mod systems;

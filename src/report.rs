@@ -131,7 +131,11 @@ pub fn write_report(
             }
         }
     }
-    std::fs::write(dir.join("index.html"), index_html(&markdown, &html_maps))?;
+    let replays = crate::replay::write_replays(dir, results)?;
+    std::fs::write(
+        dir.join("index.html"),
+        index_html(&markdown, &html_maps, &replays),
+    )?;
     Ok(markdown)
 }
 
@@ -212,8 +216,9 @@ fn relative(dir: &Path, path: &Path) -> String {
         .to_string()
 }
 
-/// A self-contained page: the Markdown tables turned into HTML tables, then the figures.
-fn index_html(markdown: &str, maps: &str) -> String {
+/// A self-contained page: the Markdown tables turned into HTML tables, then the figures,
+/// then the links to the replays of explained trials (`replays`, HTML; may be empty).
+fn index_html(markdown: &str, maps: &str, replays: &str) -> String {
     let mut body = String::new();
     let mut in_table = false;
     for line in markdown.lines() {
@@ -258,7 +263,12 @@ fn index_html(markdown: &str, maps: &str) -> String {
          <h1>kestrel trials</h1>\n{body}\n<h2>Farthest point reached</h2>\n\
          <img src=\"figures/farthest.png\" alt=\"farthest points\">\n\
          <h2>Trajectories and trajectory-point density ({DENSITY_CELL_M} m grid)</h2>\n{maps}\
-         <p>Per-trial data: trials.csv and trials/*.json.</p>\n</body></html>\n"
+         {replays}<p>Per-trial data: trials.csv and trials/*.json.</p>\n</body></html>\n",
+        replays = if replays.is_empty() {
+            String::new()
+        } else {
+            format!("<h2>Replays of the explained trials (--explain)</h2>\n{replays}")
+        }
     )
 }
 
@@ -282,7 +292,7 @@ mod tests {
 
     #[test]
     fn html_turns_markdown_tables_into_tables() {
-        let html = index_html("Title\n\n| a | b |\n|---|---:|\n| 1 | <2> |\n", "");
+        let html = index_html("Title\n\n| a | b |\n|---|---:|\n| 1 | <2> |\n", "", "");
         assert!(html.contains("<tr><th>a</th><th>b</th></tr>"), "{html}");
         assert!(
             html.contains("<tr><td>1</td><td>&lt;2&gt;</td></tr>"),

@@ -3,8 +3,8 @@
 //! (Simonyan et al. 2014), computed with burn's autodiff, summed per frame for the 3D-CNN.
 //!
 //! Plain gradients pass the model-randomisation sanity check of Adebayo et al. (2018): the
-//! maps change when the trained weights are re-initialised from the top ([`Net::
-//! with_top_layers_of`]); tests/sim/explain.rs checks that on the bundled networks.
+//! maps change when the trained weights are re-initialised from the top
+//! ([`Net::with_top_layers_of`]); tests/sim/explain.rs checks that on the bundled networks.
 
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
@@ -70,7 +70,7 @@ pub fn explain(
 }
 
 /// Explains many decisions at once, as [`explain`] explains one: one forward and one
-/// backward pass over the batch (the rows do not interact), as fast per clip as training.
+/// backward pass over the batch (the rows do not interact).
 ///
 /// # Panics
 /// If `nets` is empty.
@@ -115,6 +115,7 @@ pub fn explain_all(
             height: c.height(),
             width: c.width(),
             saliency,
+            input: q.clip[q.clip.len() - c.height() * c.width()..].to_vec(),
         })
         .collect()
 }
@@ -259,6 +260,7 @@ mod tests {
             height: 30,
             width: 40,
             saliency: map,
+            input: Vec::new(),
         };
         let shares = explanation.per_frame();
         assert!((shares[3] - 1.0).abs() < 1e-6, "{shares:?}");

@@ -142,7 +142,7 @@ pub struct LearnedPolicy {
     pending: Vec<Question>,
 }
 
-/// Decisions explained together: a batch as large as training's, as fast per clip.
+/// Decisions explained together (one forward and backward pass): training's batch size.
 const EXPLAIN_BATCH: usize = 50;
 
 /// The yaw rate in flight, from the headings of consecutive frames as training computes it

@@ -14,7 +14,7 @@ use crate::vocab::Command;
 /// One decision explained.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Explanation {
-    /// Simulated time of the decision, seconds.
+    /// Simulated time of the decision, seconds (0 for a clip explained outside a flight).
     pub time_s: f64,
     /// Probabilities of left, straight, right, as the policy computes them: the mean over an
     /// ensemble's networks and, with the mirror view, over both views.
@@ -30,6 +30,8 @@ pub struct Explanation {
     /// |∂p/∂x|: how much the explained command's probability moves per unit of each input
     /// pixel's gray level (0–1 scale), `frames × height × width`, row-major, top row first.
     pub saliency: Vec<f32>,
+    /// The clip's newest frame as the network reads it, `height × width` gray levels.
+    pub input: Vec<u8>,
 }
 
 impl Explanation {
@@ -130,9 +132,10 @@ struct ExplainFile {
     decisions: Vec<Decision>,
 }
 
-/// Writes `log` into `dir` (created): `explain.json`, and `saliency.png` with one map per
-/// decision ([`Explanation::per_pixel`], scaled to its own peak), top to bottom. Nothing is
-/// written for an empty log.
+/// Writes `log` into `dir` (created): `explain.json`; `saliency.png` with one map per
+/// decision ([`Explanation::per_pixel`], scaled to its own peak), top to bottom; and
+/// `input.png`, the newest input frame of each decision, alike. Nothing is written for an
+/// empty log.
 pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String> {
     let Some(first) = log.first() else {
         return Ok(());
@@ -140,12 +143,14 @@ pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String>
     let (width, height) = (first.width, first.height);
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut strip = Vec::with_capacity(width * height * log.len());
+    let mut inputs = Vec::with_capacity(width * height * log.len());
     let mut decisions = Vec::with_capacity(log.len());
     for e in log {
         let map = e.per_pixel();
         let peak = map.iter().copied().fold(0.0f32, f32::max);
         let scale = if peak > 0.0 { 255.0 / peak } else { 0.0 };
         strip.extend(map.iter().map(|v| (v * scale).round() as u8));
+        inputs.extend_from_slice(&e.input);
         decisions.push(Decision {
             t: e.time_s,
             command: crate::dataset::command_name(e.command),
@@ -154,11 +159,13 @@ pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String>
             peak,
         });
     }
-    let png = dir.join("saliency.png");
-    image::GrayImage::from_raw(width as u32, (height * log.len()) as u32, strip)
-        .expect("one map per decision")
-        .save(&png)
-        .map_err(|e| format!("{}: {e}", png.display()))?;
+    for (name, pixels) in [("saliency.png", strip), ("input.png", inputs)] {
+        let png = dir.join(name);
+        image::GrayImage::from_raw(width as u32, (height * log.len()) as u32, pixels)
+            .expect("one image per decision")
+            .save(&png)
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+    }
     let file = ExplainFile {
         width,
         height,

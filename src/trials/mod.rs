@@ -15,7 +15,7 @@ mod files;
 mod shard;
 mod summary;
 
-use files::trial_stem;
+pub(crate) use files::trial_stem;
 pub use files::{file_stem, read_results, write_trial_json, write_trials_csv};
 pub use shard::Shard;
 pub use summary::{Cell, Summary, wilson_interval};

@@ -204,5 +204,50 @@ fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
             .max();
         assert_eq!(peak, Some(255), "decision {k}");
     }
+    // The replay page, linked from the report, plays these files back.
+    let index = std::fs::read_to_string(a.join("index.html")).unwrap();
+    assert!(
+        index.contains(&format!("replay/{stem}.html")),
+        "index links the replay"
+    );
+    assert!(
+        !index.contains("replay/expert"),
+        "the expert has nothing to replay"
+    );
+    let page = std::fs::read_to_string(a.join("replay").join(format!("{stem}.html"))).unwrap();
+    for file in ["input.png", "saliency.png"] {
+        assert!(
+            page.contains(&format!("../explain/{stem}/{file}")),
+            "{file}"
+        );
+        assert!(a.join("explain").join(stem).join(file).exists(), "{file}");
+    }
+    assert_eq!(
+        page.matches("{t:").count(),
+        decisions.len(),
+        "one entry per decision"
+    );
+    let input = image::open(a.join("explain").join(stem).join("input.png")).unwrap();
+    assert_eq!(input.height(), png.height());
+    // A report without explanations has no replays.
+    let plain = root.join("plain");
+    let out = Process::new(env!("CARGO_BIN_EXE_trials"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "--headless",
+            "--map",
+            "scenes/test_1.ron",
+            "--trials",
+            "1",
+            "--policy",
+            "expert",
+        ])
+        .arg("--out")
+        .arg(&plain)
+        .output()
+        .expect("trials runs");
+    ok(out);
+    let index = std::fs::read_to_string(plain.join("index.html")).unwrap();
+    assert!(!index.contains("Replays") && !plain.join("replay").exists());
     std::fs::remove_dir_all(&root).ok();
 }
