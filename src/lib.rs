@@ -7,7 +7,7 @@
 //! Modules are layered; each imports only those before it in this list (a test reads this
 //! line and every `crate::` path in `src/`):
 //!
-//! layers: vocab, scene, render, dataset, policy, plot, learn, components, systems, trials, env, report, record, cli, dagger
+//! layers: vocab, scene, render, dataset, policy, plot, learn, components, systems, trials, env, replay, report, record, cli, dagger
 //!
 //! - [`vocab`]: the shared words (commands, class names, frames, outcomes, renderer names).
 //! - [`scene`]: the map format, its generator, and the scene as the camera sees it.
@@ -18,8 +18,9 @@
 //! - [`learn`]: burn networks, training, evaluation, the learned policy.
 //! - [`components`] and [`systems`]: the ECS pair per feature; this file's [`SimPlugin`] and
 //!   [`SimSystems`] belong to the `systems` layer.
-//! - [`trials`], [`env`], [`report`], [`record`], [`cli`], [`dagger`]: runs, episodes stepped
-//!   from outside (Python), reports, and the binaries' code, the DAgger loop last.
+//! - [`trials`], [`env`], [`replay`], [`report`], [`record`], [`cli`], [`dagger`]: runs,
+//!   episodes stepped from outside (Python), replay pages and reports, and the binaries'
+//!   code, the DAgger loop last.
 //!
 //! `vocab`, `dataset`, `policy`, `plot` and `learn` import no Bevy; components import no
 //! renderer.
