@@ -292,24 +292,18 @@ mod tests {
             let (config, net, frames) = network(kind, 5);
             let frames: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
             let compass = Compass::from(0.3);
-            let first = explain(
-                &[&net],
-                View::Plain,
-                &config,
-                &frames,
-                compass,
-                None,
-                &device,
-            );
-            let again = explain(
-                &[&net],
-                View::Plain,
-                &config,
-                &frames,
-                compass,
-                None,
-                &device,
-            );
+            let ask = || {
+                explain(
+                    &[&net],
+                    View::Plain,
+                    &config,
+                    &frames,
+                    compass,
+                    None,
+                    &device,
+                )
+            };
+            let (first, again) = (ask(), ask());
             assert_eq!(first, again, "{kind:?}: deterministic");
             assert_eq!(first.saliency.len(), config.frames_used() * 30 * 40);
             assert!(first.saliency.iter().any(|&v| v > 0.0), "{kind:?}");

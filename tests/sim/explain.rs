@@ -117,18 +117,12 @@ fn the_bundled_networks_saliency_changes_when_their_layers_are_re_initialised_fr
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// `trials --headless --trials 1 --explain` on test_1 with `policies`, into `out`.
-fn fly_explained(out: &std::path::Path, policies: &[&str]) {
+/// `trials --headless --trials 1` on test_1 with `policies` and `flags`, into `out`.
+fn fly(out: &std::path::Path, policies: &[&str], flags: &[&str]) {
     let mut command = Process::new(env!("CARGO_BIN_EXE_trials"));
     command.current_dir(env!("CARGO_MANIFEST_DIR"));
-    command.args([
-        "--headless",
-        "--map",
-        "scenes/test_1.ron",
-        "--trials",
-        "1",
-        "--explain",
-    ]);
+    command.args(["--headless", "--map", "scenes/test_1.ron", "--trials", "1"]);
+    command.args(flags);
     for policy in policies {
         command.args(["--policy", policy]);
     }
@@ -139,8 +133,12 @@ fn fly_explained(out: &std::path::Path, policies: &[&str]) {
 fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
     let root = temp_dir("explain-trials");
     let (a, b) = (root.join("a"), root.join("b"));
-    fly_explained(&a, &["cnn:assets/models/cnn@mirror", "expert"]);
-    fly_explained(&b, &["cnn:assets/models/cnn@mirror"]);
+    fly(
+        &a,
+        &["cnn:assets/models/cnn@mirror", "expert"],
+        &["--explain"],
+    );
+    fly(&b, &["cnn:assets/models/cnn@mirror"], &["--explain"]);
     let stem = "cnn_assets_models_cnn_mirror__test_1__000";
     let read = |dir: &std::path::Path, file: &str| {
         std::fs::read(dir.join("explain").join(stem).join(file))
@@ -231,22 +229,7 @@ fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
     assert_eq!(input.height(), png.height());
     // A report without explanations has no replays.
     let plain = root.join("plain");
-    let out = Process::new(env!("CARGO_BIN_EXE_trials"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "--headless",
-            "--map",
-            "scenes/test_1.ron",
-            "--trials",
-            "1",
-            "--policy",
-            "expert",
-        ])
-        .arg("--out")
-        .arg(&plain)
-        .output()
-        .expect("trials runs");
-    ok(out);
+    fly(&plain, &["expert"], &[]);
     let index = std::fs::read_to_string(plain.join("index.html")).unwrap();
     assert!(!index.contains("Replays") && !plain.join("replay").exists());
     std::fs::remove_dir_all(&root).ok();
