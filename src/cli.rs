@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::policy::CameraSpec;
 use crate::report::{self, Failure};
 use crate::scene::Scene;
-use crate::trials::{self, AppExtension, Shard, Suite, TrialOptions, TrialResult, TrialSpec};
+use crate::trials::{
+    self, AppExtension, ExplainOptions, Shard, Suite, TrialOptions, TrialResult, TrialSpec,
+};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
 /// The models bundled in assets/models, flown when no `--policy` is given, each with the
@@ -76,12 +78,19 @@ struct Args {
     /// DIR/<policy>__<map>__<trial>/.
     #[arg(long, value_name = "DIR")]
     dump_frames: Option<PathBuf>,
-    /// Explain every decision of the learned policies: their probabilities and a saliency
-    /// map (the gradient of the chosen command's probability over the input frames), per
-    /// trial in OUT/explain/<policy>__<map>__<trial>/ (`explain.json`, `saliency.png`).
-    /// Off by default: it adds a backward pass to every decision.
+    /// Explain the decisions of the learned policies: their probabilities, a saliency map
+    /// (the gradient of the chosen command's probability over the input frames) and each
+    /// layer's activations, per trial in OUT/explain/<policy>__<map>__<trial>/; the report
+    /// gains a replay page per trial, a failure gallery and a figure of the layers. Off by
+    /// default: it adds a backward pass to every decision explained.
     #[arg(long)]
     explain: bool,
+    /// With --explain: explain every N-th decision (1: all of them), and every decision of
+    /// each trial's last 2 s.
+    #[arg(long, value_name = "N", default_value_t = crate::policy::explained::EVERY,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..),
+          requires = "explain")]
+    explain_every: usize,
     /// Convolution kernels of the learned policies: `kestrel` (default; a causal 3D-CNN
     /// streams, computing only the newest frame) or `burn` (burn's own operations on the
     /// whole clip, the reference). Outcomes do not depend on it.
@@ -302,7 +311,7 @@ where
     let flight = Flight {
         jobs: args.jobs,
         dump_frames: args.dump_frames.clone(),
-        explain: args.explain,
+        explain: args.explain.then_some(args.explain_every),
         allow_camera_mismatch: args.allow_camera_mismatch,
     };
     fly(&out, &settings, &flight, extend)
@@ -315,9 +324,9 @@ pub struct Flight {
     pub jobs: usize,
     /// Where each trial writes its camera frames, if anywhere (`--dump-frames`).
     pub dump_frames: Option<PathBuf>,
-    /// Whether each trial writes its learned policy's explanations under `OUT/explain/`
-    /// (`--explain`).
-    pub explain: bool,
+    /// When set, each trial writes its learned policy's explanations under `OUT/explain/`,
+    /// of every N-th decision and of the last 2 s (`--explain --explain-every N`).
+    pub explain: Option<usize>,
     /// Fly learned policies whose training camera differs, with a warning.
     pub allow_camera_mismatch: bool,
 }
@@ -328,7 +337,7 @@ impl Default for Flight {
         Self {
             jobs: default_jobs(),
             dump_frames: None,
-            explain: false,
+            explain: None,
             allow_camera_mismatch: false,
         }
     }
@@ -355,7 +364,10 @@ pub fn fly(
     let options = TrialOptions {
         renderer,
         dump_frames: flight.dump_frames.clone(),
-        explain: flight.explain.then(|| out.join("explain")),
+        explain: flight.explain.map(|every| ExplainOptions {
+            dir: out.join("explain"),
+            every,
+        }),
     };
     let shard = settings.shard.unwrap_or(Shard::WHOLE);
     let specs: Vec<TrialSpec> = plan

@@ -48,6 +48,49 @@ fn png(
     Ok(())
 }
 
+/// An image with two lines of text under it, for [`contact_sheet`].
+#[derive(Debug, Clone)]
+pub struct Tile {
+    /// `width × height` RGB pixels, row-major.
+    pub rgb: Vec<u8>,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// The first line under the image.
+    pub caption: String,
+    /// The second line.
+    pub detail: String,
+}
+
+/// Writes `tiles` (of one size) to `path` as a contact sheet, `columns` to a row, each with
+/// its caption and detail under it.
+pub fn contact_sheet(path: &Path, tiles: &[Tile], columns: usize) -> PlotResult {
+    let Some(first) = tiles.first() else {
+        return Err("a contact sheet of no tiles".into());
+    };
+    let (w, h) = (first.width, first.height);
+    let (cell_w, cell_h) = (w + 8, h + 40);
+    let rows = tiles.len().div_ceil(columns) as u32;
+    let columns = columns.min(tiles.len()) as u32;
+    png(path, (cell_w * columns, cell_h * rows), |root| {
+        for (k, tile) in tiles.iter().enumerate() {
+            let (x0, y0) = (
+                (k as u32 % columns * cell_w + 4) as i32,
+                (k as u32 / columns * cell_h + 4) as i32,
+            );
+            for (i, px) in tile.rgb.chunks(3).enumerate() {
+                let (x, y) = ((i as u32 % w) as i32, (i as u32 / w) as i32);
+                root.draw_pixel((x0 + x, y0 + y), &RGBColor(px[0], px[1], px[2]))?;
+            }
+            let style = (FONT, 13).into_text_style(root);
+            root.draw_text(&tile.caption, &style, (x0, y0 + h as i32 + 3))?;
+            root.draw_text(&tile.detail, &style, (x0, y0 + h as i32 + 18))?;
+        }
+        Ok(())
+    })
+}
+
 /// Loss and batch accuracy against iteration, with a moving average over 50 iterations.
 /// `rows` are (1-based iteration, mean cross-entropy, batch accuracy 0–1); `validation` are
 /// (iteration, balanced accuracy 0–1).

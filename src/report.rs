@@ -217,7 +217,8 @@ fn relative(dir: &Path, path: &Path) -> String {
 }
 
 /// A self-contained page: the Markdown tables turned into HTML tables, then the figures,
-/// then the links to the replays of explained trials (`replays`, HTML; may be empty).
+/// then what the report shows of explained trials (`replays`, HTML from
+/// [`crate::replay::write_replays`]; may be empty).
 fn index_html(markdown: &str, maps: &str, replays: &str) -> String {
     let mut body = String::new();
     let mut in_table = false;
@@ -259,16 +260,12 @@ fn index_html(markdown: &str, maps: &str, replays: &str) -> String {
         "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>kestrel trials</title>\n\
          <style>body{{font-family:sans-serif;max-width:1250px;margin:auto}}\
          table{{border-collapse:collapse;margin:8px 0}}td,th{{border:1px solid #999;padding:4px 8px;text-align:right}}\
-         img{{max-width:100%;display:block;margin:8px 0}}</style></head><body>\n\
+         img{{max-width:100%;display:block;margin:8px 0}}\
+         img.layers{{width:100%;height:480px;image-rendering:pixelated}}</style></head><body>\n\
          <h1>kestrel trials</h1>\n{body}\n<h2>Farthest point reached</h2>\n\
          <img src=\"figures/farthest.png\" alt=\"farthest points\">\n\
          <h2>Trajectories and trajectory-point density ({DENSITY_CELL_M} m grid)</h2>\n{maps}\
-         {replays}<p>Per-trial data: trials.csv and trials/*.json.</p>\n</body></html>\n",
-        replays = if replays.is_empty() {
-            String::new()
-        } else {
-            format!("<h2>Replays of the explained trials (--explain)</h2>\n{replays}")
-        }
+         {replays}<p>Per-trial data: trials.csv and trials/*.json.</p>\n</body></html>\n"
     )
 }
 

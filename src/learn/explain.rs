@@ -1,6 +1,7 @@
 //! Why a learned policy decides as it does: the saliency of a decision, the gradient of the
 //! chosen command's probability with respect to every pixel of the network's input clip
-//! (Simonyan et al. 2014), computed with burn's autodiff, summed per frame for the 3D-CNN.
+//! (Simonyan et al. 2014), computed with burn's autodiff, summed per frame for the 3D-CNN;
+//! and what its layers saw, each channel's mean activation ([`Trace`]).
 //!
 //! Plain gradients pass the model-randomisation sanity check of Adebayo et al. (2018): the
 //! maps change when the trained weights are re-initialised from the top
@@ -11,7 +12,7 @@ use burn::tensor::activation::softmax;
 
 use super::data::{ClipBatcher, clip_frames, shrink};
 use super::eval::View;
-use super::model::{Compass, ModelConfig, Net};
+use super::model::{Compass, ModelConfig, Net, Trace};
 pub use crate::policy::explained::Explanation;
 use crate::vocab::Command;
 
@@ -102,32 +103,67 @@ pub fn explain_all(
         compasses.extend(questions.iter().map(|q| q.compass.mirrored()));
     }
     let features = batcher.compass_features(&compasses, &device);
-    let forward = |input| mean_probabilities(&nets, view, input, &features);
+    let mut trace = Trace::on();
+    let forward = |input| mean_probabilities(&nets, view, input, &features, &mut trace);
     let commands: Vec<Option<Command>> = questions.iter().map(|q| q.command).collect();
-    saliency(input, forward, &commands)
+    let answers = saliency(input, forward, &commands);
+    let layers = trace.layers();
+    let activations = per_row(&layers, questions.len());
+    let names = nets[0].traced_layers();
+    answers
         .into_iter()
         .zip(questions)
-        .map(|((probabilities, command, saliency), q)| Explanation {
-            time_s: q.time_s,
-            probabilities,
-            command,
-            frames: c.frames_used(),
-            height: c.height(),
-            width: c.width(),
-            saliency,
-            input: q.clip[q.clip.len() - c.height() * c.width()..].to_vec(),
-        })
+        .zip(activations)
+        .map(
+            |(((probabilities, command, saliency), q), activations)| Explanation {
+                time_s: q.time_s,
+                probabilities,
+                command,
+                frames: c.frames_used(),
+                height: c.height(),
+                width: c.width(),
+                saliency,
+                input: q.clip[q.clip.len() - c.height() * c.width()..].to_vec(),
+                layers: names
+                    .iter()
+                    .zip(&layers)
+                    .map(|(n, l)| (*n, l.dims()[1]))
+                    .collect(),
+                activations,
+            },
+        )
         .collect()
+}
+
+/// Row k of each traced layer (`[rows or more, channels]`), the layers one after another,
+/// for the first `rows` rows.
+fn per_row(layers: &[Tensor<2>], rows: usize) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::new(); rows];
+    for layer in layers {
+        let channels = layer.dims()[1];
+        let values: Vec<f32> = layer
+            .clone()
+            .narrow(0, 0, rows)
+            .into_data()
+            .try_to_vec()
+            .expect("activations are f32");
+        for (row, v) in out.iter_mut().zip(values.chunks(channels)) {
+            row.extend_from_slice(v);
+        }
+    }
+    out
 }
 
 /// The mean probabilities of `nets` for each of the `n` clips of `clips` (`[n, …]`), with
 /// [`View::Mirror`] over both views: `[n, 3]`. `features`: the compasses of the clips, then
-/// with the mirror view the mirrored ones.
+/// with the mirror view the mirrored ones. `trace` notes the first network's layers (the
+/// plain view's rows first).
 fn mean_probabilities(
     nets: &[Net],
     view: View,
     clips: Tensor<4>,
     features: &Tensor<2>,
+    trace: &mut Trace,
 ) -> Tensor<2> {
     let n = clips.dims()[0];
     // Both views go through each network as one batch: the mirror images after the clips.
@@ -137,8 +173,11 @@ fn mean_probabilities(
     };
     let mut sum: Option<Tensor<2>> = None;
     let mut answers = 0.0;
-    for net in nets {
-        let p = softmax(net.logits(clips.clone(), features.clone()), 1);
+    let mut off = Trace::default();
+    for (k, net) in nets.iter().enumerate() {
+        let trace = if k == 0 { &mut *trace } else { &mut off };
+        let trunk = net.trunk_traced(clips.clone(), trace);
+        let p = softmax(net.head(trunk, features.clone()), 1);
         let mut each = p.clone().narrow(0, 0, n);
         answers += 1.0;
         if view == View::Mirror {
@@ -261,6 +300,8 @@ mod tests {
             width: 40,
             saliency: map,
             input: Vec::new(),
+            layers: Vec::new(),
+            activations: Vec::new(),
         };
         let shares = explanation.per_frame();
         assert!((shares[3] - 1.0).abs() < 1e-6, "{shares:?}");
@@ -320,6 +361,19 @@ mod tests {
             for (a, b) in p.iter().zip(first.probabilities) {
                 assert!((a - b).abs() < 1e-5, "{kind:?}");
             }
+            // So are the layers' activations, each channel's mean after its ReLU.
+            let mut trace = Trace::on();
+            net.trunk_traced(batcher.frames(&pixels, &device), &mut trace);
+            let layers = trace.layers();
+            let names: Vec<&str> = first.layers.iter().map(|(n, _)| *n).collect();
+            assert_eq!(names, net.traced_layers(), "{kind:?}");
+            let own = per_row(&layers, 1).remove(0);
+            let channels: usize = first.layers.iter().map(|(_, c)| c).sum();
+            assert_eq!((first.activations.len(), own.len()), (channels, channels));
+            for (a, b) in own.iter().zip(&first.activations) {
+                assert!(*b >= 0.0 && (a - b).abs() < 1e-5, "{kind:?}: {a} {b}");
+            }
+            assert!(first.activations.iter().any(|&a| a > 0.0), "{kind:?}");
             // The mirror view's probabilities are the mean of both views'.
             let mirror = explain(
                 &[&net],
@@ -334,6 +388,11 @@ mod tests {
             assert_ne!(
                 mirror.saliency, first.saliency,
                 "{kind:?}: both views count"
+            );
+            let plain_view = mirror.activations.iter().zip(&first.activations);
+            assert!(
+                plain_view.map(|(a, b)| (a - b).abs()).fold(0.0, f32::max) < 1e-5,
+                "{kind:?}: the layers' activations are the plain view's"
             );
         }
     }

@@ -19,7 +19,7 @@ use super::eval::{evaluate, mean_logits, softmax};
 use super::explain::{Explanation, Question, explain, explain_all, input_clip};
 use super::kernels::{Kernels, kernels};
 use super::model::{Compass, ModelConfig, ModelKind, Net, Stream, yaw_rate};
-use crate::policy::{CameraSpec, Observation, Policy};
+use crate::policy::{CameraSpec, Observation, Policy, explained};
 use crate::vocab::{Command, Confusion, Frame};
 
 /// Why a run folder cannot fly.
@@ -140,6 +140,8 @@ pub struct LearnedPolicy {
     last: Option<[f32; 3]>,
     /// Decisions asked about and not yet explained (`trials --explain`).
     pending: Vec<Question>,
+    /// Decisions of the last [`explained::TAIL_S`] asked about only if they end the flight.
+    tail: std::collections::VecDeque<Question>,
 }
 
 /// Decisions explained together (one forward and backward pass): training's batch size.
@@ -231,6 +233,7 @@ impl LearnedPolicy {
             gyro: Gyro::default(),
             last: None,
             pending: Vec::new(),
+            tail: std::collections::VecDeque::new(),
         })
     }
 
@@ -345,6 +348,17 @@ impl LearnedPolicy {
             .iter()
             .map(|m| self.member_logits(m, self.frame_trunk(m, frames), heading));
         mean_logits(each)
+    }
+
+    /// Explains `questions` in one batch, as this policy decides.
+    fn explain_questions(&self, questions: &[Question]) -> Vec<Explanation> {
+        explain_all(
+            &self.networks(),
+            self.view(),
+            &self.config,
+            questions,
+            &self.device,
+        )
     }
 
     /// Explains the decision on the clip ending at the newest of `frames` with the compass
@@ -594,33 +608,44 @@ impl Policy for LearnedPolicy {
         &mut self,
         observation: &Observation,
         command: Command,
+        if_last: bool,
     ) -> Vec<Explanation> {
         let history: Vec<&Frame> = observation.frames.frames().collect();
         let Some(newest) = history.last() else {
             return Vec::new();
         };
         let compass = self.gyro.read(newest.index, observation.compass);
-        self.pending.push(Question {
+        let question = Question {
             clip: input_clip(&self.config, &pixels_of(&history)),
             compass,
             command: Some(command),
             time_s: observation.time_s,
-        });
+        };
+        let now = question.time_s;
+        if if_last {
+            self.tail.push_back(question);
+        } else {
+            self.pending.push(question);
+        }
+        while self
+            .tail
+            .front()
+            .is_some_and(|q| q.time_s < now - explained::TAIL_S)
+        {
+            self.tail.pop_front();
+        }
         if self.pending.len() < EXPLAIN_BATCH {
             return Vec::new();
         }
-        self.finish_explaining()
+        let questions = std::mem::take(&mut self.pending);
+        self.explain_questions(&questions)
     }
 
     fn finish_explaining(&mut self) -> Vec<Explanation> {
-        let questions = std::mem::take(&mut self.pending);
-        explain_all(
-            &self.networks(),
-            self.view(),
-            &self.config,
-            &questions,
-            &self.device,
-        )
+        let mut questions = std::mem::take(&mut self.pending);
+        questions.extend(std::mem::take(&mut self.tail));
+        questions.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        self.explain_questions(&questions)
     }
 
     fn check_camera(&self, camera: &CameraSpec) -> Result<(), String> {

@@ -401,15 +401,32 @@ impl Net {
     ///   frame first.
     /// - output: `[batch, 3]`, or `[batch, hidden]` with a hidden layer.
     pub fn trunk(&self, frames: Tensor<4>) -> Tensor<2> {
+        self.trunk_traced(frames, &mut Trace::default())
+    }
+
+    /// [`Self::trunk`], noting each layer's activations in `trace` (the layers of
+    /// [`Self::traced_layers`], in order).
+    pub fn trunk_traced(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         match self {
-            Net::Cnn3d(m) => m.forward(frames),
+            Net::Cnn3d(m) => m.forward(frames, trace),
             Net::CausalCnn3d(m) => {
-                let trunk = m.forward_sequence(frames);
+                let trunk = m.sequence(frames, trace);
                 let [batch, steps, width] = trunk.dims();
                 trunk.narrow(1, steps - 1, 1).reshape([batch, width])
             }
-            Net::Cnn(m) => m.forward(frames),
-            Net::Dnn(m) => m.forward(frames),
+            Net::Cnn(m) => m.forward(frames, trace),
+            Net::Dnn(m) => m.forward(frames, trace),
+        }
+    }
+
+    /// The layers a [`Trace`] notes, input end first: the convolutions, or the DNN's hidden
+    /// layers.
+    pub fn traced_layers(&self) -> &'static [&'static str] {
+        match self {
+            Net::Cnn3d(_) | Net::CausalCnn3d(_) | Net::Cnn(_) => {
+                &["conv1", "conv2", "conv3", "conv4"]
+            }
+            Net::Dnn(_) => &["fc1", "fc2", "fc3"],
         }
     }
 
@@ -433,6 +450,34 @@ impl Net {
             Net::Dnn(m) => Head::new(&m.heading, &None),
         };
         head.logits(trunk, features)
+    }
+}
+
+/// What a forward pass noted of its layers when asked ([`Trace::on`]): each layer's mean
+/// activation per channel (per unit for a fully connected layer), after its ReLU, over time
+/// and space: one `[batch, channels]` tensor per layer of [`Net::traced_layers`]. Off by
+/// default, when it notes nothing.
+#[derive(Debug, Default)]
+pub struct Trace(Option<Vec<Tensor<2>>>);
+
+impl Trace {
+    /// A trace that notes.
+    pub fn on() -> Self {
+        Self(Some(Vec::new()))
+    }
+
+    /// Notes `x` (`[batch, channels, …]`), outside autodiff's graph.
+    fn note<const D: usize>(&mut self, x: &Tensor<D>) {
+        if let Some(layers) = &mut self.0 {
+            let [b, c] = [x.dims()[0], x.dims()[1]];
+            let flat: Tensor<3> = x.clone().detach().reshape([b as i32, c as i32, -1]);
+            layers.push(flat.mean_dim(2).reshape([b, c]));
+        }
+    }
+
+    /// The noted layers, input end first (none when off).
+    pub fn layers(self) -> Vec<Tensor<2>> {
+        self.0.unwrap_or_default()
     }
 }
 
@@ -601,13 +646,17 @@ impl Cnn3d {
     ///
     /// # Shapes
     /// `[batch, clip, height, width]` → `[batch, 3 or hidden]`.
-    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+    pub fn forward(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         let x: Tensor<5> = frames.unsqueeze_dim(1);
         let x = self.relu.forward(self.conv1.forward(x));
+        trace.note(&x);
         let x = self.relu.forward(self.conv2.forward(x));
+        trace.note(&x);
         let x = max_pool_2x2x2(&self.pool, x);
         let x = self.relu.forward(self.conv3.forward(x));
+        trace.note(&x);
         let x = self.relu.forward(self.conv4.forward(x));
+        trace.note(&x);
         let x = max_pool_2x2x2(&self.pool, x);
         let [batch, channels, steps, h, w] = x.dims();
         // The layer's width says which reading it was built for (see `FcInput`).
@@ -646,12 +695,21 @@ impl CausalCnn3d {
     /// `[batch, frames, height, width]` (frames ≥ [`CAUSAL_REACH`], oldest first) →
     /// `[batch, frames − 14, 3 or hidden]`: entry s is for the clip of frames s … s + 14.
     pub fn forward_sequence(&self, frames: Tensor<4>) -> Tensor<3> {
+        self.sequence(frames, &mut Trace::default())
+    }
+
+    /// [`Self::forward_sequence`], noting the convolutions' activations in `trace`.
+    fn sequence(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<3> {
         let x: Tensor<5> = frames.unsqueeze_dim(1);
         let x = kernels::conv_relu(&self.conv1, x);
+        trace.note(&x);
         let x = kernels::conv_relu(&self.conv2, x);
+        trace.note(&x);
         let x = kernels::pool(&self.pool, x, 1);
         let x = kernels::conv_relu(&self.conv3, x);
+        trace.note(&x);
         let x = kernels::conv_relu(&self.conv4, x);
+        trace.note(&x);
         self.fc_pairs(kernels::pool(&self.pool, x, 0))
     }
 
@@ -759,13 +817,19 @@ impl Cnn {
     ///
     /// # Shapes
     /// `[batch, 1, height, width]` → `[batch, 3 or hidden]` (only the last frame is read).
-    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+    pub fn forward(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         let t = frames.dims()[1];
         let x = frames.narrow(1, t - 1, 1);
         let x = self.relu.forward(self.conv1.forward(x));
-        let x = self.pool.forward(self.relu.forward(self.conv2.forward(x)));
+        trace.note(&x);
+        let x = self.relu.forward(self.conv2.forward(x));
+        trace.note(&x);
+        let x = self.pool.forward(x);
         let x = self.relu.forward(self.conv3.forward(x));
-        let x = self.pool.forward(self.relu.forward(self.conv4.forward(x)));
+        trace.note(&x);
+        let x = self.relu.forward(self.conv4.forward(x));
+        trace.note(&x);
+        let x = self.pool.forward(x);
         let batch = x.dims()[0];
         self.fc.forward(x.reshape([batch as i32, -1]))
     }
@@ -785,12 +849,15 @@ pub struct Dnn {
 impl Dnn {
     /// # Shapes
     /// `[batch, 1, height, width]` → `[batch, 3]` (only the last frame is read).
-    pub fn forward(&self, frames: Tensor<4>) -> Tensor<2> {
+    pub fn forward(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         let [batch, t, _, _] = frames.dims();
         let x = frames.narrow(1, t - 1, 1).reshape([batch as i32, -1]);
         let x = self.relu.forward(self.fc1.forward(x));
+        trace.note(&x);
         let x = self.relu.forward(self.fc2.forward(x));
+        trace.note(&x);
         let x = self.relu.forward(self.fc3.forward(x));
+        trace.note(&x);
         self.out.forward(x)
     }
 }

@@ -1,7 +1,9 @@
 //! A policy's decisions explained as it flies (`trials --explain`): after each decision the
 //! policy is asked why ([`Policy::explain_decision`]); the answers are kept and written
 //! beside the trial as `explain.json` (probabilities and each frame's share of the saliency
-//! per decision) and `saliency.png` (where: one map per decision, stacked top to bottom).
+//! per decision), `saliency.png` (where: one map per decision, stacked top to bottom),
+//! `input.png` (what: the input frame of each decision, alike) and `layers.png` (the layers'
+//! activations along the flight).
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -9,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use serde::Serialize;
 
 use super::{CameraSpec, Observation, Policy};
-use crate::vocab::Command;
+use crate::vocab::{Command, DECISION_HZ};
 
 /// One decision explained.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +34,12 @@ pub struct Explanation {
     pub saliency: Vec<f32>,
     /// The clip's newest frame as the network reads it, `height × width` gray levels.
     pub input: Vec<u8>,
+    /// The layers of [`Self::activations`], input end first: name and channels (units of a
+    /// fully connected layer).
+    pub layers: Vec<(&'static str, usize)>,
+    /// Each layer's mean activation per channel over the clip (after its ReLU; the first
+    /// network's, plain view), the layers one after another: what the layers saw.
+    pub activations: Vec<f32>,
 }
 
 impl Explanation {
@@ -63,39 +71,62 @@ impl Explanation {
     }
 }
 
-/// The explanations of one flight's decisions, oldest first.
+/// The explanations of one flight's decisions, oldest first once the flight is over.
 pub type ExplainLog = Arc<Mutex<Vec<Explanation>>>;
 
-/// `inner`, flying as it does, its every explained decision appended to a log.
+/// The end of a flight explained decision by decision whatever `every` is, seconds: where a
+/// failure is decided (the report's failure gallery shows it).
+pub const TAIL_S: f64 = 2.0;
+
+/// `trials --explain`'s default: every 4th decision (3.75 Hz), and all of the last [`TAIL_S`].
+pub const EVERY: usize = 4;
+
+/// `inner`, flying as it does, its explained decisions appended to a log: every `every`-th
+/// decision from the first, and every decision of the flight's last [`TAIL_S`].
 pub struct Explained {
     inner: Box<dyn Policy>,
     log: ExplainLog,
+    every: usize,
+    decisions: usize,
 }
 
 impl Explained {
-    /// Wraps `inner`; its explanations go to `log`.
-    pub fn new(inner: Box<dyn Policy>, log: ExplainLog) -> Self {
-        Self { inner, log }
+    /// Wraps `inner`; its explanations of every `every`-th decision (at least 1) and of the
+    /// last [`TAIL_S`] go to `log`.
+    pub fn new(inner: Box<dyn Policy>, log: ExplainLog, every: usize) -> Self {
+        Self {
+            inner,
+            log,
+            every: every.max(1),
+            decisions: 0,
+        }
+    }
+
+    fn append(&self, explanations: Vec<Explanation>) {
+        self.log
+            .lock()
+            .expect("the log is only ever appended to")
+            .extend(explanations);
     }
 }
 
 impl Policy for Explained {
     fn decide(&mut self, observation: &Observation) -> Command {
         let command = self.inner.decide(observation);
-        let ready = self.inner.explain_decision(observation, command);
-        self.log
-            .lock()
-            .expect("the log is only ever appended to")
-            .extend(ready);
+        let if_last = !self.decisions.is_multiple_of(self.every);
+        self.decisions += 1;
+        let ready = self.inner.explain_decision(observation, command, if_last);
+        self.append(ready);
         command
     }
 
     fn finish_explaining(&mut self) -> Vec<Explanation> {
         let rest = self.inner.finish_explaining();
+        self.append(rest);
         self.log
             .lock()
             .expect("the log is only ever appended to")
-            .extend(rest);
+            .sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         Vec::new()
     }
 
@@ -129,13 +160,61 @@ struct ExplainFile {
     height: usize,
     /// Frames of each decision's clip.
     frames: usize,
+    /// The rows of `layers.png`, top first: each layer's name and channels.
+    layers: Vec<(&'static str, usize)>,
     decisions: Vec<Decision>,
 }
 
+/// Height of a channel's row in `layers.png`, pixels; layers are a row apart.
+const LAYER_ROW: usize = 3;
+
+/// `layers.png`: one column per decision tick from the first explained decision to the
+/// last, showing the newest explained decision at that time; one row of [`LAYER_ROW`] pixels
+/// per channel, the layers top to bottom with a gray row between them; black where a
+/// channel is at its peak over the flight, white where it is 0.
+fn layers_image(log: &[Explanation]) -> image::GrayImage {
+    let layers = &log[0].layers;
+    let channels: usize = layers.iter().map(|(_, c)| c).sum();
+    let peaks: Vec<f32> = (0..channels)
+        .map(|c| log.iter().map(|e| e.activations[c]).fold(0.0, f32::max))
+        .collect();
+    let tick = |e: &Explanation| (e.time_s * DECISION_HZ as f64).round() as i64;
+    let first = tick(&log[0]);
+    let columns = (tick(&log[log.len() - 1]) - first + 1) as usize;
+    let height = (channels + layers.len() - 1) * LAYER_ROW;
+    let mut image = image::GrayImage::from_pixel(columns as u32, height as u32, image::Luma([160]));
+    let mut shown = 0;
+    for x in 0..columns {
+        while shown + 1 < log.len() && tick(&log[shown + 1]) - first <= x as i64 {
+            shown += 1;
+        }
+        let e = &log[shown];
+        let mut y = 0;
+        let mut c = 0;
+        for (_, count) in layers {
+            for _ in 0..*count {
+                let share = if peaks[c] > 0.0 {
+                    e.activations[c] / peaks[c]
+                } else {
+                    0.0
+                };
+                let ink = image::Luma([(255.0 * (1.0 - share)).round() as u8]);
+                for row in y..y + LAYER_ROW {
+                    image.put_pixel(x as u32, row as u32, ink);
+                }
+                y += LAYER_ROW;
+                c += 1;
+            }
+            y += LAYER_ROW;
+        }
+    }
+    image
+}
+
 /// Writes `log` into `dir` (created): `explain.json`; `saliency.png` with one map per
-/// decision ([`Explanation::per_pixel`], scaled to its own peak), top to bottom; and
-/// `input.png`, the newest input frame of each decision, alike. Nothing is written for an
-/// empty log.
+/// decision ([`Explanation::per_pixel`], scaled to its own peak), top to bottom;
+/// `input.png`, the newest input frame of each decision, alike; and `layers.png`, the
+/// layers' activations along the flight. Nothing is written for an empty log.
 pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String> {
     let Some(first) = log.first() else {
         return Ok(());
@@ -159,10 +238,16 @@ pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String>
             peak,
         });
     }
-    for (name, pixels) in [("saliency.png", strip), ("input.png", inputs)] {
+    let strips = [("saliency.png", strip), ("input.png", inputs)].map(|(name, pixels)| {
+        let image = image::GrayImage::from_raw(width as u32, (height * log.len()) as u32, pixels);
+        (name, image.expect("one image per decision"))
+    });
+    for (name, image) in strips
+        .into_iter()
+        .chain([("layers.png", layers_image(log))])
+    {
         let png = dir.join(name);
-        image::GrayImage::from_raw(width as u32, (height * log.len()) as u32, pixels)
-            .expect("one image per decision")
+        image
             .save(&png)
             .map_err(|e| format!("{}: {e}", png.display()))?;
     }
@@ -170,6 +255,7 @@ pub fn write_explanations(dir: &Path, log: &[Explanation]) -> Result<(), String>
         width,
         height,
         frames: first.frames,
+        layers: first.layers.clone(),
         decisions,
     };
     let json = dir.join("explain.json");

@@ -123,18 +123,22 @@ pub trait Policy: Send + Sync {
 
     /// Asks why the decision just taken on `observation` was `command`: for a learned
     /// policy, its probabilities and the saliency of that command over its input
-    /// ([`explained::Explanation`]). Returns the explanations ready now, oldest first: a
-    /// policy may answer later, in batches, and [`Self::finish_explaining`] gives the rest.
-    /// Asked only when explanations are wanted (`trials --explain`). The default: none.
+    /// ([`explained::Explanation`]). With `if_last`, only if the decision turns out to be
+    /// among those of the flight's last [`explained::TAIL_S`] seconds (the policy keeps what
+    /// it needs until then). Returns the explanations ready now: a policy may answer later,
+    /// in batches, and [`Self::finish_explaining`] gives the rest. Asked only when
+    /// explanations are wanted (`trials --explain`). The default: none.
     fn explain_decision(
         &mut self,
         _observation: &Observation,
         _command: Command,
+        _if_last: bool,
     ) -> Vec<explained::Explanation> {
         Vec::new()
     }
 
-    /// The explanations still owed at the end of a flight, oldest first.
+    /// The explanations still owed at the end of a flight: those asked for, and those asked
+    /// `if_last` that are within [`explained::TAIL_S`] of the last decision asked about.
     fn finish_explaining(&mut self) -> Vec<explained::Explanation> {
         Vec::new()
     }

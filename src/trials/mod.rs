@@ -47,7 +47,18 @@ pub struct TrialOptions {
     pub dump_frames: Option<PathBuf>,
     /// When set, each trial of a policy that explains its decisions (a learned one) writes
     /// them to `DIR/<policy>__<map>__<trial>/` ([`crate::policy::explained`]).
-    pub explain: Option<PathBuf>,
+    pub explain: Option<ExplainOptions>,
+}
+
+/// Where trials write their explanations, and which decisions they explain
+/// (`trials --explain`).
+#[derive(Debug, Clone)]
+pub struct ExplainOptions {
+    /// Each trial writes to `dir/<policy>__<map>__<trial>/`.
+    pub dir: PathBuf,
+    /// Every `every`-th decision is explained from the first (1: all), and every decision of
+    /// the flight's last [`crate::policy::explained::TAIL_S`] seconds.
+    pub every: usize,
 }
 
 /// Builds the headless app of one episode: the scene spawned, the drone's start jittered by
@@ -198,12 +209,12 @@ pub fn run_trial(
         .create(&spec.policy)?;
     let log = ExplainLog::default();
     let policy = match &options.explain {
-        Some(_) => Box::new(Explained::new(policy, log.clone())),
+        Some(explain) => Box::new(Explained::new(policy, log.clone(), explain.every)),
         None => policy,
     };
     attach_pilot(&mut app, policy);
     let episode = run_episode(&mut app);
-    if let Some(root) = &options.explain {
+    if let Some(ExplainOptions { dir: root, .. }) = &options.explain {
         let world = app.world_mut();
         for mut pilot in world.query::<&mut Pilot>().iter_mut(world) {
             pilot.0.finish_explaining();

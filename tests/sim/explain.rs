@@ -1,6 +1,7 @@
 //! Explanations of the bundled networks' decisions: the saliency maps follow the trained
 //! weights, not the image (the model-randomisation sanity check of Adebayo et al. 2018).
 
+use std::path::Path;
 use std::process::Command as Process;
 
 use burn::prelude::*;
@@ -117,11 +118,11 @@ fn the_bundled_networks_saliency_changes_when_their_layers_are_re_initialised_fr
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// `trials --headless --trials 1` on test_1 with `policies` and `flags`, into `out`.
-fn fly(out: &std::path::Path, policies: &[&str], flags: &[&str]) {
+/// `trials --headless --trials 1` on `map` with `policies` and `flags`, into `out`.
+fn fly(out: &Path, map: &str, policies: &[&str], flags: &[&str]) {
     let mut command = Process::new(env!("CARGO_BIN_EXE_trials"));
     command.current_dir(env!("CARGO_MANIFEST_DIR"));
-    command.args(["--headless", "--map", "scenes/test_1.ron", "--trials", "1"]);
+    command.args(["--headless", "--map", map, "--trials", "1"]);
     command.args(flags);
     for policy in policies {
         command.args(["--policy", policy]);
@@ -129,39 +130,51 @@ fn fly(out: &std::path::Path, policies: &[&str], flags: &[&str]) {
     ok(command.arg("--out").arg(out).output().expect("trials runs"));
 }
 
+/// `explain.json` of `stem` in the report `dir`.
+fn explain_json(dir: &Path, stem: &str) -> serde_json::Value {
+    let text = std::fs::read(dir.join("explain").join(stem).join("explain.json"));
+    serde_json::from_slice(&text.expect("explain.json")).expect("JSON")
+}
+
+/// `file`, a PNG of `stem`'s explanations in the report `dir`.
+fn explain_png(dir: &Path, stem: &str, file: &str) -> image::GrayImage {
+    image::open(dir.join("explain").join(stem).join(file))
+        .unwrap_or_else(|e| panic!("{file}: {e}"))
+        .to_luma8()
+}
+
+/// The rows of decision `k` (of `h` rows each) of a strip of maps.
+fn rows_of(strip: &image::GrayImage, k: u32, h: u32) -> Vec<u8> {
+    (k * h..(k + 1) * h)
+        .flat_map(|y| (0..strip.width()).map(move |x| strip.get_pixel(x, y).0[0]))
+        .collect()
+}
+
 #[test]
-fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
+fn trials_explain_writes_the_decisions_of_a_learned_policy_beside_its_trial() {
     let root = temp_dir("explain-trials");
-    let (a, b) = (root.join("a"), root.join("b"));
+    let (all, some) = (root.join("all"), root.join("some"));
+    let cnn = "cnn:assets/models/cnn@mirror";
     fly(
-        &a,
-        &["cnn:assets/models/cnn@mirror", "expert"],
-        &["--explain"],
+        &all,
+        "scenes/test_1.ron",
+        &[cnn],
+        &["--explain", "--explain-every", "1"],
     );
-    fly(&b, &["cnn:assets/models/cnn@mirror"], &["--explain"]);
+    fly(&some, "scenes/test_1.ron", &[cnn, "expert"], &["--explain"]);
     let stem = "cnn_assets_models_cnn_mirror__test_1__000";
-    let read = |dir: &std::path::Path, file: &str| {
-        std::fs::read(dir.join("explain").join(stem).join(file))
-    };
-    let json = read(&a, "explain.json").expect("explain.json");
-    // Deterministic, whatever else flies beside it.
-    assert_eq!(json, read(&b, "explain.json").unwrap());
-    assert_eq!(
-        read(&a, "saliency.png").unwrap(),
-        read(&b, "saliency.png").unwrap()
-    );
     // The expert cannot explain itself, and writes nothing.
-    let written: Vec<_> = std::fs::read_dir(a.join("explain")).unwrap().collect();
+    let written: Vec<_> = std::fs::read_dir(some.join("explain")).unwrap().collect();
     assert_eq!(written.len(), 1);
 
-    let file: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    let file = explain_json(&all, stem);
     let decisions = file["decisions"].as_array().unwrap();
     let trial: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(a.join("trials").join(format!("{stem}.json"))).unwrap(),
+        &std::fs::read(all.join("trials").join(format!("{stem}.json"))).unwrap(),
     )
     .unwrap();
     let trajectory = trial["trajectory"].as_array().unwrap();
-    // One decision per tick that had a frame: all but the first.
+    // With --explain-every 1, one decision per tick that had a frame: all but the first.
     assert_eq!(decisions.len() + 1, trajectory.len());
     let tick = |t: &serde_json::Value| (t.as_f64().unwrap() * 15.0).round() as i64;
     for d in decisions {
@@ -187,50 +200,146 @@ fn trials_explain_writes_each_decision_of_a_learned_policy_beside_its_trial() {
             "the CNN reads one frame"
         );
     }
-    let png = image::open(a.join("explain").join(stem).join("saliency.png"))
-        .unwrap()
-        .to_luma8();
+    let saliency = explain_png(&all, stem, "saliency.png");
     assert_eq!(
-        (png.width(), png.height()),
+        (saliency.width(), saliency.height()),
         (40, 30 * decisions.len() as u32)
     );
     // Each decision's map is scaled to its own peak.
     for k in 0..decisions.len() as u32 {
-        let peak = (0..30)
-            .flat_map(|y| (0..40).map(move |x| (x, 30 * k + y)))
-            .map(|(x, y)| png.get_pixel(x, y).0[0])
-            .max();
-        assert_eq!(peak, Some(255), "decision {k}");
+        assert_eq!(
+            rows_of(&saliency, k, 30).into_iter().max(),
+            Some(255),
+            "decision {k}"
+        );
     }
-    // The replay page, linked from the report, plays these files back.
-    let index = std::fs::read_to_string(a.join("index.html")).unwrap();
-    assert!(
-        index.contains(&format!("replay/{stem}.html")),
-        "index links the replay"
+    assert_eq!(
+        explain_png(&all, stem, "input.png").height(),
+        saliency.height()
     );
+    // The layers' activations: a column per tick, a row of 3 pixels per channel.
+    let layers = &file["layers"];
+    assert_eq!(
+        *layers,
+        serde_json::json!([["conv1", 8], ["conv2", 8], ["conv3", 16], ["conv4", 16]])
+    );
+    let figure = explain_png(&all, stem, "layers.png");
+    assert_eq!(
+        (figure.width(), figure.height()),
+        (decisions.len() as u32, (48 + 3) * 3)
+    );
+
+    // By default: every 4th decision from the first, and every one of the last 2 s, each
+    // explained exactly as when all are (whatever else is explained or flies beside it).
+    let last = decisions.last().unwrap()["t"].as_f64().unwrap();
+    let wanted: Vec<usize> = (0..decisions.len())
+        .filter(|&k| k % 4 == 0 || decisions[k]["t"].as_f64().unwrap() >= last - 2.0)
+        .collect();
+    let sampled = explain_json(&some, stem);
+    let sampled = sampled["decisions"].as_array().unwrap();
+    assert_eq!(sampled.len(), wanted.len());
+    assert!(
+        wanted.len() < decisions.len() / 2,
+        "{} of {}",
+        wanted.len(),
+        decisions.len()
+    );
+    let some_saliency = explain_png(&some, stem, "saliency.png");
+    for (j, &k) in wanted.iter().enumerate() {
+        assert_eq!(sampled[j], decisions[k], "decision {k}");
+        assert_eq!(
+            rows_of(&some_saliency, j as u32, 30),
+            rows_of(&saliency, k as u32, 30),
+            "decision {k}"
+        );
+    }
+
+    // The report: a replay page per explained trial, the layers' figure, no gallery for a
+    // trial that reached the goal.
+    assert_eq!(trial["outcome"], "success");
+    let index = std::fs::read_to_string(some.join("index.html")).unwrap();
+    assert!(index.contains(&format!("href=\"replay/{stem}.html\"")));
     assert!(
         !index.contains("replay/expert"),
         "the expert has nothing to replay"
     );
-    let page = std::fs::read_to_string(a.join("replay").join(format!("{stem}.html"))).unwrap();
+    assert!(index.contains(&format!("src=\"explain/{stem}/layers.png\"")));
+    assert!(!index.contains("gallery/") && !some.join("gallery").exists());
+    let page = std::fs::read_to_string(some.join("replay").join(format!("{stem}.html"))).unwrap();
     for file in ["input.png", "saliency.png"] {
         assert!(
             page.contains(&format!("../explain/{stem}/{file}")),
             "{file}"
         );
-        assert!(a.join("explain").join(stem).join(file).exists(), "{file}");
     }
     assert_eq!(
-        page.matches("{t:").count(),
-        decisions.len(),
+        page.matches("{\"t\":").count(),
+        wanted.len(),
         "one entry per decision"
     );
-    let input = image::open(a.join("explain").join(stem).join("input.png")).unwrap();
-    assert_eq!(input.height(), png.height());
-    // A report without explanations has no replays.
+    // A report without explanations has none of it.
     let plain = root.join("plain");
-    fly(&plain, &["expert"], &[]);
+    fly(&plain, "scenes/test_1.ron", &["expert"], &[]);
     let index = std::fs::read_to_string(plain.join("index.html")).unwrap();
-    assert!(!index.contains("Replays") && !plain.join("replay").exists());
+    assert!(!index.contains("Replays") && !index.contains("layers.png"));
+    assert!(!plain.join("replay").exists());
     std::fs::remove_dir_all(&root).ok();
+}
+
+#[test]
+fn the_failure_gallery_shows_the_last_two_seconds_of_a_failed_trial_with_its_saliency() {
+    let out = temp_dir("explain-gallery");
+    // The bundled DNN flies into test_4's first obstacles.
+    fly(
+        &out,
+        "scenes/test_4.ron",
+        &["dnn:assets/models/dnn"],
+        &["--explain"],
+    );
+    let stem = "dnn_assets_models_dnn__test_4__000";
+    let trial: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("trials").join(format!("{stem}.json"))).unwrap(),
+    )
+    .unwrap();
+    assert_ne!(trial["outcome"], "success");
+    let end = trial["time_s"].as_f64().unwrap();
+    let file = explain_json(&out, stem);
+    let decisions = file["decisions"].as_array().unwrap();
+    let tail: Vec<usize> = (0..decisions.len())
+        .filter(|&k| decisions[k]["t"].as_f64().unwrap() >= end - 2.0)
+        .collect();
+    // Every decision of the last 2 s is explained: 15 a second.
+    assert!(tail.len() >= 29, "{} decisions in the last 2 s", tail.len());
+    let ticks: Vec<i64> = tail
+        .iter()
+        .map(|&k| (decisions[k]["t"].as_f64().unwrap() * 15.0).round() as i64)
+        .collect();
+    assert!(ticks.windows(2).all(|w| w[1] == w[0] + 1), "{ticks:?}");
+
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(index.contains(&format!("src=\"gallery/{stem}.png\"")));
+    let sheet = image::open(out.join("gallery").join(format!("{stem}.png")))
+        .unwrap()
+        .to_rgb8();
+    // Eight tiles a row, each the 40 × 30 input drawn 4× with 8 pixels around and 40 below
+    // for its caption.
+    let rows = tail.len().div_ceil(8) as u32;
+    assert_eq!((sheet.width(), sheet.height()), (8 * 168, rows * 160));
+    let (input, saliency) = (
+        explain_png(&out, stem, "input.png"),
+        explain_png(&out, stem, "saliency.png"),
+    );
+    for (tile, &k) in tail.iter().enumerate() {
+        let (x0, y0) = (tile as u32 % 8 * 168 + 4, tile as u32 / 8 * 160 + 4);
+        for (x, y) in [(0, 0), (20, 15), (39, 29), (7, 22)] {
+            let at = (x, k as u32 * 30 + y);
+            let want = kestrel::replay::overlay(input[at].0[0], saliency[at].0[0]);
+            assert_eq!(
+                sheet.get_pixel(x0 + 4 * x + 1, y0 + 4 * y + 2).0,
+                want,
+                "tile {tile} at ({x}, {y})"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&out).ok();
 }

@@ -135,7 +135,10 @@ fn policies() -> anyhow::Result<()> {
     let explain =
         std::env::temp_dir().join(format!("kestrel-bench-explain-{}", std::process::id()));
     let explaining = TrialOptions {
-        explain: Some(explain.clone()),
+        explain: Some(kestrel::trials::ExplainOptions {
+            dir: explain.clone(),
+            every: kestrel::policy::explained::EVERY,
+        }),
         ..seeing.clone()
     };
     let bundled = kestrel::cli::BUNDLED_POLICIES.map(String::from);
