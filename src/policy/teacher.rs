@@ -73,7 +73,7 @@ impl Default for TeacherConfig {
             range: 6.0,
             memory_s: f64::INFINITY,
             rays: 61,
-            horizon: 2.5,
+            horizon: 2.0,
             spacing: 0.1,
             hard_clearance: 0.15,
             soft_clearance: 0.45,
@@ -93,7 +93,8 @@ impl Default for TeacherConfig {
 impl TeacherConfig {
     /// The defaults with `key=value` overrides, comma-separated: `range` (m), `memory` (s, or
     /// `inf` for the whole episode), `engage` and `release` (degrees), `plan` (1 or 0) and
-    /// `inertia` (metres per radian), as in `--policy teacher:range=3,memory=1,plan=0`.
+    /// `inertia` (metres per radian), `horizon` (the rollouts' length, m) and `clearance` (the
+    /// plan's, m), as in `--policy teacher:range=3,memory=1,plan=0`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let mut config = Self::default();
         for pair in text.split(',').filter(|p| !p.is_empty()) {
@@ -112,11 +113,14 @@ impl TeacherConfig {
                 "engage" => config.engage = number.to_radians(),
                 "release" => config.release = number.to_radians(),
                 "inertia" => config.inertia_weight = number,
+                "horizon" if number > 0.0 => config.horizon = number,
+                "horizon" => return Err(format!("`{pair}`: the horizon is a length > 0")),
+                "clearance" => config.plan_clearance = number,
                 "plan" if number == 0.0 || number == 1.0 => config.plan = number == 1.0,
                 "plan" => return Err(format!("`{pair}`: plan is 1 (on) or 0 (off)")),
                 _ => {
                     return Err(format!(
-                        "unknown teacher setting `{key}`: use range, memory, engage, release, plan or inertia"
+                        "unknown teacher setting `{key}`: use range, memory, engage, release, plan, inertia, horizon or clearance"
                     ));
                 }
             }
@@ -485,6 +489,13 @@ mod tests {
                 .contains("speed")
         );
         assert!(TeacherConfig::parse("range=-1").unwrap_err().contains("-1"));
+        let c = TeacherConfig::parse("horizon=2.5,clearance=0.3").unwrap();
+        assert_eq!((c.horizon, c.plan_clearance), (2.5, 0.3));
+        assert!(
+            TeacherConfig::parse("horizon=0")
+                .unwrap_err()
+                .contains("horizon")
+        );
     }
 
     #[test]
