@@ -37,7 +37,7 @@ struct Decision {
 }
 
 /// One explained trial of the report: its result, its files' folder and `explain.json`.
-struct Explained<'a> {
+struct ExplainedTrial<'a> {
     result: &'a TrialResult,
     stem: String,
     file: ExplainFile,
@@ -70,7 +70,7 @@ pub fn write_replays(dir: &Path, results: &[TrialResult]) -> Result<String, Stri
             continue;
         };
         let file = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
-        explained.push(Explained { result, stem, file });
+        explained.push(ExplainedTrial { result, stem, file });
     }
     if explained.is_empty() {
         return Ok(String::new());
@@ -81,11 +81,9 @@ pub fn write_replays(dir: &Path, results: &[TrialResult]) -> Result<String, Stri
         let r = e.result;
         let _ = writeln!(
             html,
-            "<p><a href=\"replay/{}.html\">{} on {}, trial {}</a>: {} ({} decisions explained)</p>",
+            "<p><a href=\"replay/{}.html\">{}</a>: {} ({} decisions explained)</p>",
             e.stem,
-            escape(&r.policy),
-            escape(&r.map),
-            r.trial,
+            escape(&trial_label(r)),
             r.outcome.as_str(),
             e.file.decisions.len()
         );
@@ -131,7 +129,7 @@ const MAP_SCALE: f64 = 800.0 / MAP_M;
 const MAP_HEIGHT: f64 = 300.0;
 
 /// Writes `dir/replay/<trial>.html`.
-fn write_page(dir: &Path, e: &Explained) -> Result<(), String> {
+fn write_page(dir: &Path, e: &ExplainedTrial) -> Result<(), String> {
     let r = e.result;
     let plot_point = |x: f32, z: f32| {
         [
@@ -171,13 +169,7 @@ fn write_page(dir: &Path, e: &Explained) -> Result<(), String> {
             .collect(),
     };
     let json = serde_json::to_string(&data).expect("plain data serialises");
-    let title = format!(
-        "{} on {}, trial {}: {}",
-        r.policy,
-        r.map,
-        r.trial,
-        r.outcome.as_str()
-    );
+    let title = format!("{}: {}", trial_label(r), r.outcome.as_str());
     let page = TEMPLATE
         .replace("{{TITLE}}", &escape(&title))
         .replace("{{STEM}}", &e.stem)
@@ -198,7 +190,7 @@ pub fn overlay(gray: u8, saliency: u8) -> [u8; 3] {
 /// The failure gallery: for each failed trial, its decisions of the last [`TAIL_S`] before
 /// the end as a contact sheet with the saliency overlaid (`dir/gallery/<trial>.png`), and
 /// the HTML that shows them.
-fn gallery(dir: &Path, explained: &[Explained]) -> Result<String, String> {
+fn gallery(dir: &Path, explained: &[ExplainedTrial]) -> Result<String, String> {
     let mut html = String::new();
     for e in explained
         .iter()
@@ -231,11 +223,9 @@ fn gallery(dir: &Path, explained: &[Explained]) -> Result<String, String> {
         let r = e.result;
         let _ = writeln!(
             html,
-            "<h3>{} on {}, trial {}: {} at x = {:.2} m, {:.2} s</h3>\n\
+            "<h3>{}: {} at x = {:.2} m, {:.2} s</h3>\n\
              <img src=\"gallery/{stem}.png\" alt=\"the last {TAIL_S} s of {stem}\">",
-            escape(&r.policy),
-            escape(&r.map),
-            r.trial,
+            escape(&trial_label(r)),
             r.outcome.as_str(),
             r.farthest_x,
             r.time_s,
@@ -279,7 +269,7 @@ fn gallery_tile(
 }
 
 /// Each policy's layers figure: the `layers.png` of its first explained trial.
-fn layers(explained: &[Explained]) -> String {
+fn layers(explained: &[ExplainedTrial]) -> String {
     let mut html = String::new();
     let mut seen: Vec<&str> = Vec::new();
     for e in explained {
@@ -296,12 +286,10 @@ fn layers(explained: &[Explained]) -> String {
             .collect();
         let _ = writeln!(
             html,
-            "<h3>{policy} on {}, trial {}</h3>\n<p>Rows, top to bottom, by layer: {}.</p>\n\
+            "<h3>{}</h3>\n<p>Rows, top to bottom, by layer: {}.</p>\n\
              <img class=\"layers\" src=\"explain/{stem}/layers.png\" alt=\"layers of {stem}\">",
-            escape(&e.result.map),
-            e.result.trial,
+            escape(&trial_label(e.result)),
             rows.join(", "),
-            policy = escape(policy),
             stem = e.stem,
         );
     }
@@ -316,8 +304,13 @@ fn layers(explained: &[Explained]) -> String {
     )
 }
 
-/// `text` safe inside HTML.
-fn escape(text: &str) -> String {
+/// "POLICY on MAP, trial N": how the report names a trial.
+fn trial_label(r: &TrialResult) -> String {
+    format!("{} on {}, trial {}", r.policy, r.map, r.trial)
+}
+
+/// `text` safe inside HTML, in text and in attribute values (the report's pages use it).
+pub(crate) fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::plot::{self, Density, FloorPlan, Outline};
+use crate::replay::escape;
 use crate::scene::Scene;
 use crate::scene::view::{Footprint, RenderWorld};
 use crate::trials::{Summary, TrialResult, file_stem};
@@ -267,12 +268,6 @@ fn index_html(markdown: &str, maps: &str, replays: &str) -> String {
          <h2>Trajectories and trajectory-point density ({DENSITY_CELL_M} m grid)</h2>\n{maps}\
          {replays}<p>Per-trial data: trials.csv and trials/*.json.</p>\n</body></html>\n"
     )
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
 
 #[cfg(test)]

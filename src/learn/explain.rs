@@ -109,7 +109,9 @@ pub fn explain_all(
     let answers = saliency(input, forward, &commands);
     let layers = trace.layers();
     let activations = per_row(&layers, questions.len());
-    let names = nets[0].traced_layers();
+    let names: Vec<(&'static str, usize)> = (nets[0].traced_layers().iter().copied())
+        .zip(layers.iter().map(|l| l.dims()[1]))
+        .collect();
     answers
         .into_iter()
         .zip(questions)
@@ -124,11 +126,7 @@ pub fn explain_all(
                 width: c.width(),
                 saliency,
                 input: q.clip[q.clip.len() - c.height() * c.width()..].to_vec(),
-                layers: names
-                    .iter()
-                    .zip(&layers)
-                    .map(|(n, l)| (*n, l.dims()[1]))
-                    .collect(),
+                layers: names.clone(),
                 activations,
             },
         )

@@ -122,11 +122,9 @@ impl Policy for Explained {
 
     fn finish_explaining(&mut self) -> Vec<Explanation> {
         let rest = self.inner.finish_explaining();
-        self.append(rest);
-        self.log
-            .lock()
-            .expect("the log is only ever appended to")
-            .sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        let mut log = self.log.lock().expect("the log is only ever appended to");
+        log.extend(rest);
+        log.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         Vec::new()
     }
 
@@ -182,30 +180,28 @@ fn layers_image(log: &[Explanation]) -> image::GrayImage {
     let first = tick(&log[0]);
     let columns = (tick(&log[log.len() - 1]) - first + 1) as usize;
     let height = (channels + layers.len() - 1) * LAYER_ROW;
+    // The top row of each channel: its layer's earlier channels and layers, a row each.
+    let tops: Vec<usize> = (layers.iter().enumerate())
+        .flat_map(|(layer, (_, count))| std::iter::repeat_n(layer, *count))
+        .enumerate()
+        .map(|(c, layer)| (c + layer) * LAYER_ROW)
+        .collect();
     let mut image = image::GrayImage::from_pixel(columns as u32, height as u32, image::Luma([160]));
     let mut shown = 0;
     for x in 0..columns {
         while shown + 1 < log.len() && tick(&log[shown + 1]) - first <= x as i64 {
             shown += 1;
         }
-        let e = &log[shown];
-        let mut y = 0;
-        let mut c = 0;
-        for (_, count) in layers {
-            for _ in 0..*count {
-                let share = if peaks[c] > 0.0 {
-                    e.activations[c] / peaks[c]
-                } else {
-                    0.0
-                };
-                let ink = image::Luma([(255.0 * (1.0 - share)).round() as u8]);
-                for row in y..y + LAYER_ROW {
-                    image.put_pixel(x as u32, row as u32, ink);
-                }
-                y += LAYER_ROW;
-                c += 1;
+        for (c, top) in tops.iter().enumerate() {
+            let share = if peaks[c] > 0.0 {
+                log[shown].activations[c] / peaks[c]
+            } else {
+                0.0
+            };
+            let ink = image::Luma([(255.0 * (1.0 - share)).round() as u8]);
+            for y in *top..top + LAYER_ROW {
+                image.put_pixel(x as u32, y as u32, ink);
             }
-            y += LAYER_ROW;
         }
     }
     image
