@@ -10,7 +10,11 @@ fn main() {
         .and_then(|o| String::from_utf8(o.stdout).ok())
         .map_or_else(|| "unknown".to_owned(), |s| s.trim().to_owned());
     println!("cargo:rustc-env=KESTREL_COMMIT={commit}");
+    // Only paths that exist: cargo reruns a script whose watched file is missing on every
+    // build, and then rebuilds the library (a fresh checkout may have no packed-refs).
     for path in [".git/HEAD", ".git/refs/heads", ".git/packed-refs"] {
-        println!("cargo:rerun-if-changed={path}");
+        if std::path::Path::new(path).exists() {
+            println!("cargo:rerun-if-changed={path}");
+        }
     }
 }

@@ -1,5 +1,5 @@
 //! The `trials` command line, as a library function so that a program adding its own policy
-//! plugins (see `examples/brightness_policy.rs`) gets the very same command.
+//! plugins (see `examples/policy-crate`) gets the very same command.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -86,7 +86,7 @@ struct Args {
     #[arg(long)]
     explain: bool,
     /// With --explain: explain every N-th decision (1: all of them), and every decision of
-    /// each trial's last 2 s.
+    /// each failed trial's last 2 s.
     #[arg(long, value_name = "N", default_value_t = crate::policy::explained::EVERY,
           value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..),
           requires = "explain")]
@@ -325,7 +325,8 @@ pub struct Flight {
     /// Where each trial writes its camera frames, if anywhere (`--dump-frames`).
     pub dump_frames: Option<PathBuf>,
     /// When set, each trial writes its learned policy's explanations under `OUT/explain/`,
-    /// of every N-th decision and of the last 2 s (`--explain --explain-every N`).
+    /// of every N-th decision and of a failed trial's last 2 s (`--explain --explain-every
+    /// N`).
     pub explain: Option<usize>,
     /// Fly learned policies whose training camera differs, with a warning.
     pub allow_camera_mismatch: bool,
@@ -361,6 +362,10 @@ pub fn fly(
     check_cameras(settings, flight, renderer, extend)?;
     write_run_settings(out, settings)?;
 
+    if flight.explain.is_some() {
+        // Explanations allocate as training does: keep the memory they free.
+        crate::learn::keep_freed_memory();
+    }
     let options = TrialOptions {
         renderer,
         dump_frames: flight.dump_frames.clone(),

@@ -7,9 +7,10 @@
 //! Modules are layered; each imports only those before it in this list (a test reads this
 //! line and every `crate::` path in `src/`):
 //!
-//! layers: vocab, scene, render, dataset, policy, plot, learn, components, systems, trials, env, replay, report, record, cli, dagger
+//! layers: vocab, shipped, scene, render, dataset, policy, plot, learn, components, systems, trials, env, replay, report, record, cli, dagger, prelude
 //!
 //! - [`vocab`]: the shared words (commands, class names, frames, outcomes, renderer names).
+//! - [`shipped`]: the scenes and bundled models built into every binary, found by name.
 //! - [`scene`]: the map format, its generator, and the scene as the camera sees it.
 //! - [`render`]: the renderers and the sensor model.
 //! - [`dataset`]: recorded sessions on disk.
@@ -21,6 +22,10 @@
 //! - [`trials`], [`env`], [`replay`], [`report`], [`record`], [`cli`], [`dagger`]: runs,
 //!   episodes stepped from outside (Python), replay pages and reports, and the binaries'
 //!   code, the DAgger loop last.
+//!
+//! A crate of one's own policies needs only kestrel: [`prelude`] has what a policy plugin
+//! uses, and kestrel re-exports [`bevy`], [`burn`] and [`anyhow`] at the versions and
+//! features it is built with (POLICIES.md, `examples/policy-crate`).
 //!
 //! `vocab`, `dataset`, `policy`, `plot` and `learn` import no Bevy; components import no
 //! renderer.
@@ -38,14 +43,20 @@ pub mod env;
 pub mod learn;
 pub mod plot;
 pub mod policy;
+pub mod prelude;
 pub mod record;
 pub mod render;
 pub mod replay;
 pub mod report;
 pub mod scene;
+pub mod shipped;
 pub mod systems;
 pub mod trials;
 pub mod vocab;
+
+pub use anyhow;
+pub use bevy;
+pub use burn;
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;

@@ -37,7 +37,9 @@ pyo3::create_exception!(
 
 fn scene_error(e: SceneError) -> PyErr {
     match e {
-        SceneError::Io { .. } => PyFileNotFoundError::new_err(e.to_string()),
+        SceneError::Io { .. } | SceneError::Unknown { .. } => {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
         _ => SceneFileError::new_err(e.to_string()),
     }
 }

@@ -177,6 +177,22 @@ def test_a_learned_policy_acts_from_python_and_checks_its_camera():
     assert "expert" in kestrel.policies()
 
 
+def test_shipped_maps_and_models_resolve_by_name_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    named = kestrel.DroneEnv("test_1", renderer="cpu")
+    by_path = kestrel.DroneEnv(TEST_1, renderer="cpu")
+    net = kestrel.policy("cnn:assets/models/cnn")
+    for env in (named, by_path):
+        env.reset(seed=2)
+    for _ in range(20):
+        actions = [net.act(env) for env in (named, by_path)]
+        assert actions[0] == actions[1]
+        steps = [env.step(actions[0]) for env in (named, by_path)]
+        np.testing.assert_array_equal(steps[0][0]["frame"], steps[1][0]["frame"])
+    with pytest.raises(FileNotFoundError, match="test_1, test_2"):
+        kestrel.DroneEnv("test_9")
+
+
 def record_session(out: Path):
     bin_dir = os.environ.get("KESTREL_BIN_DIR")
     args = ["--headless", "--policy", "expert", "--minutes", "0.6", "--seed", "3", "--out", str(out)]

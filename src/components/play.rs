@@ -87,10 +87,15 @@ fn default_take_over() -> Vec<Binding> {
 }
 
 impl Bindings {
-    /// Reads a bindings file; errors name the file, line and column.
+    /// Reads a bindings file, or where none of that path exists the shipped
+    /// `assets/bindings.ron` it names ([`crate::shipped`]); errors name the file, line and
+    /// column.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read bindings: {e}", path.display()))?;
+        let text = match crate::shipped::bindings(path) {
+            Some(text) => text.to_owned(),
+            None => std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: cannot read bindings: {e}", path.display()))?,
+        };
         ron::from_str(&text).map_err(|e| {
             format!(
                 "{}:{}:{}: {}",

@@ -10,6 +10,8 @@
 use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
 
 use super::data::{
     ClipBatcher, DataError, Recordings, clip_frames, mirror_frames, mirror_label, shrink,
@@ -140,12 +142,17 @@ pub struct LearnedPolicy {
     last: Option<[f32; 3]>,
     /// Decisions asked about and not yet explained (`trials --explain`).
     pending: Vec<Question>,
-    /// Decisions of the last [`explained::TAIL_S`] asked about only if they end the flight.
+    /// Decisions of the last [`explained::TAIL_S`] asked about only if they end a failed
+    /// flight.
     tail: std::collections::VecDeque<Question>,
 }
 
-/// Decisions explained together (one forward and backward pass): training's batch size.
-const EXPLAIN_BATCH: usize = 50;
+/// Decisions explained together (one forward and backward pass). Small enough that a
+/// batch's tensors stay under glibc's largest mmap threshold, so that with
+/// [`super::keep_freed_memory`] (`trials --explain` calls it) they reuse the heap instead of
+/// faulting in fresh pages: 20 took 2.3 s of system time on the default job where 50 took 9.4,
+/// and 5 % less wall time (BENCHMARKS.md, "What `--explain` costs").
+const EXPLAIN_BATCH: usize = 20;
 
 /// The yaw rate in flight, from the headings of consecutive frames as training computes it
 /// from a recording ([`EpisodeFrames::compass`](super::data::EpisodeFrames::compass)).
@@ -504,14 +511,24 @@ fn read_network(
     kind: Option<ModelKind>,
     device: &Device,
 ) -> Result<(ModelConfig, Net), RunError> {
+    let shipped = crate::shipped::model(dir);
+    let dir = shipped.map_or(dir, |m| Path::new(m.dir));
     let path = dir.join("config.json");
-    if !dir.is_dir() {
+    if shipped.is_none() && !dir.is_dir() {
         return Err(RunError::File {
             path: dir.to_owned(),
-            message: "no such run folder (train one with `train --out DIR`)".into(),
+            message: format!(
+                "no such run folder (train one with `train --out DIR`), and no shipped model of \
+                 that name (shipped: {})",
+                crate::shipped::model_names()
+            ),
         });
     }
-    let config = ModelConfig::read(&path).map_err(|message| RunError::File {
+    let config = match shipped {
+        Some(m) => ModelConfig::parse(m.config),
+        None => ModelConfig::read(&path),
+    }
+    .map_err(|message| RunError::File {
         path: path.clone(),
         message,
     })?;
@@ -524,13 +541,16 @@ fn read_network(
         });
     }
     let weights = dir.join("model.bpk");
-    let net = config
-        .init(device)
-        .try_load_file(&weights)
-        .map_err(|e| RunError::File {
-            path: weights,
-            message: format!("does not match config.json ({}): {e}", config.kind.as_str()),
-        })?;
+    let net = config.init(device);
+    let net = match shipped {
+        Some(m) => ModuleRecord::from_bytes(Bytes::from_bytes_vec(m.weights.to_vec()))
+            .and_then(|record| net.try_load_record(record)),
+        None => net.try_load_file(&weights),
+    }
+    .map_err(|e| RunError::File {
+        path: weights,
+        message: format!("does not match config.json ({}): {e}", config.kind.as_str()),
+    })?;
     Ok((config, net))
 }
 
@@ -641,9 +661,12 @@ impl Policy for LearnedPolicy {
         self.explain_questions(&questions)
     }
 
-    fn finish_explaining(&mut self) -> Vec<Explanation> {
+    fn finish_explaining(&mut self, failed: bool) -> Vec<Explanation> {
         let mut questions = std::mem::take(&mut self.pending);
-        questions.extend(std::mem::take(&mut self.tail));
+        let tail = std::mem::take(&mut self.tail);
+        if failed {
+            questions.extend(tail);
+        }
         questions.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         self.explain_questions(&questions)
     }

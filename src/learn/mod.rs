@@ -20,7 +20,8 @@ pub use model::{CAUSAL_REACH, Compass, FcInput, ModelConfig, ModelKind, Net, Tem
 pub use train::{Preset, SplitFile, TrainConfig, Trained, Trainer};
 
 /// Makes glibc's allocator keep freed memory for reuse instead of handing it back to the OS,
-/// for the rest of the process; the binaries that train call it first.
+/// for the rest of the process; the binaries that train call it first, and `trials
+/// --explain`.
 ///
 /// A training step allocates and frees tensors of up to tens of MB (a 40×30 3D-CNN step about
 /// 100 MB in all). By default glibc maps the larger ones afresh and returns freed memory at

@@ -155,8 +155,13 @@ impl ModelConfig {
     /// Reads a `config.json`, older files as [`MODEL_CONFIG_HISTORY`] says.
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+        Self::parse(&text)
+    }
+
+    /// Parses the text of a `config.json`, as [`Self::read`] reads the file.
+    pub fn parse(text: &str) -> Result<Self, String> {
         let mut value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("not a model config: {e}"))?;
+            serde_json::from_str(text).map_err(|e| format!("not a model config: {e}"))?;
         upgrade_model_config(&mut value);
         let config: Self =
             serde_json::from_value(value).map_err(|e| format!("not a model config: {e}"))?;

@@ -74,15 +74,16 @@ impl Explanation {
 /// The explanations of one flight's decisions, oldest first once the flight is over.
 pub type ExplainLog = Arc<Mutex<Vec<Explanation>>>;
 
-/// The end of a flight explained decision by decision whatever `every` is, seconds: where a
-/// failure is decided (the report's failure gallery shows it).
+/// The end of a failed flight explained decision by decision whatever `every` is, seconds:
+/// where the failure is decided (the report's failure gallery shows it).
 pub const TAIL_S: f64 = 2.0;
 
-/// `trials --explain`'s default: every 4th decision (3.75 Hz), and all of the last [`TAIL_S`].
+/// `trials --explain`'s default: every 4th decision (3.75 Hz), and all of a failed flight's
+/// last [`TAIL_S`].
 pub const EVERY: usize = 4;
 
 /// `inner`, flying as it does, its explained decisions appended to a log: every `every`-th
-/// decision from the first, and every decision of the flight's last [`TAIL_S`].
+/// decision from the first, and every decision of a failed flight's last [`TAIL_S`].
 pub struct Explained {
     inner: Box<dyn Policy>,
     log: ExplainLog,
@@ -91,8 +92,8 @@ pub struct Explained {
 }
 
 impl Explained {
-    /// Wraps `inner`; its explanations of every `every`-th decision (at least 1) and of the
-    /// last [`TAIL_S`] go to `log`.
+    /// Wraps `inner`; its explanations of every `every`-th decision (at least 1) and of a
+    /// failed flight's last [`TAIL_S`] go to `log`.
     pub fn new(inner: Box<dyn Policy>, log: ExplainLog, every: usize) -> Self {
         Self {
             inner,
@@ -120,8 +121,8 @@ impl Policy for Explained {
         command
     }
 
-    fn finish_explaining(&mut self) -> Vec<Explanation> {
-        let rest = self.inner.finish_explaining();
+    fn finish_explaining(&mut self, failed: bool) -> Vec<Explanation> {
+        let rest = self.inner.finish_explaining(failed);
         let mut log = self.log.lock().expect("the log is only ever appended to");
         log.extend(rest);
         log.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));

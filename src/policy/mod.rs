@@ -103,7 +103,7 @@ pub struct CameraSpec {
 /// }
 /// ```
 ///
-/// A plugin registers it under a name for `--policy` (see `examples/brightness_policy.rs`).
+/// A plugin registers it under a name for `--policy` (see `examples/policy-crate`).
 pub trait Policy: Send + Sync {
     /// Chooses the command to hold until the next tick.
     fn decide(&mut self, observation: &Observation) -> Command;
@@ -124,8 +124,8 @@ pub trait Policy: Send + Sync {
     /// Asks why the decision just taken on `observation` was `command`: for a learned
     /// policy, its probabilities and the saliency of that command over its input
     /// ([`explained::Explanation`]). With `if_last`, only if the decision turns out to be
-    /// among those of the flight's last [`explained::TAIL_S`] seconds (the policy keeps what
-    /// it needs until then). Returns the explanations ready now: a policy may answer later,
+    /// among those of a failed flight's last [`explained::TAIL_S`] seconds (the policy keeps
+    /// what it needs until then). Returns the explanations ready now: a policy may answer later,
     /// in batches, and [`Self::finish_explaining`] gives the rest. Asked only when
     /// explanations are wanted (`trials --explain`). The default: none.
     fn explain_decision(
@@ -137,9 +137,10 @@ pub trait Policy: Send + Sync {
         Vec::new()
     }
 
-    /// The explanations still owed at the end of a flight: those asked for, and those asked
-    /// `if_last` that are within [`explained::TAIL_S`] of the last decision asked about.
-    fn finish_explaining(&mut self) -> Vec<explained::Explanation> {
+    /// The explanations still owed at the end of a flight: those asked for and, if the
+    /// flight `failed`, those asked `if_last` that are within [`explained::TAIL_S`] of the
+    /// last decision asked about (the report's failure gallery shows them).
+    fn finish_explaining(&mut self, _failed: bool) -> Vec<explained::Explanation> {
         Vec::new()
     }
 }

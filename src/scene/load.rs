@@ -12,12 +12,26 @@ use super::{Generator, Obstacle, Scene, SceneError};
 pub const MAX_GENERATED: usize = 300;
 
 impl Scene {
-    /// Reads, validates and expands a scene file.
+    /// Reads, validates and expands a scene file; where no file of that path exists, the
+    /// shipped scene it names (`test_1`, or `scenes/test_1.ron` from another folder:
+    /// [`crate::shipped`]).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SceneError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-            path: path.to_owned(),
-            source,
+        if let Some(shipped) = crate::shipped::scene(path) {
+            return Self::parse(shipped.text, Path::new(shipped.file));
+        }
+        let text = std::fs::read_to_string(path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                SceneError::Unknown {
+                    path: path.to_owned(),
+                    shipped: crate::shipped::scene_names(),
+                }
+            } else {
+                SceneError::Io {
+                    path: path.to_owned(),
+                    source,
+                }
+            }
         })?;
         Self::parse(&text, path)
     }

@@ -463,6 +463,14 @@ pub enum SceneError {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// No file of that path exists, and it names no shipped scene.
+    #[error("{path}: no such scene file, and no shipped map of that name (shipped: {shipped})")]
+    Unknown {
+        /// The path given.
+        path: PathBuf,
+        /// The shipped scenes' names.
+        shipped: String,
+    },
     /// The file is not valid RON or does not match the scene format.
     #[error("{path}:{line}:{column}: {message}")]
     Syntax {

@@ -57,7 +57,7 @@ pub struct ExplainOptions {
     /// Each trial writes to `dir/<policy>__<map>__<trial>/`.
     pub dir: PathBuf,
     /// Every `every`-th decision is explained from the first (1: all), and every decision of
-    /// the flight's last [`crate::policy::explained::TAIL_S`] seconds.
+    /// a failed flight's last [`crate::policy::explained::TAIL_S`] seconds.
     pub every: usize,
 }
 
@@ -214,10 +214,13 @@ pub fn run_trial(
     };
     attach_pilot(&mut app, policy);
     let episode = run_episode(&mut app);
+    let outcome = episode
+        .outcome
+        .expect("run_episode returns only ended episodes");
     if let Some(ExplainOptions { dir: root, .. }) = &options.explain {
         let world = app.world_mut();
         for mut pilot in world.query::<&mut Pilot>().iter_mut(world) {
-            pilot.0.finish_explaining();
+            pilot.0.finish_explaining(outcome != Outcome::Success);
         }
         let log = log.lock().expect("the flight is over");
         write_explanations(&root.join(spec.stem()), &log).map_err(TrialError::Explain)?;
@@ -228,9 +231,7 @@ pub fn run_trial(
         seed: spec.seed,
         policy: spec.policy.clone(),
         renderer: options.renderer,
-        outcome: episode
-            .outcome
-            .expect("run_episode returns only ended episodes"),
+        outcome,
         farthest_x: episode.farthest_x.clamp(0.0, spec.scene.length),
         time_s: episode.time_s,
         min_clearance: episode.min_clearance,

@@ -321,3 +321,75 @@ fn recording_refuses_the_seeds_kept_for_the_evaluation_suites_and_writes_nothing
     );
     assert!(!dir.exists(), "nothing written");
 }
+
+/// The tables of a `trials` printout: its lines from the success table's title to the line
+/// before `Policies:`.
+fn tables(printout: &str) -> Vec<&str> {
+    printout
+        .lines()
+        .skip_while(|l| !l.starts_with("Success rate"))
+        .take_while(|l| !l.starts_with("Policies:"))
+        .collect()
+}
+
+#[test]
+fn a_copied_binary_run_from_elsewhere_prints_the_readmes_tables() {
+    // As `cargo install` leaves it: the binary alone, in a folder of its own, run from a
+    // folder without the repository's scenes and models.
+    let root = temp_dir("installed");
+    let (bin, work) = (root.join("bin"), root.join("work"));
+    std::fs::create_dir_all(&bin).unwrap();
+    std::fs::create_dir_all(&work).unwrap();
+    let trials = bin.join("trials");
+    std::fs::copy(env!("CARGO_BIN_EXE_trials"), &trials).unwrap();
+    let out = Command::new(&trials)
+        .args(["--headless", "--out", "report"])
+        .current_dir(&work)
+        .output()
+        .expect("the copied trials runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let sample = tables(&readme);
+    assert!(sample.len() > 10, "README.md has a sample printout");
+    assert_eq!(
+        tables(&stdout),
+        sample,
+        "README.md's sample is what the main job prints"
+    );
+    assert!(work.join("report/index.html").exists());
+
+    // Shipped maps and models by name; an unknown name lists the shipped ones.
+    let out = Command::new(&trials)
+        .args(["--headless", "--map", "test_2", "--trials", "1"])
+        .args(["--policy", "cnn:cnn@mirror", "--out", "named"])
+        .current_dir(&work)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("| cnn | 100% (1/1)"), "{stdout}");
+    for (flags, names) in [
+        (["--map", "test_9"], "test_1, test_2"),
+        (["--policy", "cnn:mine"], "assets/models/3dcnn"),
+    ] {
+        let out = Command::new(&trials)
+            .args(["--headless", "--trials", "1", "--out", "bad"])
+            .args(flags)
+            .current_dir(&work)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            stderr.contains(flags[1]) && stderr.contains(names),
+            "{stderr}"
+        );
+    }
+    std::fs::remove_dir_all(&root).ok();
+}

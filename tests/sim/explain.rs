@@ -229,12 +229,11 @@ fn trials_explain_writes_the_decisions_of_a_learned_policy_beside_its_trial() {
         (decisions.len() as u32, (48 + 3) * 3)
     );
 
-    // By default: every 4th decision from the first, and every one of the last 2 s, each
-    // explained exactly as when all are (whatever else is explained or flies beside it).
-    let last = decisions.last().unwrap()["t"].as_f64().unwrap();
-    let wanted: Vec<usize> = (0..decisions.len())
-        .filter(|&k| k % 4 == 0 || decisions[k]["t"].as_f64().unwrap() >= last - 2.0)
-        .collect();
+    // By default: every 4th decision from the first (and, had the trial failed, every one of
+    // its last 2 s: the gallery's test), each explained exactly as when all are (whatever
+    // else is explained or flies beside it).
+    assert_eq!(trial["outcome"], "success");
+    let wanted: Vec<usize> = (0..decisions.len()).filter(|&k| k % 4 == 0).collect();
     let sampled = explain_json(&some, stem);
     let sampled = sampled["decisions"].as_array().unwrap();
     assert_eq!(sampled.len(), wanted.len());
@@ -256,7 +255,6 @@ fn trials_explain_writes_the_decisions_of_a_learned_policy_beside_its_trial() {
 
     // The report: a replay page per explained trial, the layers' figure, no gallery for a
     // trial that reached the goal.
-    assert_eq!(trial["outcome"], "success");
     let index = std::fs::read_to_string(some.join("index.html")).unwrap();
     assert!(index.contains(&format!("href=\"replay/{stem}.html\"")));
     assert!(

@@ -133,14 +133,32 @@ fn impossible_maps_name_the_offending_item() {
 }
 
 #[test]
-fn a_missing_file_is_named() {
+fn a_missing_file_is_named_with_the_shipped_maps() {
     let err = Scene::load("scenes/no_such_map.ron").unwrap_err();
-    assert!(matches!(err, SceneError::Io { .. }));
+    assert!(matches!(err, SceneError::Unknown { .. }));
+    let e = err.to_string();
     assert!(
-        err.to_string()
-            .starts_with("scenes/no_such_map.ron: cannot read"),
-        "{err}"
+        e.starts_with("scenes/no_such_map.ron: no such scene file")
+            && e.contains("test_1, test_2, test_3, test_4, train, dense, validation"),
+        "{e}"
     );
+}
+
+#[test]
+fn shipped_maps_resolve_by_name_and_a_file_that_exists_wins() {
+    // By bare name, by file name and by repository path: the shipped text, whatever the
+    // working directory (the tests run in the repository, where the files exist too).
+    let file = Scene::load("scenes/test_2.ron").unwrap();
+    for name in ["test_2", "test_2.ron"] {
+        assert_eq!(Scene::load(name).unwrap(), file, "{name}");
+    }
+    // A path that exists is that file, even where its name is a shipped one's.
+    let dir = std::env::temp_dir().join(format!("kestrel-shipped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mine = dir.join("test_2.ron");
+    std::fs::write(&mine, "(name: \"mine\", obstacles: [])").unwrap();
+    assert_eq!(Scene::load(&mine).unwrap().name, "mine");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
