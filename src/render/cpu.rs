@@ -8,7 +8,8 @@
 use bevy::math::{Vec2, Vec3};
 
 use super::CameraPose;
-use crate::scene::view::{Footprint, RenderWorld, texture_factor};
+use crate::scene::Texture;
+use crate::scene::view::{Footprint, NoiseColumn, RenderWorld, texture_factor};
 use crate::vocab::{HEIGHT, WIDTH};
 
 /// Where a column's horizontal ray enters and leaves one prism.
@@ -23,6 +24,22 @@ struct Hit {
     normal: Vec2,
     /// Horizontal texture coordinate of the entry point on that face, metres.
     u: f32,
+    /// The face's light, [`RenderWorld::lit`]'s factor for its normal (set by
+    /// [`CpuRenderer::cast_column`]).
+    light: f32,
+    /// The face's texture along this column (set by [`CpuRenderer::cast_column`]).
+    column: Column,
+}
+
+/// What a face's texture keeps for one column of pixels.
+#[derive(Debug, Clone, Copy)]
+enum Column {
+    /// Nothing: [`texture_factor`] per pixel.
+    Plain,
+    /// A checker's `(u / size).floor()`: the column's half of each square's parity.
+    Checker(i64),
+    /// Value noise along the column.
+    Noise(NoiseColumn),
 }
 
 /// Reusable buffers for [`render`].
@@ -38,6 +55,13 @@ pub fn focal_px(hfov: f32) -> f32 {
 
 impl CpuRenderer {
     /// Renders one [`WIDTH`] × [`HEIGHT`] gray image into `out` (row-major, top row first).
+    ///
+    /// Each pixel takes the same floating-point steps as shading it alone would (the
+    /// reference renderer in tests/sim/render.rs), so the bytes are the same: what is the
+    /// same for a whole column (a face's light, its texture's horizontal term, a value-noise
+    /// lattice row's blend while the rows stay in it) or frame (the light from above) is
+    /// computed once, and the rows above the horizon skip the hits a lower row already found
+    /// hidden (a ray that passes over a face passes over it at every steeper slope too).
     pub fn render(&mut self, world: &RenderWorld, camera: CameraPose, out: &mut [u8]) {
         assert_eq!(
             out.len(),
@@ -50,72 +74,115 @@ impl CpuRenderer {
         let right = Vec2::new(sin, cos);
         let origin = Vec2::new(camera.position.x, camera.position.z);
         let eye_y = camera.position.y;
+        let up = world.lit(1.0, Vec3::Y);
+        let rise: [f32; HEIGHT] =
+            std::array::from_fn(|row| (0.5 * HEIGHT as f32 - row as f32 - 0.5) / f);
+        let to_byte = |gray: f32| (gray.clamp(0.0, 1.0) * 255.0).round() as u8;
         for col in 0..WIDTH {
             let a = (col as f32 + 0.5 - 0.5 * WIDTH as f32) / f;
             let len = (1.0 + a * a).sqrt();
             let dir = (forward + right * a) / len;
             self.cast_column(world, origin, dir);
-            for row in 0..HEIGHT {
-                let b = (0.5 * HEIGHT as f32 - row as f32 - 0.5) / f;
-                let slope = b / len;
-                let gray = self.shade_pixel(world, origin, dir, eye_y, slope);
-                out[row * WIDTH + col] = (gray.clamp(0.0, 1.0) * 255.0).round() as u8;
+            let ray = Ray {
+                world,
+                origin,
+                dir,
+                eye_y,
+                up,
+            };
+            // Above the horizon (rows from the middle up, slopes rising): the nearest face
+            // whose entry the ray passes below; the faces before `first` it passes over.
+            let mut first = 0;
+            for row in (0..HEIGHT / 2).rev() {
+                let slope = rise[row] / len;
+                let gray = loop {
+                    let Some(hit) = self.hits.get_mut(first) else {
+                        break world.sky;
+                    };
+                    let y_in = eye_y + slope * hit.s_in;
+                    if y_in <= world.prisms[hit.prism].height {
+                        break ray.face(hit, y_in);
+                    }
+                    first += 1;
+                };
+                out[row * WIDTH + col] = to_byte(gray);
+            }
+            for row in HEIGHT / 2..HEIGHT {
+                let gray = ray.below(&mut self.hits, rise[row] / len);
+                out[row * WIDTH + col] = to_byte(gray);
             }
         }
     }
 
-    /// Collects the prisms the horizontal ray enters, nearest first.
+    /// Collects the prisms the horizontal ray enters, nearest first, with each face's light.
     fn cast_column(&mut self, world: &RenderWorld, origin: Vec2, dir: Vec2) {
         self.hits.clear();
         for (i, prism) in world.prisms.iter().enumerate() {
-            if let Some(hit) = intersect(&prism.footprint, origin, dir, i) {
+            if let Some(mut hit) = intersect(&prism.footprint, origin, dir, i) {
+                hit.light = world.lit(1.0, Vec3::new(hit.normal.x, 0.0, hit.normal.y));
+                hit.column = match prism.texture {
+                    Texture::Checker { size, .. } => Column::Checker((hit.u / size).floor() as i64),
+                    Texture::Noise { scale, .. } => Column::Noise(NoiseColumn::new(hit.u / scale)),
+                    Texture::Flat => Column::Plain,
+                };
                 self.hits.push(hit);
             }
         }
         self.hits.sort_by(|p, q| p.s_in.total_cmp(&q.s_in));
     }
+}
 
-    /// Gray level 0–1 seen along the ray with this column's direction and `slope` metres of
-    /// rise per horizontal metre.
-    fn shade_pixel(
-        &self,
-        world: &RenderWorld,
-        origin: Vec2,
-        dir: Vec2,
-        eye_y: f32,
-        slope: f32,
-    ) -> f32 {
-        let s_floor = if slope < 0.0 {
-            eye_y / -slope
-        } else {
-            f32::INFINITY
+/// One column's ray from the eye, and what shading its pixels needs.
+struct Ray<'a> {
+    world: &'a RenderWorld,
+    origin: Vec2,
+    dir: Vec2,
+    /// Eye height, metres.
+    eye_y: f32,
+    /// The light of a face looking up (tops and the floor).
+    up: f32,
+}
+
+impl Ray<'_> {
+    /// Gray level 0–1 of the face `hit` entered at height `y_in`: [`texture_factor`]'s
+    /// steps, with the column's share from `hit`.
+    fn face(&self, hit: &mut Hit, y_in: f32) -> f32 {
+        let prism = &self.world.prisms[hit.prism];
+        let texture = match (&prism.texture, &mut hit.column) {
+            (&Texture::Checker { size, contrast }, &mut Column::Checker(u)) => {
+                let parity = (u + (y_in / size).floor() as i64).rem_euclid(2);
+                1.0 + contrast * (parity as f32 - 0.5)
+            }
+            (&Texture::Noise { scale, contrast }, Column::Noise(column)) => {
+                1.0 + contrast * (column.at(y_in / scale) - 0.5)
+            }
+            (other, _) => texture_factor(other, hit.u, y_in),
         };
-        for hit in &self.hits {
+        prism.shade * texture * hit.light
+    }
+
+    /// Gray level 0–1 seen below the horizon at `slope` (< 0) metres of rise per horizontal
+    /// metre, among the column's `hits`: a face, a top, or the floor.
+    fn below(&self, hits: &mut [Hit], slope: f32) -> f32 {
+        let world = self.world;
+        let s_floor = self.eye_y / -slope;
+        for hit in hits.iter_mut() {
             if hit.s_in >= s_floor {
                 break;
             }
             let prism = &world.prisms[hit.prism];
-            let y_in = eye_y + slope * hit.s_in;
+            let y_in = self.eye_y + slope * hit.s_in;
             if y_in <= prism.height {
-                let albedo = prism.shade * texture_factor(&prism.texture, hit.u, y_in);
-                return world.lit(albedo, Vec3::new(hit.normal.x, 0.0, hit.normal.y));
+                return self.face(hit, y_in);
             }
-            if slope < 0.0 {
-                let s_top = (eye_y - prism.height) / -slope;
-                if s_top < hit.s_out {
-                    let p = origin + dir * s_top;
-                    let albedo = prism.shade * texture_factor(&prism.texture, p.x, p.y);
-                    return world.lit(albedo, Vec3::Y);
-                }
+            let s_top = (self.eye_y - prism.height) / -slope;
+            if s_top < hit.s_out {
+                let p = self.origin + self.dir * s_top;
+                return prism.shade * texture_factor(&prism.texture, p.x, p.y) * self.up;
             }
         }
-        if s_floor.is_finite() {
-            let p = origin + dir * s_floor;
-            let albedo = world.floor.shade * texture_factor(&world.floor.texture, p.x, p.y);
-            world.lit(albedo, Vec3::Y)
-        } else {
-            world.sky
-        }
+        let p = self.origin + self.dir * s_floor;
+        world.floor.shade * texture_factor(&world.floor.texture, p.x, p.y) * self.up
     }
 }
 
@@ -157,6 +224,8 @@ fn intersect_circle(
         prism,
         normal,
         u: radius * normal.y.atan2(normal.x),
+        light: 0.0,
+        column: Column::Plain,
     })
 }
 
@@ -205,6 +274,8 @@ fn intersect_rect(
         prism,
         normal,
         u,
+        light: 0.0,
+        column: Column::Plain,
     })
 }
 

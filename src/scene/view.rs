@@ -273,14 +273,51 @@ pub fn texture_factor(texture: &Texture, u: f32, v: f32) -> f32 {
 
 /// Smooth value noise in 0–1 on an integer lattice.
 fn value_noise(u: f32, v: f32) -> f32 {
-    let (iu, iv) = (u.floor(), v.floor());
-    let (fu, fv) = (u - iu, v - iv);
-    let (su, sv) = (fu * fu * (3.0 - 2.0 * fu), fv * fv * (3.0 - 2.0 * fv));
-    let (a, b) = (iu as i32, iv as i32);
-    let h = |x: i32, y: i32| lattice_hash(x, y);
-    let top = h(a, b) + (h(a + 1, b) - h(a, b)) * su;
-    let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * su;
-    top + (bottom - top) * sv
+    NoiseColumn::new(u).at(v)
+}
+
+/// [`value_noise`] along a line of constant `u` (a face's column of pixels): the `u` terms
+/// once, and each lattice row's blend of its four corners reused while `v` stays in that row.
+/// Gives `value_noise(u, v)` bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct NoiseColumn {
+    /// The lattice column, and the smoothed fraction of `u` in it.
+    a: i32,
+    su: f32,
+    /// The last lattice row asked about, and its blends along `u` at its two edges.
+    row: Option<(i32, f32, f32)>,
+}
+
+impl NoiseColumn {
+    /// The column at `u` (lattice units).
+    pub fn new(u: f32) -> Self {
+        let iu = u.floor();
+        let fu = u - iu;
+        Self {
+            a: iu as i32,
+            su: fu * fu * (3.0 - 2.0 * fu),
+            row: None,
+        }
+    }
+
+    /// The noise at `v` (lattice units) on this column.
+    pub fn at(&mut self, v: f32) -> f32 {
+        let iv = v.floor();
+        let fv = v - iv;
+        let sv = fv * fv * (3.0 - 2.0 * fv);
+        let (a, b) = (self.a, iv as i32);
+        let (top, bottom) = match self.row {
+            Some((row, top, bottom)) if row == b => (top, bottom),
+            _ => {
+                let h = |x: i32, y: i32| lattice_hash(x, y);
+                let top = h(a, b) + (h(a + 1, b) - h(a, b)) * self.su;
+                let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * self.su;
+                self.row = Some((b, top, bottom));
+                (top, bottom)
+            }
+        };
+        top + (bottom - top) * sv
+    }
 }
 
 /// A fixed pseudo-random value in 0–1 per lattice point (integer hash, no state).

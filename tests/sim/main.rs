@@ -19,6 +19,7 @@ mod parity;
 #[cfg(feature = "play")]
 mod play;
 mod policies;
+mod render;
 mod report;
 mod scene;
 mod shards;

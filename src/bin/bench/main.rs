@@ -55,6 +55,8 @@ struct Args {
 enum Section {
     /// Headless simulation speed with and without the camera, and the renderers' frame rates.
     Sim,
+    /// The renderers' frame rates alone (the end of `sim`).
+    Render,
     /// Training samples/s and decision latency of every network, preset, kernel and
     /// 3D-CNN form (clips, sequence windows, streaming).
     Learn {
@@ -98,6 +100,12 @@ fn main() -> anyhow::Result<()> {
             learn::learning(burn::prelude::Device::default(), false, false, None);
         }
         Some(Section::Sim) => simulation()?,
+        Some(Section::Render) => {
+            let maps = (1..=4)
+                .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
+                .collect::<Result<Vec<_>, _>>()?;
+            renderer_rates(&maps)?
+        }
         Some(Section::Policies) => policies()?,
         Some(Section::Env { steps }) => {
             for n in [1, 2] {
@@ -118,6 +126,66 @@ fn main() -> anyhow::Result<()> {
             learn::profile(burn::prelude::Device::default(), cpu_only)
         }
     }
+    Ok(())
+}
+
+/// The CPU renderer's frames/s on one core: 97 poses along each test map × 20 rounds, then
+/// `train.ron`'s randomized looks with the sensor's gain and noise (a fresh look per round);
+/// with `--features render`, the GPU renderer beside it.
+fn renderer_rates(maps: &[Arc<Scene>]) -> anyhow::Result<()> {
+    println!("\nCPU renderer, 160×120, one core, 97 poses along each map × 20 rounds");
+    let mut renderer = CpuRenderer::default();
+    let mut pixels = vec![0; WIDTH * HEIGHT];
+    let poses = |scene: &Scene| -> Vec<CameraPose> {
+        (0..97)
+            .map(|i| CameraPose {
+                position: Vec3::new(i as f32 * 0.25, scene.altitude, 0.0),
+                heading: (i as f32 * 0.7).sin() * 0.6,
+            })
+            .collect()
+    };
+    let rounds = 20;
+    for scene in maps {
+        let world = RenderWorld::new(scene, 0);
+        let poses = poses(scene);
+        let start = Instant::now();
+        for _ in 0..rounds {
+            for pose in &poses {
+                renderer.render(&world, *pose, &mut pixels);
+            }
+        }
+        let fps = (rounds * poses.len()) as f64 / start.elapsed().as_secs_f64();
+        println!("{:<48} {fps:>8.0} frames/s", scene.name);
+        #[cfg(feature = "render")]
+        {
+            let mut gpu = kestrel::render::gpu::GpuRenderer::new(&world)?;
+            gpu.render(poses[0], &mut pixels)?;
+            let start = Instant::now();
+            for pose in &poses {
+                gpu.render(*pose, &mut pixels)?;
+            }
+            let fps = poses.len() as f64 / start.elapsed().as_secs_f64();
+            println!(
+                "{:<48} {fps:>8.1} frames/s",
+                format!("{} (GPU renderer, synchronous)", scene.name)
+            );
+        }
+    }
+    let train = Scene::load("scenes/train.ron")?;
+    let poses = poses(&train);
+    let start = Instant::now();
+    for round in 0..rounds {
+        let world = RenderWorld::new(&train, round as u64);
+        for (k, pose) in poses.iter().enumerate() {
+            renderer.render(&world, *pose, &mut pixels);
+            kestrel::render::sensor::apply_sensor(&world, round as u64, k as u64, &mut pixels);
+        }
+    }
+    let fps = (rounds * poses.len()) as f64 / start.elapsed().as_secs_f64();
+    println!(
+        "{:<48} {fps:>8.0} frames/s",
+        "train, randomized looks, gain and noise"
+    );
     Ok(())
 }
 
@@ -293,40 +361,6 @@ fn simulation() -> anyhow::Result<()> {
         );
     }
 
-    println!("\nCPU renderer, 160×120, one core, 97 poses along each map × 20 rounds");
-    let mut renderer = CpuRenderer::default();
-    let mut pixels = vec![0; WIDTH * HEIGHT];
-    for scene in &maps {
-        let world = RenderWorld::new(scene, 0);
-        let poses: Vec<CameraPose> = (0..97)
-            .map(|i| CameraPose {
-                position: Vec3::new(i as f32 * 0.25, scene.altitude, 0.0),
-                heading: (i as f32 * 0.7).sin() * 0.6,
-            })
-            .collect();
-        let rounds = 20;
-        let start = Instant::now();
-        for _ in 0..rounds {
-            for pose in &poses {
-                renderer.render(&world, *pose, &mut pixels);
-            }
-        }
-        let fps = (rounds * poses.len()) as f64 / start.elapsed().as_secs_f64();
-        println!("{:<48} {fps:>8.0} frames/s", scene.name);
-        #[cfg(feature = "render")]
-        {
-            let mut gpu = kestrel::render::gpu::GpuRenderer::new(&world)?;
-            gpu.render(poses[0], &mut pixels)?;
-            let start = Instant::now();
-            for pose in &poses {
-                gpu.render(*pose, &mut pixels)?;
-            }
-            let fps = poses.len() as f64 / start.elapsed().as_secs_f64();
-            println!(
-                "{:<48} {fps:>8.1} frames/s",
-                format!("{} (GPU renderer, synchronous)", scene.name)
-            );
-        }
-    }
+    renderer_rates(&maps)?;
     Ok(())
 }
