@@ -8,8 +8,7 @@
 use bevy::math::{Vec2, Vec3};
 
 use super::CameraPose;
-use crate::scene::Texture;
-use crate::scene::view::{Footprint, NoiseColumn, RenderWorld, texture_factor};
+use crate::scene::view::{Footprint, RenderWorld, TextureColumn, texture_factor};
 use crate::vocab::{HEIGHT, WIDTH};
 
 /// Where a column's horizontal ray enters and leaves one prism.
@@ -24,22 +23,10 @@ struct Hit {
     normal: Vec2,
     /// Horizontal texture coordinate of the entry point on that face, metres.
     u: f32,
-    /// The face's light, [`RenderWorld::lit`]'s factor for its normal (set by
-    /// [`CpuRenderer::cast_column`]).
+    /// The face's light, [`RenderWorld::lit`]'s factor for its normal, and its texture along
+    /// this column (set by [`CpuRenderer::cast_column`]).
     light: f32,
-    /// The face's texture along this column (set by [`CpuRenderer::cast_column`]).
-    column: Column,
-}
-
-/// What a face's texture keeps for one column of pixels.
-#[derive(Debug, Clone, Copy)]
-enum Column {
-    /// Nothing: [`texture_factor`] per pixel.
-    Plain,
-    /// A checker's `(u / size).floor()`: the column's half of each square's parity.
-    Checker(i64),
-    /// Value noise along the column.
-    Noise(NoiseColumn),
+    column: TextureColumn,
 }
 
 /// Reusable buffers for [`render`].
@@ -120,11 +107,7 @@ impl CpuRenderer {
         for (i, prism) in world.prisms.iter().enumerate() {
             if let Some(mut hit) = intersect(&prism.footprint, origin, dir, i) {
                 hit.light = world.lit(1.0, Vec3::new(hit.normal.x, 0.0, hit.normal.y));
-                hit.column = match prism.texture {
-                    Texture::Checker { size, .. } => Column::Checker((hit.u / size).floor() as i64),
-                    Texture::Noise { scale, .. } => Column::Noise(NoiseColumn::new(hit.u / scale)),
-                    Texture::Flat => Column::Plain,
-                };
+                hit.column = TextureColumn::new(&prism.texture, hit.u);
                 self.hits.push(hit);
             }
         }
@@ -144,21 +127,9 @@ struct Ray<'a> {
 }
 
 impl Ray<'_> {
-    /// Gray level 0–1 of the face `hit` entered at height `y_in`: [`texture_factor`]'s
-    /// steps, with the column's share from `hit`.
+    /// Gray level 0–1 of the face `hit` entered at height `y_in`.
     fn face(&self, hit: &mut Hit, y_in: f32) -> f32 {
-        let prism = &self.world.prisms[hit.prism];
-        let texture = match (&prism.texture, &mut hit.column) {
-            (&Texture::Checker { size, contrast }, &mut Column::Checker(u)) => {
-                let parity = (u + (y_in / size).floor() as i64).rem_euclid(2);
-                1.0 + contrast * (parity as f32 - 0.5)
-            }
-            (&Texture::Noise { scale, contrast }, Column::Noise(column)) => {
-                1.0 + contrast * (column.at(y_in / scale) - 0.5)
-            }
-            (other, _) => texture_factor(other, hit.u, y_in),
-        };
-        prism.shade * texture * hit.light
+        self.world.prisms[hit.prism].shade * hit.column.at(y_in) * hit.light
     }
 
     /// Gray level 0–1 seen below the horizon at `slope` (< 0) metres of rise per horizontal
@@ -225,7 +196,7 @@ fn intersect_circle(
         normal,
         u: radius * normal.y.atan2(normal.x),
         light: 0.0,
-        column: Column::Plain,
+        column: TextureColumn::Flat,
     })
 }
 
@@ -275,7 +246,7 @@ fn intersect_rect(
         normal,
         u,
         light: 0.0,
-        column: Column::Plain,
+        column: TextureColumn::Flat,
     })
 }
 

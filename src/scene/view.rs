@@ -259,26 +259,78 @@ fn scale_texture(t: &Texture, half: f32, rng: &mut ChaCha8Rng) -> Texture {
 
 /// Brightness factor of a texture at surface coordinates (u, v), metres: 1 ± contrast / 2.
 pub fn texture_factor(texture: &Texture, u: f32, v: f32) -> f32 {
-    match *texture {
-        Texture::Flat => 1.0,
-        Texture::Checker { size, contrast } => {
-            let parity = ((u / size).floor() as i64 + (v / size).floor() as i64).rem_euclid(2);
-            1.0 + contrast * (parity as f32 - 0.5)
+    TextureColumn::new(texture, u).at(v)
+}
+
+/// A texture along a line of constant `u` (a face's column of pixels), for
+/// [`texture_factor`] at many `v`: what depends on `u` alone once, and value noise's last
+/// lattice row kept ([`NoiseColumn`]). Gives `texture_factor(texture, u, v)` bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub enum TextureColumn {
+    /// No pattern.
+    Flat,
+    /// A checker.
+    Checker {
+        /// Side of one square, metres.
+        size: f32,
+        /// Relative brightness difference between squares, 0–1.
+        contrast: f32,
+        /// `(u / size).floor()`: the column's half of each square's parity.
+        square_u: i64,
+    },
+    /// Value noise.
+    Noise {
+        /// Lattice spacing, metres.
+        scale: f32,
+        /// Relative brightness variation, 0–1.
+        contrast: f32,
+        /// The noise along the column, in lattice units.
+        noise: NoiseColumn,
+    },
+}
+
+impl TextureColumn {
+    /// `texture` along the line at `u`, metres.
+    pub fn new(texture: &Texture, u: f32) -> Self {
+        match *texture {
+            Texture::Flat => Self::Flat,
+            Texture::Checker { size, contrast } => Self::Checker {
+                size,
+                contrast,
+                square_u: (u / size).floor() as i64,
+            },
+            Texture::Noise { scale, contrast } => Self::Noise {
+                scale,
+                contrast,
+                noise: NoiseColumn::new(u / scale),
+            },
         }
-        Texture::Noise { scale, contrast } => {
-            1.0 + contrast * (value_noise(u / scale, v / scale) - 0.5)
+    }
+
+    /// The brightness factor at `v`, metres, on this line.
+    pub fn at(&mut self, v: f32) -> f32 {
+        match self {
+            Self::Flat => 1.0,
+            Self::Checker {
+                size,
+                contrast,
+                square_u,
+            } => {
+                let parity = (*square_u + (v / *size).floor() as i64).rem_euclid(2);
+                1.0 + *contrast * (parity as f32 - 0.5)
+            }
+            Self::Noise {
+                scale,
+                contrast,
+                noise,
+            } => 1.0 + *contrast * (noise.at(v / *scale) - 0.5),
         }
     }
 }
 
-/// Smooth value noise in 0–1 on an integer lattice.
-fn value_noise(u: f32, v: f32) -> f32 {
-    NoiseColumn::new(u).at(v)
-}
-
-/// [`value_noise`] along a line of constant `u` (a face's column of pixels): the `u` terms
-/// once, and each lattice row's blend of its four corners reused while `v` stays in that row.
-/// Gives `value_noise(u, v)` bit for bit.
+/// Smooth value noise in 0–1 on an integer lattice, along a line of constant `u` (lattice
+/// units): the `u` terms once, and each lattice row's blend of its four corners reused while
+/// `v` stays in that row.
 #[derive(Debug, Clone, Copy)]
 pub struct NoiseColumn {
     /// The lattice column, and the smoothed fraction of `u` in it.

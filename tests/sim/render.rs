@@ -1,5 +1,5 @@
 //! The CPU renderer against its reference: the renderer as it was before it was made fast
-//! (issue 29), kept here unchanged in what it computes. Every pixel must be the same byte, on
+//! (issue 29), its textures included, kept here unchanged in what it computes. Every pixel must be the same byte, on
 //! every shipped scene, over many poses, with randomization on and off and the sensor's
 //! noise, and for every texture kind.
 
@@ -7,7 +7,8 @@ use bevy::math::{Vec2, Vec3};
 use kestrel::render::CameraPose;
 use kestrel::render::cpu::{CpuRenderer, focal_px};
 use kestrel::render::sensor::apply_sensor;
-use kestrel::scene::view::{Footprint, RenderWorld, texture_factor};
+use kestrel::scene::Texture;
+use kestrel::scene::view::{Footprint, RenderWorld};
 use kestrel::shipped::SCENES;
 use kestrel::vocab::{HEIGHT, WIDTH};
 
@@ -87,6 +88,39 @@ fn shade_pixel(
     } else {
         world.sky
     }
+}
+
+/// Brightness factor of a texture at surface coordinates (u, v), metres.
+fn texture_factor(texture: &Texture, u: f32, v: f32) -> f32 {
+    match *texture {
+        Texture::Flat => 1.0,
+        Texture::Checker { size, contrast } => {
+            let parity = ((u / size).floor() as i64 + (v / size).floor() as i64).rem_euclid(2);
+            1.0 + contrast * (parity as f32 - 0.5)
+        }
+        Texture::Noise { scale, contrast } => {
+            1.0 + contrast * (value_noise(u / scale, v / scale) - 0.5)
+        }
+    }
+}
+
+fn value_noise(u: f32, v: f32) -> f32 {
+    let (iu, iv) = (u.floor(), v.floor());
+    let (fu, fv) = (u - iu, v - iv);
+    let (su, sv) = (fu * fu * (3.0 - 2.0 * fu), fv * fv * (3.0 - 2.0 * fv));
+    let (a, b) = (iu as i32, iv as i32);
+    let h = |x: i32, y: i32| lattice_hash(x, y);
+    let top = h(a, b) + (h(a + 1, b) - h(a, b)) * su;
+    let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * su;
+    top + (bottom - top) * sv
+}
+
+fn lattice_hash(x: i32, y: i32) -> f32 {
+    let mut h = (x as u32).wrapping_mul(0x8DA6_B343) ^ (y as u32).wrapping_mul(0xD816_3841);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x2C1B_3C6D);
+    h ^= h >> 12;
+    (h & 0xFFFF) as f32 / 65535.0
 }
 
 fn intersect(footprint: &Footprint, origin: Vec2, dir: Vec2, prism: usize) -> Option<Hit> {

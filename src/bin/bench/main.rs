@@ -100,12 +100,7 @@ fn main() -> anyhow::Result<()> {
             learn::learning(burn::prelude::Device::default(), false, false, None);
         }
         Some(Section::Sim) => simulation()?,
-        Some(Section::Render) => {
-            let maps = (1..=4)
-                .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
-                .collect::<Result<Vec<_>, _>>()?;
-            renderer_rates(&maps)?
-        }
+        Some(Section::Render) => renderer_rates(&test_maps()?)?,
         Some(Section::Policies) => policies()?,
         Some(Section::Env { steps }) => {
             for n in [1, 2] {
@@ -127,6 +122,15 @@ fn main() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The four test maps (`cli::TEST_MAPS`).
+fn test_maps() -> anyhow::Result<Vec<Arc<Scene>>> {
+    let load = |file: &&str| Scene::load(file).map(Arc::new);
+    Ok(kestrel::cli::TEST_MAPS
+        .iter()
+        .map(load)
+        .collect::<Result<_, _>>()?)
 }
 
 /// The CPU renderer's frames/s on one core: 97 poses along each test map × 20 rounds, then
@@ -192,9 +196,7 @@ fn renderer_rates(maps: &[Arc<Scene>]) -> anyhow::Result<()> {
 /// Trials per hour of each bundled policy and the expert, one trial at a time on one thread
 /// (the learned policies' burn inference may use both cores), CPU camera, one trial per map.
 fn policies() -> anyhow::Result<()> {
-    let maps = (1..=4)
-        .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
-        .collect::<Result<Vec<_>, _>>()?;
+    let maps = test_maps()?;
     let seeing = TrialOptions {
         renderer: Some(RendererKind::Cpu),
         ..TrialOptions::default()
@@ -339,9 +341,7 @@ fn simulation() -> anyhow::Result<()> {
         time_trials(&straight, &seeing),
     );
 
-    let maps = (1..=4)
-        .map(|i| Scene::load(format!("scenes/test_{i}.ron")).map(Arc::new))
-        .collect::<Result<Vec<_>, _>>()?;
+    let maps = test_maps()?;
     for (label, options) in [("no camera", &blind), ("CPU camera", &seeing)] {
         let mut all = (0.0, 0.0);
         for scene in &maps {
