@@ -96,6 +96,10 @@ struct Args {
     /// whole clip, the reference). Outcomes do not depend on it.
     #[arg(long, value_enum, default_value_t = crate::learn::kernels::Kernels::Kestrel)]
     kernels: crate::learn::kernels::Kernels,
+    /// burn backend the learned policies decide on: `cpu` (default), `wgpu` or `cuda` (with
+    /// their cargo features). Weights load on any of them.
+    #[arg(long, value_enum, default_value_t)]
+    backend: crate::learn::Backend,
     /// Fly only part INDEX of COUNT disjoint parts of the run (INDEX from 0: trial k of the
     /// suite when k mod COUNT = INDEX), e.g. `--shard $SLURM_ARRAY_TASK_ID/8`; `trials merge`
     /// builds the one report from the parts' folders.
@@ -306,6 +310,7 @@ where
         .unwrap_or_else(|e| e.exit());
     let args = Args::from_arg_matches(&matches)?;
     crate::learn::kernels::set_kernels(args.kernels);
+    crate::learn::set_backend(args.backend)?;
 
     let (out, settings) = settings(&args)?;
     let flight = Flight {

@@ -20,7 +20,6 @@ Run from the repository root.
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -97,7 +96,7 @@ def fly(model: Thesis3d, args) -> list:
     model.eval()
     results = []
     for i in range(1, 5):
-        env = kestrel.DroneEnv(Path("scenes") / f"test_{i}.ron", renderer="cpu", stack=True)
+        env = kestrel.DroneEnv(f"test_{i}", renderer="cpu", stack=True, frame_layout="chw")
         for trial in range(args.trials):
             obs, info = env.reset(seed=trial)
             while True:

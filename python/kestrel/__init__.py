@@ -55,8 +55,34 @@ HEIGHT, WIDTH, HISTORY = _native.HEIGHT, _native.WIDTH, _native.HISTORY
 
 PathLike = Union[str, Path]
 
+#: The axis orders of the ``frame`` observation (``frame_layout``), for one frame and, with
+#: ``stack=True``, for the last 15: ``"hwc"`` is 120x160x1 (120x160x15), the channels-last
+#: uint8 image SB3's ``CnnPolicy`` and CleanRL's Atari agents take; ``"chw"`` is 1x120x160
+#: (15x120x160), channels first as PyTorch's convolutions take; ``"hw"`` is the plain
+#: 120x160 image (15x120x160 stacked), the shapes before the channel axis came.
+FRAME_LAYOUTS = ("hwc", "chw", "hw")
 
-def _observation_space(scene: dict, camera: bool, stack: bool) -> spaces.Dict:
+
+def _frame_shape(layout: str, stack: bool) -> tuple:
+    if layout not in FRAME_LAYOUTS:
+        raise ValueError(f"frame_layout must be one of {', '.join(FRAME_LAYOUTS)}, not {layout!r}")
+    channels = HISTORY if stack else 1
+    if layout == "hwc":
+        return (HEIGHT, WIDTH, channels)
+    if layout == "hw" and not stack:
+        return (HEIGHT, WIDTH)
+    return (channels, HEIGHT, WIDTH)
+
+
+def _arrange(frames: bytes, layout: str) -> np.ndarray:
+    """A frame (or a stack, oldest first) in ``layout``'s axis order; a view, not a copy."""
+    chw = np.frombuffer(frames, dtype=np.uint8).reshape(-1, HEIGHT, WIDTH)
+    if layout == "hwc":
+        return chw.transpose(1, 2, 0)
+    return chw[0] if layout == "hw" and len(chw) == 1 else chw
+
+
+def _observation_space(scene: dict, camera: bool, stack: bool, layout: str) -> spaces.Dict:
     # The drone cannot fly farther than its speed allows before the timeout.
     reach = scene["speed"] * scene["timeout_s"]
     half = scene["width"] / 2
@@ -65,10 +91,11 @@ def _observation_space(scene: dict, camera: bool, stack: bool) -> spaces.Dict:
         np.array([scene["length"] + reach, half, np.pi], dtype=np.float32),
         dtype=np.float32,
     )
+    shape = _frame_shape(layout, stack)
     if not camera:
         return spaces.Dict({"pose": pose})
-    shape = (HISTORY, HEIGHT, WIDTH) if stack else (HEIGHT, WIDTH)
-    return spaces.Dict({"frame": spaces.Box(0, 255, shape=shape, dtype=np.uint8), "pose": pose})
+    frame = spaces.Box(0, 255, shape=shape, dtype=np.uint8)
+    return spaces.Dict({"frame": frame, "pose": pose})
 
 
 #: What ``info`` holds, per step.
@@ -85,15 +112,15 @@ class _Native:
     _envs: Any
     _camera: bool
     _stack: bool
+    _layout: str
+
+    def _frame(self, tick: dict, i: int) -> np.ndarray:
+        return _arrange(self._envs.frame_stack(i) if self._stack else tick["frame"], self._layout)
 
     def _observation(self, tick: dict, i: int) -> dict:
         obs = {"pose": np.array([tick["x"], tick["z"], tick["heading"]], dtype=np.float32)}
         if self._camera:
-            if self._stack:
-                buf = self._envs.frame_stack(i)
-                obs["frame"] = np.frombuffer(buf, dtype=np.uint8).reshape(HISTORY, HEIGHT, WIDTH)
-            else:
-                obs["frame"] = np.frombuffer(tick["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
+            obs["frame"] = self._frame(tick, i)
         return obs
 
 
@@ -105,10 +132,11 @@ class DroneEnv(_Native, gym.Env):
     heading change held until the next step (1/15 s of simulated time).
 
     ## Observation Space
-    A dict: ``"frame"``, the 120x160 uint8 camera image (with ``stack=True`` the last 15,
-    oldest first, shape 15x120x160, padded with the oldest early on; absent with
-    ``renderer=None``), and ``"pose"``, float32 ``[x, z, heading]`` in metres and radians (x
-    along the map towards the goal, heading 0 facing the goal, positive to the left).
+    A dict: ``"frame"``, the uint8 camera image, 120x160x1 (with ``stack=True`` the last 15,
+    oldest first, 120x160x15, padded with the oldest early on; other axis orders by
+    ``frame_layout``, see ``FRAME_LAYOUTS``; absent with ``renderer=None``), and ``"pose"``,
+    float32 ``[x, z, heading]`` in metres and radians (x along the map towards the goal,
+    heading 0 facing the goal, positive to the left).
 
     ## Rewards
     The progress along x since the previous step, metres, minus ``COLLISION_PENALTY`` (10)
@@ -142,6 +170,7 @@ class DroneEnv(_Native, gym.Env):
         stack: bool = False,
         fresh_layouts: bool = True,
         render_mode: Optional[str] = None,
+        frame_layout: str = "hwc",
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
@@ -150,12 +179,13 @@ class DroneEnv(_Native, gym.Env):
         self._envs = _native.Envs([str(scene)], renderer, fresh_layouts)
         self._camera = renderer is not None
         self._stack = stack
+        self._layout = frame_layout
         self._seed = seed
         self._tick: Optional[dict] = None
         self.render_mode = render_mode
         self.scene = self._envs.scene(0)
         self.action_space = spaces.Discrete(3)
-        self.observation_space = _observation_space(self.scene, self._camera, stack)
+        self.observation_space = _observation_space(self.scene, self._camera, stack, frame_layout)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         if seed is None and self._seed is not None:
@@ -187,11 +217,17 @@ class DroneVectorEnv(_Native, VectorEnv):
     """N drones, each on its own map and simulation thread, stepped together.
 
     Spaces, rewards and infos are ``DroneEnv``'s, batched. An environment whose episode ended
-    is reset by the next ``step`` (Gymnasium's next-step autoreset), with a seed drawn from
-    the vector environment's generator; its action in that step is ignored.
-    """
+    starts its next one with a seed drawn from the vector environment's generator, as
+    ``autoreset_mode`` says (Gymnasium's two modes):
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+    - ``"NextStep"`` (the default): the next ``step`` resets it, and its action in that step
+      is ignored;
+    - ``"SameStep"``: the ``step`` that ends it resets it at once and returns the new
+      episode's first observation; the last observation of the ended one is in
+      ``infos["final_obs"][i]`` and its info in ``infos["final_info"]`` (masks
+      ``infos["_final_obs"]``, ``infos["_final_info"]``). Stable-Baselines3's vector
+      environments work this way (``kestrel.sb3.SB3VecEnv``).
+    """
 
     def __init__(
         self,
@@ -199,16 +235,23 @@ class DroneVectorEnv(_Native, VectorEnv):
         renderer: Optional[str] = "cpu",
         stack: bool = False,
         fresh_layouts: bool = True,
+        frame_layout: str = "hwc",
+        autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP,
     ):
+        mode = AutoresetMode(autoreset_mode)
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be NextStep or SameStep, not {mode.value}")
+        self.metadata = {"autoreset_mode": mode}
         self._envs = _native.Envs([str(s) for s in scenes], renderer, fresh_layouts)
         self._camera = renderer is not None
         self._stack = stack
+        self._layout = frame_layout
         self.num_envs = len(scenes)
         self.single_action_space = spaces.Discrete(3)
         self.scenes = [self._envs.scene(i) for i in range(self.num_envs)]
         # One space for all: the widest map's bounds.
         widest = {k: max(s[k] for s in self.scenes) for k in ("speed", "timeout_s", "width", "length")}
-        self.single_observation_space = _observation_space(widest, self._camera, stack)
+        self.single_observation_space = _observation_space(widest, self._camera, stack, frame_layout)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._ended = [False] * self.num_envs
@@ -217,24 +260,11 @@ class DroneVectorEnv(_Native, VectorEnv):
         n = self.num_envs
         obs = {"pose": np.array([[t["x"], t["z"], t["heading"]] for t in ticks], dtype=np.float32)}
         if self._camera:
-            if self._stack:
-                frames = np.empty((n, HISTORY, HEIGHT, WIDTH), dtype=np.uint8)
-                for i in range(n):
-                    frames[i] = np.frombuffer(self._envs.frame_stack(i), dtype=np.uint8).reshape(
-                        HISTORY, HEIGHT, WIDTH
-                    )
-            else:
-                frames = np.empty((n, HEIGHT, WIDTH), dtype=np.uint8)
-                for i, t in enumerate(ticks):
-                    frames[i] = np.frombuffer(t["frame"], dtype=np.uint8).reshape(HEIGHT, WIDTH)
+            frames = np.empty((n, *self.single_observation_space["frame"].shape), dtype=np.uint8)
+            for i, t in enumerate(ticks):
+                frames[i] = self._frame(t, i)
             obs["frame"] = frames
-        present = np.ones(n, dtype=bool)
-        infos: dict = {}
-        for key in _INFO_KEYS:
-            dtype = object if key == "outcome" else np.float64
-            infos[key] = np.array([t[key] for t in ticks], dtype=dtype)
-            infos["_" + key] = present.copy()
-        return obs, infos
+        return obs, _batch_infos(ticks, np.ones(n, dtype=bool))
 
     def _draw_seed(self) -> int:
         return int(self.np_random.integers(2**63))
@@ -265,9 +295,34 @@ class DroneVectorEnv(_Native, VectorEnv):
         for i, result in enumerate(self._envs.step(flying)):
             if result is not None:
                 self._ticks[i], rewards[i], terminated[i], truncated[i] = result
-        self._ended = [a or b for a, b in zip(terminated, truncated)]
+        ended = np.array([a or b for a, b in zip(terminated, truncated)])
+        final = None
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and ended.any():
+            final_obs = np.full(n, None, dtype=object)
+            final_info = _batch_infos(self._ticks, ended)
+            for i in np.flatnonzero(ended):
+                final_obs[i] = self._observation(self._ticks[i], i)
+                self._ticks[i] = self._envs.reset_one(i, self._draw_seed())
+            final = {"final_obs": final_obs, "_final_obs": ended, "final_info": final_info}
+            final["_final_info"] = ended.copy()
+        else:
+            self._ended = list(ended)
         obs, infos = self._batch(self._ticks)
+        infos.update(final or {})
         return obs, np.array(rewards), np.array(terminated), np.array(truncated), infos
+
+
+def _batch_infos(ticks: Sequence[dict], present: np.ndarray) -> dict:
+    """``info`` of each environment in Gymnasium's batched form: an array per key, and its
+    mask ``_key`` saying which environments have it (``present``)."""
+    infos: dict = {}
+    for key in _INFO_KEYS:
+        if key == "outcome":
+            infos[key] = np.array([t[key] if p else None for t, p in zip(ticks, present)], dtype=object)
+        else:
+            infos[key] = np.array([t[key] if p else 0.0 for t, p in zip(ticks, present)], dtype=np.float64)
+        infos["_" + key] = present.copy()
+    return infos
 
 
 class Policy:

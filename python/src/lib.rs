@@ -483,6 +483,7 @@ fn dagger(py: Python<'_>, out: &str, options: Option<&Bound<'_, PyDict>>) -> PyR
         }
     }
     let flags = kestrel::dagger::DaggerArgs::parse(args).map_err(PyValueError::new_err)?;
+    kestrel::learn::set_backend(flags.backend).map_err(|e| PyValueError::new_err(e.to_string()))?;
     py.detach(|| {
         flags
             .settings()

@@ -46,9 +46,39 @@ def test_check_env_passes():
     stacked = gym.make("kestrel/Drone-v0", scene=str(TEST_1), stack=True).unwrapped
     check_env(stacked)
     obs, _ = stacked.reset(seed=3)
-    assert obs["frame"].shape == (15, 120, 160)
+    assert obs["frame"].shape == (120, 160, 15)
     # Early in an episode the stack repeats its oldest (the only) frame.
-    assert (obs["frame"] == obs["frame"][-1]).all()
+    assert (obs["frame"] == obs["frame"][..., -1:]).all()
+
+
+def test_every_frame_layout_holds_the_same_pixels():
+    actions = [1, 0, 0, 2, 1]
+    seen = {}
+    for layout, stack, shape in [
+        ("hwc", False, (120, 160, 1)),
+        ("chw", False, (1, 120, 160)),
+        ("hw", False, (120, 160)),
+        ("hwc", True, (120, 160, 15)),
+        ("chw", True, (15, 120, 160)),
+        ("hw", True, (15, 120, 160)),
+    ]:
+        env = kestrel.DroneEnv(TEST_1, stack=stack, frame_layout=layout)
+        assert env.observation_space["frame"].shape == shape
+        frames = fly(env, 7, actions)[0][:40]
+        assert frames.shape[1:] == shape and frames.dtype == np.uint8
+        # Back to (time, channel, height, width) to compare the layouts pixel for pixel.
+        chw = frames.transpose(0, 3, 1, 2) if layout == "hwc" else frames.reshape(len(frames), -1, 120, 160)
+        seen.setdefault(stack, []).append(chw)
+    for stack, arrays in seen.items():
+        for a in arrays[1:]:
+            np.testing.assert_array_equal(a, arrays[0])
+    # The stack's newest channel is the single frame of the same step.
+    np.testing.assert_array_equal(seen[True][0][:, -1], seen[False][0][:, 0])
+    assert (seen[True][0][5:, 0] != seen[True][0][5:, -1]).any(), "the stack moves"
+    vec = kestrel.DroneVectorEnv([TEST_1, TEST_3], stack=True, frame_layout="chw")
+    assert vec.reset(seed=1)[0]["frame"].shape == (2, 15, 120, 160)
+    with pytest.raises(ValueError, match="frame_layout must be one of hwc, chw, hw, not 'nhwc'"):
+        kestrel.DroneEnv(TEST_1, frame_layout="nhwc")
 
 
 def test_seeded_reset_replays_an_episode_bit_for_bit():
@@ -132,7 +162,7 @@ def test_the_vector_env_equals_single_envs_and_autoresets():
     vec = kestrel.DroneVectorEnv([TEST_1, TEST_3], renderer="cpu")
     assert vec.num_envs == 2
     obs, infos = vec.reset(seed=[4, 9])
-    assert obs["frame"].shape == (2, 120, 160) and obs["pose"].shape == (2, 3)
+    assert obs["frame"].shape == (2, 120, 160, 1) and obs["pose"].shape == (2, 3)
     assert vec.observation_space.contains(obs)
     singles = [kestrel.DroneEnv(s, renderer="cpu") for s in (TEST_1, TEST_3)]
     for env, s, o in zip(singles, (4, 9), (obs["frame"][0], obs["frame"][1])):
@@ -156,6 +186,8 @@ def test_the_vector_env_equals_single_envs_and_autoresets():
             break
     assert single_done == [True, True] and autoresets == 2
     vec.close()
+    with pytest.raises(ValueError, match="autoreset_mode must be NextStep or SameStep, not Disabled"):
+        kestrel.DroneVectorEnv([TEST_1], autoreset_mode="Disabled")
 
 
 def test_a_learned_policy_acts_from_python_and_checks_its_camera():

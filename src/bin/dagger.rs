@@ -22,6 +22,7 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     let args = Args::parse().dagger;
     kestrel::learn::keep_freed_memory();
+    kestrel::learn::set_backend(args.backend)?;
     let settings = args.settings()?;
     kestrel::dagger::run(&settings, &args.out)
 }

@@ -5,14 +5,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
-use burn::prelude::Device;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use kestrel::learn::args::{NetworkArgs, TrainingArgs};
 use kestrel::learn::flight::View;
 use kestrel::learn::kernels::{Kernels, set_kernels};
-use kestrel::learn::{LearnedPolicy, Trainer};
+use kestrel::learn::{Backend, LearnedPolicy, Trainer, set_backend};
 
 /// Train a policy network on recorded sessions.
 #[derive(Parser, Debug)]
@@ -41,6 +40,11 @@ struct Args {
     /// reference).
     #[arg(long, value_enum, default_value_t = Kernels::Kestrel)]
     kernels: Kernels,
+    /// burn backend that trains: `cpu` (default: flex, with the kernels above), `wgpu` or
+    /// `cuda` (with their cargo features; README, "GPU backends"). `eval.json` records the
+    /// device (`trained_on`); the weights load on any backend.
+    #[arg(long, value_enum, default_value_t)]
+    backend: Backend,
     /// Continue the run in --out from its last checkpoint, with its saved settings.
     #[arg(long)]
     resume: bool,
@@ -50,6 +54,7 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     kestrel::learn::keep_freed_memory();
     set_kernels(args.kernels);
+    set_backend(args.backend)?;
     if let Some(run) = &args.evaluate {
         return evaluate(run, &args.data, args.training.eval_clips, args.view);
     }
@@ -57,7 +62,7 @@ fn main() -> anyhow::Result<()> {
         .out
         .clone()
         .expect("clap requires --out without --evaluate");
-    let device = Device::default();
+    let device = args.backend.device()?;
     let trainer = if args.resume {
         Trainer::resume(&out, device)?
     } else {

@@ -98,6 +98,10 @@ pub struct DaggerArgs {
     /// are flown once, after every choice (EVALUATION.md).
     #[arg(long = "map", value_name = "SCENE.ron", num_args = 1..)]
     pub maps: Vec<PathBuf>,
+    /// burn backend that trains the rounds and flies the students: `cpu` (default), `wgpu`
+    /// or `cuda` (with their cargo features). Each round's `eval.json` records it.
+    #[arg(long, value_enum, default_value_t)]
+    pub backend: crate::learn::Backend,
 }
 
 impl DaggerArgs {

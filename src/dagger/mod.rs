@@ -27,7 +27,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use burn::data::dataset::Dataset;
-use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
@@ -487,7 +486,7 @@ fn train_round(settings: &Settings, out: &Path, round: usize) -> anyhow::Result<
         check_kind(settings, &dir)?;
         return Ok(());
     }
-    let device = Device::default();
+    let device = crate::learn::backend::device();
     let trainer = if dir.join("train.json").exists() {
         check_kind(settings, &dir)?;
         Trainer::resume(&dir, device)?

@@ -216,7 +216,7 @@ impl LearnedPolicy {
     }
 
     fn read(dir: &Path, kind: Option<ModelKind>) -> Result<Self, RunError> {
-        let device = Device::flex();
+        let device = crate::learn::backend::device();
         let ensemble = dir.join("ensemble.json");
         let (config, nets) = if ensemble.exists() {
             read_ensemble(&ensemble, kind, &device)?

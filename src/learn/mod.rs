@@ -2,9 +2,10 @@
 //! training and evaluation, and the trained network as a policy.
 //!
 //! Nothing here imports Bevy: training needs recorded files, not the engine. Tensors run on
-//! burn's `flex` CPU backend unless a GPU backend feature is enabled (see the README).
+//! burn's `flex` CPU backend unless `--backend` picks a GPU one ([`backend`]).
 
 pub mod args;
+pub mod backend;
 pub mod data;
 pub mod eval;
 pub mod explain;
@@ -13,6 +14,7 @@ pub mod kernels;
 pub mod model;
 pub mod train;
 
+pub use backend::{Backend, set_backend};
 pub use data::{Clip, ClipBatcher, ClipDataset, EpisodeSplit, Recordings, Role, SplitMode, Window};
 pub use explain::{Explanation, explain};
 pub use flight::{LearnedPolicy, RunError};

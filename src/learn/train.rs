@@ -226,6 +226,10 @@ pub struct Evaluation {
     pub train_classes: [usize; 3],
     /// Training throughput, clips per wall second (forward + backward + update).
     pub samples_per_s: f64,
+    /// The burn device that trained it (`train --backend`), as burn names it, e.g.
+    /// `Device<Flex(Cpu)>`; empty in runs from before it was recorded.
+    #[serde(default)]
+    pub trained_on: String,
 }
 
 impl Evaluation {
@@ -665,6 +669,7 @@ impl Trainer {
             clips: [self.train.len(), self.test.len()],
             train_classes: self.train.class_counts(),
             samples_per_s,
+            trained_on: format!("{:?}", self.device),
         }
     }
 

@@ -393,3 +393,54 @@ fn a_copied_binary_run_from_elsewhere_prints_the_readmes_tables() {
     }
     std::fs::remove_dir_all(&root).ok();
 }
+
+/// `--backend` naming a GPU backend this build lacks stops every binary that takes it before
+/// it writes anything, naming the cargo feature to build with; the CPU, the default, is
+/// what a run records having trained on.
+#[cfg(not(feature = "cuda"))]
+#[test]
+fn a_gpu_backend_this_build_lacks_is_a_clear_error_and_runs_record_their_backend() {
+    let dir = temp_dir("no-cuda");
+    let trials_args = [
+        "--headless",
+        "--trials",
+        "1",
+        "--policy",
+        "cnn:assets/models/cnn",
+    ];
+    for (name, bin, args) in [
+        ("trials", env!("CARGO_BIN_EXE_trials"), &trials_args[..]),
+        (
+            "train",
+            env!("CARGO_BIN_EXE_train"),
+            &["--data", "nowhere"][..],
+        ),
+        ("dagger", env!("CARGO_BIN_EXE_dagger"), &[][..]),
+    ] {
+        let out = dir.join(name);
+        let result = Command::new(bin)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .args(["--backend", "cuda", "--out"])
+            .arg(&out)
+            .output()
+            .expect("the binary runs");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{name}");
+        assert!(
+            stderr.contains("this build has no `cuda` backend: build with `--features cuda`"),
+            "{name}: {stderr}"
+        );
+        assert!(!out.exists(), "{name} wrote {}", out.display());
+    }
+    let run = crate::learn::tiny_run(
+        "cpu-backend",
+        kestrel::learn::ModelKind::Dnn,
+        kestrel::vocab::RendererKind::Cpu,
+    );
+    let eval = std::fs::read_to_string(run.join("eval.json")).expect("eval.json");
+    assert!(
+        eval.contains("\"trained_on\": \"Device<Flex(Cpu)>\""),
+        "{eval}"
+    );
+}

@@ -2,6 +2,8 @@
 
 mod common;
 
+#[cfg(feature = "wgpu")]
+mod backend;
 mod camera;
 mod causal;
 mod cli;

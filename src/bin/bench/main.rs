@@ -60,8 +60,9 @@ enum Section {
     /// Training samples/s and decision latency of every network, preset, kernel and
     /// 3D-CNN form (clips, sequence windows, streaming).
     Learn {
-        /// burn backends: `default`, `flex`, `ndarray` (with `--features ndarray`).
-        #[arg(default_value = "default")]
+        /// burn backends, as `train --backend` names them: `cpu` (or `flex`), `wgpu`, `cuda`
+        /// (with their cargo features), and `ndarray` (with `--features ndarray`).
+        #[arg(default_value = "cpu")]
         backends: Vec<String>,
         /// Only the `cpu` preset (40×30); the paper size takes minutes on slow kernels.
         #[arg(long)]
@@ -97,7 +98,7 @@ fn main() -> anyhow::Result<()> {
     match args.section {
         None => {
             simulation()?;
-            learn::learning(burn::prelude::Device::default(), false, false, None);
+            learn::learning(burn::prelude::Device::flex(), false, false, None);
         }
         Some(Section::Sim) => simulation()?,
         Some(Section::Render) => renderer_rates(&test_maps()?)?,
@@ -118,7 +119,7 @@ fn main() -> anyhow::Result<()> {
             }
         }
         Some(Section::Profile { cpu_only }) => {
-            learn::profile(burn::prelude::Device::default(), cpu_only)
+            learn::profile(burn::prelude::Device::flex(), cpu_only)
         }
     }
     Ok(())
@@ -300,19 +301,18 @@ fn env_steps(n: usize, steps: usize) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A burn device by backend name: `default`, `flex`, or `ndarray` (with `--features ndarray`).
+/// A burn device by backend name: `train --backend`'s names, or `ndarray` (with `--features
+/// ndarray`).
 fn device(name: &str) -> anyhow::Result<burn::prelude::Device> {
-    use burn::prelude::Device;
-    Ok(match name {
-        "default" => Device::default(),
-        "flex" => Device::flex(),
-        #[cfg(feature = "ndarray")]
-        "ndarray" => Device::ndarray(),
-        other => anyhow::bail!(
-            "backend `{other}`: this build has `default` and `flex` (and `ndarray` with \
-             `--features ndarray`)"
-        ),
-    })
+    #[cfg(feature = "ndarray")]
+    if name == "ndarray" {
+        return Ok(burn::prelude::Device::ndarray());
+    }
+    // `flex` is what BENCHMARKS.md's older commands call the CPU.
+    let name = if name == "flex" { "cpu" } else { name };
+    let backend = <kestrel::learn::Backend as clap::ValueEnum>::from_str(name, false)
+        .map_err(|_| anyhow::anyhow!("backend `{name}`: one of cpu, wgpu, cuda (or ndarray)"))?;
+    Ok(backend.device()?)
 }
 
 /// Simulation speed with and without the camera, and the renderers' frame rates.
