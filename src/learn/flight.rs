@@ -130,7 +130,8 @@ impl Actor {
 }
 
 /// A trained network, or an ensemble of networks of one config, loaded for inference on the
-/// CPU.
+/// backend `--backend` chose ([`crate::learn::backend::device`]; the CPU unless it chose
+/// another).
 #[derive(Debug)]
 pub struct LearnedPolicy {
     config: ModelConfig,
