@@ -139,24 +139,9 @@ fn networks_train_on_wgpu_and_fly_there_and_the_bundle_flies_alike_on_both() {
         );
         // Its weights fly a trial on the GPU and on the CPU.
         for backend in ["wgpu", "cpu"] {
+            let policy = format!("{kind}:{}", run.display());
             let out = root.join(format!("{kind}-trials-{backend}"));
-            let printout = ok(std::process::Command::new(env!("CARGO_BIN_EXE_trials"))
-                .args([
-                    "--headless",
-                    "--trials",
-                    "1",
-                    "--map",
-                    "test_1",
-                    "--backend",
-                    backend,
-                ])
-                .arg("--policy")
-                .arg(format!("{kind}:{}", run.display()))
-                .arg("--out")
-                .arg(&out)
-                .output()
-                .expect("trials runs"));
-            let summary = String::from_utf8_lossy(&printout.stdout);
+            let summary = fly_test_1(&policy, backend, &out);
             assert!(
                 summary.contains(&format!("| {kind} |")),
                 "{backend}: {summary}"
@@ -168,22 +153,21 @@ fn networks_train_on_wgpu_and_fly_there_and_the_bundle_flies_alike_on_both() {
     // clearance).
     let fly = |backend: &str| {
         let out = root.join(format!("bundle-{backend}"));
-        ok(std::process::Command::new(env!("CARGO_BIN_EXE_trials"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args([
-                "--headless",
-                "--trials",
-                "1",
-                "--map",
-                "test_1",
-                "--backend",
-                backend,
-            ])
-            .args(["--policy", "cnn:assets/models/cnn@mirror", "--out"])
-            .arg(&out)
-            .output()
-            .expect("trials runs"));
+        fly_test_1("cnn:assets/models/cnn@mirror", backend, &out);
         std::fs::read_to_string(out.join("trials.csv")).expect("trials.csv")
     };
     assert_eq!(fly("wgpu"), fly("cpu"));
+}
+
+/// One trial of test_1 by `policy` with its networks on `backend`, written to `out`: what
+/// `trials` prints.
+fn fly_test_1(policy: &str, backend: &str, out: &std::path::Path) -> String {
+    let printout = ok(std::process::Command::new(env!("CARGO_BIN_EXE_trials"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["--headless", "--trials", "1", "--map", "test_1"])
+        .args(["--backend", backend, "--policy", policy, "--out"])
+        .arg(out)
+        .output()
+        .expect("trials runs"));
+    String::from_utf8_lossy(&printout.stdout).into_owned()
 }
