@@ -1,13 +1,17 @@
 //! The CPU renderer: an exact ray caster of the scene's own primitives.
 //!
 //! The camera is level, so every pixel of an image column shares one horizontal direction:
-//! each column casts one 2-D ray against the prisms' footprints, and each pixel then only
-//! walks that column's few hits and compares heights. Pixels are sampled at their centres,
-//! like a rasterizer without anti-aliasing; the result is deterministic bit for bit.
+//! each column casts one 2-D ray against the footprints of the prisms it can see, and its
+//! pixels then fall into runs of rows that see one surface (the sky, a face, the floor),
+//! found by bisection and shaded by loops that vectorize. Pixels are sampled at their
+//! centres, like a rasterizer without anti-aliasing; the result is deterministic bit for bit,
+//! the same on every CPU.
 
 use bevy::math::{Vec2, Vec3};
 
 use super::CameraPose;
+use super::sensor::round_to_byte;
+use crate::scene::Texture;
 use crate::scene::view::{Footprint, RenderWorld, TextureColumn, texture_factor};
 use crate::vocab::{HEIGHT, WIDTH};
 
@@ -33,6 +37,8 @@ struct Hit {
 #[derive(Debug, Default, Clone)]
 pub struct CpuRenderer {
     hits: Vec<Hit>,
+    /// Per prism, the first and last image column that can see it this frame.
+    columns: Vec<(i32, i32)>,
 }
 
 /// Focal length in pixels for a horizontal field of view.
@@ -44,12 +50,31 @@ impl CpuRenderer {
     /// Renders one [`WIDTH`] × [`HEIGHT`] gray image into `out` (row-major, top row first).
     ///
     /// Each pixel takes the same floating-point steps as shading it alone would (the
-    /// reference renderer in tests/sim/render.rs), so the bytes are the same: what is the
-    /// same for a whole column (a face's light, its texture's horizontal term, a value-noise
-    /// lattice row's blend while the rows stay in it) or frame (the light from above) is
-    /// computed once, and the rows above the horizon skip the hits a lower row already found
-    /// hidden (a ray that passes over a face passes over it at every steeper slope too).
+    /// reference renderer in tests/sim/render.rs), so the bytes are the same:
+    /// - a column tests only the prisms whose bounding circle its ray can meet;
+    /// - what is the same for a whole column (a face's light, its texture's horizontal term)
+    ///   or frame (the light from above) is computed once;
+    /// - a run of rows ends where a test that is monotone in the row flips (a ray passes
+    ///   over a face at every steeper slope too), so bisection finds it;
+    /// - the runs are shaded by branch-free loops, compiled for AVX2 where the CPU has it
+    ///   (IEEE arithmetic, so the same bytes as the portable build).
     pub fn render(&mut self, world: &RenderWorld, camera: CameraPose, out: &mut [u8]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.render_avx2(world, camera, out) };
+        }
+        self.render_any(world, camera, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn render_avx2(&mut self, world: &RenderWorld, camera: CameraPose, out: &mut [u8]) {
+        self.render_any(world, camera, out)
+    }
+
+    #[inline(always)]
+    fn render_any(&mut self, world: &RenderWorld, camera: CameraPose, out: &mut [u8]) {
         assert_eq!(
             out.len(),
             WIDTH * HEIGHT,
@@ -64,12 +89,17 @@ impl CpuRenderer {
         let up = world.lit(1.0, Vec3::Y);
         let rise: [f32; HEIGHT] =
             std::array::from_fn(|row| (0.5 * HEIGHT as f32 - row as f32 - 0.5) / f);
-        let to_byte = |gray: f32| (gray.clamp(0.0, 1.0) * 255.0).round() as u8;
+        self.cull(world, origin, forward, right, f);
+        let mut gray = [0f32; HEIGHT];
+        let mut slope = [0f32; HEIGHT];
         for col in 0..WIDTH {
             let a = (col as f32 + 0.5 - 0.5 * WIDTH as f32) / f;
             let len = (1.0 + a * a).sqrt();
             let dir = (forward + right * a) / len;
-            self.cast_column(world, origin, dir);
+            self.cast_column(world, origin, dir, col as i32);
+            for (s, r) in slope.iter_mut().zip(&rise) {
+                *s = r / len;
+            }
             let ray = Ray {
                 world,
                 origin,
@@ -77,34 +107,49 @@ impl CpuRenderer {
                 eye_y,
                 up,
             };
-            // Above the horizon (rows from the middle up, slopes rising): the nearest face
-            // whose entry the ray passes below; the faces before `first` it passes over.
-            let mut first = 0;
-            for row in (0..HEIGHT / 2).rev() {
-                let slope = rise[row] / len;
-                let gray = loop {
-                    let Some(hit) = self.hits.get_mut(first) else {
-                        break world.sky;
-                    };
-                    let y_in = eye_y + slope * hit.s_in;
-                    if y_in <= world.prisms[hit.prism].height {
-                        break ray.face(hit, y_in);
-                    }
-                    first += 1;
-                };
-                out[row * WIDTH + col] = to_byte(gray);
-            }
-            for row in HEIGHT / 2..HEIGHT {
-                let gray = ray.below(&mut self.hits, rise[row] / len);
-                out[row * WIDTH + col] = to_byte(gray);
+            ray.column(&self.hits, &slope, &mut gray);
+            for (row, &g) in gray.iter().enumerate() {
+                out[row * WIDTH + col] = to_byte(g);
             }
         }
     }
 
+    /// Sets each prism's [`Self::columns`]: every column whose ray can meet the prism's
+    /// bounding circle, with a margin, so that skipping the others never drops a hit.
+    fn cull(&mut self, world: &RenderWorld, origin: Vec2, forward: Vec2, right: Vec2, f: f32) {
+        self.columns.clear();
+        self.columns.extend(world.prisms.iter().map(|prism| {
+            let (centre, radius) = match prism.footprint {
+                Footprint::Circle { centre, radius } => (centre, radius),
+                Footprint::Rect { centre, half, .. } => (centre, half.length()),
+            };
+            let r = radius * 1.001 + 1e-3;
+            let q = centre - origin;
+            let (x, z) = (q.dot(forward), q.dot(right));
+            if x < -r {
+                return (1, 0); // wholly behind the eye
+            }
+            if x <= r {
+                return (0, WIDTH as i32 - 1); // beside or around the eye
+            }
+            // Rays (1, a) in the camera's frame with (a x − z)² ≤ r² (1 + a²).
+            let (qa, root) = (x * x - r * r, r * (x * x + z * z - r * r).sqrt());
+            let column = |a: f32| a * f + 0.5 * WIDTH as f32 - 0.5;
+            let lo = column((x * z - root) / qa).floor() as i32 - 1;
+            let hi = column((x * z + root) / qa).ceil() as i32 + 1;
+            (lo.max(0), hi.min(WIDTH as i32 - 1))
+        }));
+    }
+
     /// Collects the prisms the horizontal ray enters, nearest first, with each face's light.
-    fn cast_column(&mut self, world: &RenderWorld, origin: Vec2, dir: Vec2) {
+    #[inline(always)]
+    fn cast_column(&mut self, world: &RenderWorld, origin: Vec2, dir: Vec2, col: i32) {
         self.hits.clear();
         for (i, prism) in world.prisms.iter().enumerate() {
+            let (lo, hi) = self.columns[i];
+            if col < lo || col > hi {
+                continue;
+            }
             if let Some(mut hit) = intersect(&prism.footprint, origin, dir, i) {
                 hit.light = world.lit(1.0, Vec3::new(hit.normal.x, 0.0, hit.normal.y));
                 hit.column = TextureColumn::new(&prism.texture, hit.u);
@@ -126,38 +171,173 @@ struct Ray<'a> {
     up: f32,
 }
 
+/// What a pixel's ray below the horizon meets first.
+enum Seen {
+    Floor,
+    /// The face of the column's hit with this index.
+    Face(usize),
+    /// A top, already shaded.
+    Top,
+}
+
 impl Ray<'_> {
-    /// Gray level 0–1 of the face `hit` entered at height `y_in`.
-    fn face(&self, hit: &mut Hit, y_in: f32) -> f32 {
-        self.world.prisms[hit.prism].shade * hit.column.at(y_in) * hit.light
+    /// Gray levels 0–1 of a column's rows, whose rays rise `slope` metres per horizontal
+    /// metre, among the column's `hits`.
+    ///
+    /// Each run of rows that sees one surface is shaded at once, by branch-free loops that
+    /// vectorize. Where a run ends is found by bisection: the tests below are monotone in
+    /// the row, in floating point too.
+    #[inline(always)]
+    fn column(&self, hits: &[Hit], slope: &[f32; HEIGHT], gray: &mut [f32; HEIGHT]) {
+        let (world, eye_y, half) = (self.world, self.eye_y, HEIGHT / 2);
+        // Above the horizon, from the middle up (slopes rising): the nearest face whose
+        // entry the ray passes below. A face is seen from where the face before it is
+        // passed over up to where the ray first passes over it, and passed over above.
+        let mut top = half; // rows 0..top are left
+        for hit in hits {
+            if top == 0 {
+                break;
+            }
+            let height = world.prisms[hit.prism].height;
+            let from = slope[..top].partition_point(|&s| eye_y + s * hit.s_in > height);
+            self.faces(hit, &slope[from..top], &mut gray[from..top]);
+            top = from;
+        }
+        gray[..top].fill(world.sky);
+        // Below it: the floor, rows from the middle down coming nearer.
+        let mut s_floor = [0f32; HEIGHT / 2];
+        for (s, &slope) in s_floor.iter_mut().zip(&slope[half..]) {
+            *s = eye_y / -slope;
+        }
+        let mut floor = [0f32; HEIGHT / 2];
+        self.floor(&s_floor, &mut floor);
+        match hits.first() {
+            // The nearest prism is as tall as the eye: the rows meet its face while it is
+            // nearer than the floor, then the floor.
+            Some(hit) if eye_y > 0.0 && world.prisms[hit.prism].height >= eye_y => {
+                let to = s_floor.partition_point(|&s| hit.s_in < s);
+                self.faces(hit, &slope[half..half + to], &mut gray[half..half + to]);
+                gray[half + to..].copy_from_slice(&floor[to..]);
+            }
+            _ => {
+                for k in 0..half {
+                    let row = half + k;
+                    match self.below(hits, slope[row], s_floor[k], &mut gray[row]) {
+                        Seen::Floor => gray[row] = floor[k],
+                        Seen::Face(i) => {
+                            self.faces(&hits[i], &slope[row..=row], &mut gray[row..=row])
+                        }
+                        Seen::Top => {}
+                    }
+                }
+            }
+        }
     }
 
-    /// Gray level 0–1 seen below the horizon at `slope` (< 0) metres of rise per horizontal
-    /// metre, among the column's `hits`: a face, a top, or the floor.
-    fn below(&self, hits: &mut [Hit], slope: f32) -> f32 {
+    /// Gray levels 0–1 of the face `hit` for rays of each slope in `slopes` (metres of rise
+    /// per horizontal metre), entering it at `eye_y + slope · s_in` metres up.
+    #[inline(always)]
+    fn faces(&self, hit: &Hit, slopes: &[f32], out: &mut [f32]) {
+        let y_in = |slope: f32| self.eye_y + slope * hit.s_in;
+        let (shade, light) = (self.world.prisms[hit.prism].shade, hit.light);
+        match hit.column {
+            TextureColumn::Flat => out.fill(shade * 1.0 * light),
+            TextureColumn::Checker {
+                size,
+                contrast,
+                square_u,
+            } => {
+                let parity_u = (square_u & 1) as i32;
+                for (g, &slope) in out.iter_mut().zip(slopes) {
+                    let parity = (parity_u + floor_parity(y_in(slope) / size)) & 1;
+                    *g = shade * (1.0 + contrast * (parity as f32 - 0.5)) * light;
+                }
+            }
+            TextureColumn::Noise { .. } => {
+                for (g, &slope) in out.iter_mut().zip(slopes) {
+                    *g = shade * hit.column.at(y_in(slope)) * light;
+                }
+            }
+        }
+    }
+
+    /// What the ray sees below the horizon at `slope` (< 0) metres of rise per horizontal
+    /// metre, among the column's `hits`, the floor being `s_floor` metres away: a face, a
+    /// top (its gray level 0–1 goes to `gray`), or the floor.
+    #[inline(always)]
+    fn below(&self, hits: &[Hit], slope: f32, s_floor: f32, gray: &mut f32) -> Seen {
         let world = self.world;
-        let s_floor = self.eye_y / -slope;
-        for hit in hits.iter_mut() {
+        for (i, hit) in hits.iter().enumerate() {
             if hit.s_in >= s_floor {
                 break;
             }
             let prism = &world.prisms[hit.prism];
-            let y_in = self.eye_y + slope * hit.s_in;
-            if y_in <= prism.height {
-                return self.face(hit, y_in);
+            if self.eye_y + slope * hit.s_in <= prism.height {
+                return Seen::Face(i);
             }
             let s_top = (self.eye_y - prism.height) / -slope;
             if s_top < hit.s_out {
                 let p = self.origin + self.dir * s_top;
-                return prism.shade * texture_factor(&prism.texture, p.x, p.y) * self.up;
+                *gray = prism.shade * texture_factor(&prism.texture, p.x, p.y) * self.up;
+                return Seen::Top;
             }
         }
-        let p = self.origin + self.dir * s_floor;
-        world.floor.shade * texture_factor(&world.floor.texture, p.x, p.y) * self.up
+        Seen::Floor
+    }
+
+    /// Gray level 0–1 of the floor at each horizontal distance of `s_floor`, metres.
+    #[inline(always)]
+    fn floor(&self, s_floor: &[f32; HEIGHT / 2], out: &mut [f32; HEIGHT / 2]) {
+        let floor = &self.world.floor;
+        let (origin, dir, up) = (self.origin, self.dir, self.up);
+        let point = |s: f32| origin + dir * s;
+        match floor.texture {
+            Texture::Flat => out.fill(floor.shade * 1.0 * up),
+            Texture::Checker { size, contrast } => {
+                for (g, &s) in out.iter_mut().zip(s_floor) {
+                    let p = point(s);
+                    let parity = (floor_parity(p.x / size) + floor_parity(p.y / size)) & 1;
+                    *g = floor.shade * (1.0 + contrast * (parity as f32 - 0.5)) * up;
+                }
+            }
+            Texture::Noise { .. } => {
+                for (g, &s) in out.iter_mut().zip(s_floor) {
+                    let p = point(s);
+                    *g = floor.shade * texture_factor(&floor.texture, p.x, p.y) * up;
+                }
+            }
+        }
     }
 }
 
+/// `(x.floor() as i64).rem_euclid(2)`: 0 or 1, for every `x`. Floors from 2²⁴ up in size
+/// are even; the cast saturates from 2⁶³ up to `i64::MAX`, which is odd.
+#[inline(always)]
+fn floor_parity(x: f32) -> i32 {
+    const EVEN: f32 = 16_777_216.0; // 2²⁴
+    let floor = x.floor();
+    // SAFETY: clamped to ±2²⁴ (`max` and `min` drop a NaN). (A checked cast would not
+    // vectorize.)
+    #[expect(
+        clippy::manual_clamp,
+        reason = "clamp keeps a NaN; max and min drop it"
+    )]
+    let whole: i32 = unsafe { floor.max(-EVEN).min(EVEN).to_int_unchecked() };
+    if floor.abs() < EVEN {
+        whole & 1
+    } else {
+        (floor >= 9_223_372_036_854_775_808.0) as i32
+    }
+}
+
+/// A gray level 0–1 as a byte: `(gray.clamp(0.0, 1.0) * 255.0).round() as u8` exactly.
+#[inline(always)]
+fn to_byte(gray: f32) -> u8 {
+    round_to_byte(gray.clamp(0.0, 1.0) * 255.0)
+}
+
 /// Entry and exit of the ray `origin + s · dir` (s ≥ 0, `dir` unit) with a footprint.
+#[inline]
 fn intersect(footprint: &Footprint, origin: Vec2, dir: Vec2, prism: usize) -> Option<Hit> {
     match *footprint {
         Footprint::Circle { centre, radius } => {
@@ -170,6 +350,7 @@ fn intersect(footprint: &Footprint, origin: Vec2, dir: Vec2, prism: usize) -> Op
 }
 
 /// [`intersect`] with a circle of `radius` about `centre`.
+#[inline]
 fn intersect_circle(
     centre: Vec2,
     radius: f32,
@@ -202,6 +383,7 @@ fn intersect_circle(
 
 /// [`intersect`] with a rectangle of half-sides `half` about `centre`, its first side along
 /// the unit `axis` (the slab method).
+#[inline]
 fn intersect_rect(
     centre: Vec2,
     half: Vec2,
@@ -253,6 +435,59 @@ fn intersect_rect(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_cpu_draws_the_same_bytes() {
+        // `render` takes the AVX2 path where the CPU has it; the portable one must agree.
+        // test_2, and train.ron with its randomized looks and the sensor's gain and noise.
+        let shipped = &crate::shipped::SCENES;
+        assert_eq!(
+            [shipped[1].file, shipped[4].file],
+            ["scenes/test_2.ron", "scenes/train.ron"]
+        );
+        let mut renderer = CpuRenderer::default();
+        let (mut fast, mut portable) = (vec![0; WIDTH * HEIGHT], vec![0; WIDTH * HEIGHT]);
+        for i in 0..80 {
+            let shipped = &shipped[[1, 4][i % 2]];
+            let scene = crate::scene::Scene::parse(shipped.text, shipped.file.as_ref()).unwrap();
+            let world = RenderWorld::new(&scene, 12);
+            let camera = CameraPose {
+                position: Vec3::new(i as f32 * 0.6, [1.0, 0.4, 2.2][i % 3], 0.3),
+                heading: (i as f32).sin(),
+            };
+            renderer.render(&world, camera, &mut fast);
+            renderer.render_any(&world, camera, &mut portable);
+            assert_eq!(fast, portable, "pose {i}");
+            crate::render::sensor::apply_sensor(&world, 3, i as u64, &mut fast);
+            crate::render::sensor::apply_sensor_any(&world, 3, i as u64, &mut portable);
+            assert_eq!(fast, portable, "pose {i}, the sensor");
+        }
+    }
+
+    #[test]
+    fn floor_parity_is_the_floor_modulo_2() {
+        let mut values = vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            16_777_216.0,
+        ];
+        values.extend([
+            16_777_215.0f32,
+            -16_777_215.0,
+            33_554_434.0,
+            -1e12,
+            3e9,
+            1e19,
+            -1e19,
+        ]);
+        values.extend((-5000..5000).map(|i| i as f32 * 0.31));
+        for x in values {
+            let want = (x.floor() as i64).rem_euclid(2) as i32;
+            assert_eq!(floor_parity(x), want, "{x:e}");
+        }
+    }
 
     #[test]
     fn a_circle_ahead_is_entered_at_its_near_side() {

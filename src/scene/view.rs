@@ -234,6 +234,7 @@ impl RenderWorld {
     }
 
     /// Gray level 0–1 of a lit surface point with albedo `albedo` and unit normal `normal`.
+    #[inline(always)]
     pub fn lit(&self, albedo: f32, normal: Vec3) -> f32 {
         albedo * (self.ambient + self.sun_intensity * normal.dot(self.sun).max(0.0))
     }
@@ -258,13 +259,14 @@ fn scale_texture(t: &Texture, half: f32, rng: &mut ChaCha8Rng) -> Texture {
 }
 
 /// Brightness factor of a texture at surface coordinates (u, v), metres: 1 ± contrast / 2.
+#[inline(always)]
 pub fn texture_factor(texture: &Texture, u: f32, v: f32) -> f32 {
     TextureColumn::new(texture, u).at(v)
 }
 
 /// A texture along a line of constant `u` (a face's column of pixels), for
-/// [`texture_factor`] at many `v`: what depends on `u` alone once, and value noise's last
-/// lattice row kept ([`NoiseColumn`]). Gives `texture_factor(texture, u, v)` bit for bit.
+/// [`texture_factor`] at many `v`: what depends on `u` alone, once. Gives
+/// `texture_factor(texture, u, v)` bit for bit.
 #[derive(Debug, Clone, Copy)]
 pub enum TextureColumn {
     /// No pattern.
@@ -291,6 +293,7 @@ pub enum TextureColumn {
 
 impl TextureColumn {
     /// `texture` along the line at `u`, metres.
+    #[inline(always)]
     pub fn new(texture: &Texture, u: f32) -> Self {
         match *texture {
             Texture::Flat => Self::Flat,
@@ -308,75 +311,112 @@ impl TextureColumn {
     }
 
     /// The brightness factor at `v`, metres, on this line.
-    pub fn at(&mut self, v: f32) -> f32 {
-        match self {
+    #[inline(always)]
+    pub fn at(&self, v: f32) -> f32 {
+        match *self {
             Self::Flat => 1.0,
             Self::Checker {
                 size,
                 contrast,
                 square_u,
             } => {
-                let parity = (*square_u + (v / *size).floor() as i64).rem_euclid(2);
-                1.0 + *contrast * (parity as f32 - 0.5)
+                let parity = (square_u + (v / size).floor() as i64).rem_euclid(2);
+                1.0 + contrast * (parity as f32 - 0.5)
             }
             Self::Noise {
                 scale,
                 contrast,
                 noise,
-            } => 1.0 + *contrast * (noise.at(v / *scale) - 0.5),
+            } => 1.0 + contrast * (noise.at(v / scale) - 0.5),
         }
     }
 }
 
 /// Smooth value noise in 0–1 on an integer lattice, along a line of constant `u` (lattice
-/// units): the `u` terms once, and each lattice row's blend of its four corners reused while
-/// `v` stays in that row.
+/// units): the `u` terms once.
 #[derive(Debug, Clone, Copy)]
 pub struct NoiseColumn {
     /// The lattice column, and the smoothed fraction of `u` in it.
     a: i32,
     su: f32,
-    /// The last lattice row asked about, and its blends along `u` at its two edges.
-    row: Option<(i32, f32, f32)>,
 }
 
 impl NoiseColumn {
     /// The column at `u` (lattice units).
+    #[inline(always)]
     pub fn new(u: f32) -> Self {
         let iu = u.floor();
         let fu = u - iu;
         Self {
             a: iu as i32,
             su: fu * fu * (3.0 - 2.0 * fu),
-            row: None,
         }
     }
 
-    /// The noise at `v` (lattice units) on this column.
-    pub fn at(&mut self, v: f32) -> f32 {
+    /// The noise at `v` (lattice units) on this column: no state and no branch, so that a
+    /// loop over many `v` vectorizes.
+    #[inline(always)]
+    pub fn at(&self, v: f32) -> f32 {
         let iv = v.floor();
         let fv = v - iv;
         let sv = fv * fv * (3.0 - 2.0 * fv);
-        let (a, b) = (self.a, iv as i32);
-        let (top, bottom) = match self.row {
-            Some((row, top, bottom)) if row == b => (top, bottom),
-            _ => {
-                let h = |x: i32, y: i32| lattice_hash(x, y);
-                let top = h(a, b) + (h(a + 1, b) - h(a, b)) * self.su;
-                let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * self.su;
-                self.row = Some((b, top, bottom));
-                (top, bottom)
-            }
-        };
+        let (a, b) = (self.a, saturating_i32(iv));
+        let h = |x: i32, y: i32| lattice_hash(x, y);
+        let top = h(a, b) + (h(a + 1, b) - h(a, b)) * self.su;
+        let bottom = h(a, b + 1) + (h(a + 1, b + 1) - h(a, b + 1)) * self.su;
         top + (bottom - top) * sv
     }
 }
 
+/// `x as i32` (saturating, NaN to 0), written with selects so that a loop of it vectorizes
+/// (the compiler turns the cast itself into scalar code).
+#[inline(always)]
+pub fn saturating_i32(x: f32) -> i32 {
+    const BELOW_MAX: f32 = 2_147_483_520.0; // the largest f32 under 2³¹
+    // SAFETY: clamped into i32's range (`max` and `min` drop a NaN).
+    let inside: i32 = unsafe { x.max(i32::MIN as f32).min(BELOW_MAX).to_int_unchecked() };
+    if x.is_nan() {
+        0
+    } else if x > BELOW_MAX {
+        i32::MAX
+    } else {
+        inside
+    }
+}
+
 /// A fixed pseudo-random value in 0–1 per lattice point (integer hash, no state).
+#[inline(always)]
 fn lattice_hash(x: i32, y: i32) -> f32 {
     let mut h = (x as u32).wrapping_mul(0x8DA6_B343) ^ (y as u32).wrapping_mul(0xD816_3841);
     h ^= h >> 13;
     h = h.wrapping_mul(0x2C1B_3C6D);
     h ^= h >> 12;
     (h & 0xFFFF) as f32 / 65535.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saturating_i32_is_the_cast() {
+        let mut values = vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            2_147_483_520.0,
+        ];
+        values.extend([
+            2_147_483_648.0f32,
+            -2_147_483_648.0,
+            -2_147_483_904.0,
+            1e20,
+            -1e20,
+        ]);
+        values.extend((-3000..3000).map(|i| i as f32 * 0.37));
+        for x in values {
+            assert_eq!(saturating_i32(x), x as i32, "{x:e}");
+        }
+    }
 }

@@ -1,7 +1,7 @@
 //! The CPU renderer against its reference: the renderer as it was before it was made fast
-//! (issue 29), its textures included, kept here unchanged in what it computes. Every pixel must be the same byte, on
-//! every shipped scene, over many poses, with randomization on and off and the sensor's
-//! noise, and for every texture kind.
+//! (issue 29), its textures and the sensor included, kept here unchanged in what it
+//! computes. Every pixel must be the same byte, on every shipped scene, over many poses,
+//! with randomization on and off and the sensor's gain and noise, and for every texture kind.
 
 use bevy::math::{Vec2, Vec3};
 use kestrel::render::CameraPose;
@@ -11,6 +11,8 @@ use kestrel::scene::Texture;
 use kestrel::scene::view::{Footprint, RenderWorld};
 use kestrel::shipped::SCENES;
 use kestrel::vocab::{HEIGHT, WIDTH};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::common::scene;
 
@@ -188,6 +190,27 @@ fn intersect(footprint: &Footprint, origin: Vec2, dir: Vec2, prism: usize) -> Op
     }
 }
 
+/// The sensor as it was: a per-frame gain, then per pixel a sum of four uniforms.
+fn reference_sensor(world: &RenderWorld, seed: u64, index: u64, pixels: &mut [u8]) {
+    if world.brightness <= 0.0 && world.noise <= 0.0 {
+        return;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let gain = if world.brightness > 0.0 {
+        1.0 + rng.random_range(-world.brightness..=world.brightness)
+    } else {
+        1.0
+    };
+    for p in pixels {
+        let mut v = *p as f32 * gain;
+        if world.noise > 0.0 {
+            let u: f32 = (0..4).map(|_| rng.random::<f32>()).sum::<f32>() - 2.0;
+            v += u * world.noise * 3f32.sqrt();
+        }
+        *p = v.round().clamp(0.0, 255.0) as u8;
+    }
+}
+
 /// Poses along and across the map, turned both ways, at the scene's altitude and off it
 /// (low, high, and inside the tallest obstacles' height band).
 fn poses(length: f32, half_width: f32, altitude: f32, count: usize) -> Vec<CameraPose> {
@@ -222,11 +245,20 @@ fn same_frames(label: &str, world: &RenderWorld, poses: &[CameraPose]) {
                 want[at]
             );
         }
-        // The sensor acts on the drawn bytes alike.
+        // The sensor, against its reference too.
         let mut noisy = fast.clone();
         apply_sensor(world, 7, k as u64, &mut noisy);
-        apply_sensor(world, 7, k as u64, &mut want);
+        reference_sensor(world, 7, k as u64, &mut want);
         assert_eq!(noisy, want, "{label}, pose {k}: after the sensor");
+        // Its gain alone.
+        let gain_only = RenderWorld {
+            noise: 0.0,
+            ..world.clone()
+        };
+        let (mut gained, mut want) = (fast.clone(), fast.clone());
+        apply_sensor(&gain_only, 7, k as u64, &mut gained);
+        reference_sensor(&gain_only, 7, k as u64, &mut want);
+        assert_eq!(gained, want, "{label}, pose {k}: after the sensor's gain");
     }
 }
 
