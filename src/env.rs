@@ -5,7 +5,7 @@
 //! ([`crate::trials::trial_app`]). At each 15 Hz decision tick its pilot hands a [`Tick`]
 //! over and waits for the command to fly, so a command sequence flies here exactly the
 //! trajectory it flies when a Rust policy chooses it. [`step_all`] steps many environments at
-//! once, each on its own thread.
+//! once, each on its own thread, and [`advance_all`] also resets the ended ones meanwhile.
 
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Mutex};
@@ -246,22 +246,51 @@ impl Env {
     }
 }
 
+/// What [`advance_all`] does with one environment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Advance {
+    /// Fly this command until the next decision tick.
+    Fly(Command),
+    /// Start a new episode with this seed ([`Env::reset`]'s); its step scores nothing.
+    Reset(u64),
+    /// Leave it as it is.
+    Stay,
+}
+
+/// Advances every environment as `advances` says, all at once, each on its own simulation
+/// thread: an environment whose episode ended starts its next one while the others fly.
+/// Gives each environment's step, or `None` where it stayed.
+pub fn advance_all(envs: &mut [Env], advances: &[Advance]) -> Vec<Option<Result<Step, EnvError>>> {
+    assert_eq!(envs.len(), advances.len(), "one advance per environment");
+    let sent: Vec<Option<Result<(), EnvError>>> = envs
+        .iter_mut()
+        .zip(advances)
+        .map(|(env, advance)| match *advance {
+            Advance::Fly(c) => Some(env.send(Request::Fly(c))),
+            Advance::Reset(seed) => {
+                env.begin_reset(seed);
+                Some(Ok(()))
+            }
+            Advance::Stay => None,
+        })
+        .collect();
+    envs.iter_mut()
+        .zip(sent)
+        .map(|(env, sent)| sent.map(|sent| sent.and_then(|()| env.finish())))
+        .collect()
+}
+
 /// Steps every environment given a command by it, all at once, each on its own simulation
 /// thread; `None` leaves that environment as it is (and gives `None`).
 pub fn step_all(
     envs: &mut [Env],
     commands: &[Option<Command>],
 ) -> Vec<Option<Result<Step, EnvError>>> {
-    assert_eq!(envs.len(), commands.len(), "one command per environment");
-    let sent: Vec<Option<Result<(), EnvError>>> = envs
-        .iter_mut()
-        .zip(commands)
-        .map(|(env, command)| command.map(|c| env.send(Request::Fly(c))))
+    let advances: Vec<Advance> = commands
+        .iter()
+        .map(|c| c.map_or(Advance::Stay, Advance::Fly))
         .collect();
-    envs.iter_mut()
-        .zip(sent)
-        .map(|(env, sent)| sent.map(|sent| sent.and_then(|()| env.finish())))
-        .collect()
+    advance_all(envs, &advances)
 }
 
 /// Resets every environment at once, environment i with `seeds[i]`.

@@ -98,7 +98,7 @@ def _observation_space(scene: dict, camera: bool, stack: bool, layout: str) -> s
     return spaces.Dict({"frame": frame, "pose": pose})
 
 
-#: What ``info`` holds, per step.
+#: What ``info`` holds, per step: the outcome, then numbers.
 _INFO_KEYS = ("outcome", "time_s", "clearance", "min_clearance", "farthest_x")
 
 
@@ -287,12 +287,10 @@ class DroneVectorEnv(_Native, VectorEnv):
     def step(self, actions):
         n = self.num_envs
         flying = np.asarray(actions).tolist()
-        for i in range(n):
-            if self._ended[i]:
-                self._ticks[i] = self._envs.reset_one(i, self._draw_seed())
-                flying[i] = None
+        # An ended environment starts its next episode in the native step, beside the others.
+        seeds = [self._draw_seed() if ended else None for ended in self._ended]
         rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
-        for i, result in enumerate(self._envs.step(flying)):
+        for i, result in enumerate(self._envs.step(flying, seeds)):
             if result is not None:
                 self._ticks[i], rewards[i], terminated[i], truncated[i] = result
         ended = np.array([a or b for a, b in zip(terminated, truncated)])
@@ -315,12 +313,17 @@ class DroneVectorEnv(_Native, VectorEnv):
 def _batch_infos(ticks: Sequence[dict], present: np.ndarray) -> dict:
     """``info`` of each environment in Gymnasium's batched form: an array per key, and its
     mask ``_key`` saying which environments have it (``present``)."""
-    infos: dict = {}
-    for key in _INFO_KEYS:
-        if key == "outcome":
-            infos[key] = np.array([t[key] if p else None for t, p in zip(ticks, present)], dtype=object)
-        else:
-            infos[key] = np.array([t[key] if p else 0.0 for t, p in zip(ticks, present)], dtype=np.float64)
+    numbers = _INFO_KEYS[1:]
+    table = np.array(
+        [[t[k] for k in numbers] if p else [0.0] * len(numbers) for t, p in zip(ticks, present)],
+        dtype=np.float64,
+    ).reshape(len(ticks), len(numbers))
+    infos: dict = {
+        "outcome": np.array([t["outcome"] if p else None for t, p in zip(ticks, present)], dtype=object),
+        "_outcome": present.copy(),
+    }
+    for key, column in zip(numbers, table.T.copy()):
+        infos[key] = column
         infos["_" + key] = present.copy()
     return infos
 

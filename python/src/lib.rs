@@ -15,7 +15,7 @@ use pyo3::types::{PyByteArray, PyDict};
 
 use kestrel::components::policy::PolicyRegistry;
 use kestrel::dataset::{Dataset, DatasetError, command_name};
-use kestrel::env::{Env, EnvError, Step, Tick};
+use kestrel::env::{Advance, Env, EnvError, Step, Tick};
 use kestrel::scene::{Scene, SceneError};
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
@@ -197,25 +197,36 @@ impl Envs {
 
     /// Flies `actions[i]` in environment i until its next decision tick, all at once; per
     /// environment (tick, reward, terminated, truncated), or None where the action was None.
+    /// Where `seeds[i]` is given, environment i starts its next episode with it instead,
+    /// while the others fly (its first tick, reward 0, neither flag).
     #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (actions, seeds=None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         actions: Vec<Option<i64>>,
+        seeds: Option<Vec<Option<u64>>>,
     ) -> PyResult<Vec<Option<(Bound<'py, PyDict>, f32, bool, bool)>>> {
         let n = self.__len__();
-        if actions.len() != n {
+        let seeds = seeds.unwrap_or_else(|| vec![None; n]);
+        if actions.len() != n || seeds.len() != n {
             return Err(PyValueError::new_err(format!(
-                "{} actions for {n} environments",
-                actions.len()
+                "{} actions and {} seeds for {n} environments",
+                actions.len(),
+                seeds.len()
             )));
         }
-        let commands = actions
+        let advances = actions
             .into_iter()
-            .map(|a| a.map(command).transpose())
+            .zip(seeds)
+            .map(|(action, seed)| match (seed, action) {
+                (Some(seed), _) => Ok(Advance::Reset(seed)),
+                (None, Some(a)) => command(a).map(Advance::Fly),
+                (None, None) => Ok(Advance::Stay),
+            })
             .collect::<PyResult<Vec<_>>>()?;
         let steps = py.detach(|| {
-            self.with(|envs| kestrel::env::step_all(envs, &commands))
+            self.with(|envs| kestrel::env::advance_all(envs, &advances))
                 .into_iter()
                 .map(Option::transpose)
                 .collect::<Result<Vec<Option<Step>>, _>>()

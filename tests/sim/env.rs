@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use kestrel::env::{Env, EnvError, step_all};
+use kestrel::env::{Advance, Env, EnvError, advance_all, step_all};
 use kestrel::policy::expert::Expert;
 use kestrel::trials::{TrialOptions, TrialSpec, run_trial};
 use kestrel::vocab::{Command, RendererKind};
@@ -84,29 +84,51 @@ fn a_batch_steps_as_single_environments_do() {
         batch[1].tick().unwrap().frame.is_none(),
         "no camera, no frame"
     );
-    let mut flying = [true, true];
-    for k in 0..2000 {
-        let wanted: Vec<Option<Command>> = flying
-            .iter()
-            .map(|&f| f.then_some(commands[k % commands.len()]))
-            .collect();
-        let steps = step_all(&mut batch, &wanted);
+    // Each environment flies two episodes; the second starts in the batched call that the
+    // other environment flies in.
+    let mut episodes = [1, 1];
+    let mut advances = [Advance::Fly(commands[0]); 2];
+    for k in 0..4000 {
+        let steps = if k == 0 {
+            step_all(&mut batch, &[Some(commands[0]); 2])
+        } else {
+            advance_all(&mut batch, &advances)
+        };
         for i in 0..2 {
             let Some(step) = &steps[i] else {
                 continue;
             };
             let step = step.as_ref().unwrap();
-            let alone = single[i].step(commands[k % commands.len()]).unwrap();
+            let alone = match advances[i] {
+                Advance::Fly(c) => single[i].step(c).unwrap(),
+                Advance::Reset(seed) => {
+                    single[i].reset(seed).unwrap();
+                    assert_eq!(
+                        (step.reward, step.terminated),
+                        (0.0, false),
+                        "a reset scores 0"
+                    );
+                    step.clone()
+                }
+                Advance::Stay => unreachable!("a staying environment gives no step"),
+            };
             assert_eq!(*step, alone);
             assert_eq!(batch[i].tick(), single[i].tick());
             assert_eq!(batch[i].frame_stack(), single[i].frame_stack());
-            flying[i] = !(step.terminated || step.truncated);
+            advances[i] = match (step.terminated || step.truncated, episodes[i]) {
+                (false, _) => Advance::Fly(commands[(k + 1) % commands.len()]),
+                (true, 1) => {
+                    episodes[i] = 2;
+                    Advance::Reset(i as u64 + 50)
+                }
+                (true, _) => Advance::Stay,
+            };
         }
-        if flying == [false, false] {
+        if advances == [Advance::Stay; 2] {
             break;
         }
     }
-    assert_eq!(flying, [false, false], "both episodes ended");
+    assert_eq!(advances, [Advance::Stay; 2], "both second episodes ended");
 }
 
 #[test]

@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use bevy::math::Vec3;
 use clap::{Parser, Subcommand};
-use kestrel::env::Env;
+use kestrel::env::{Advance, Env};
 use kestrel::render::CameraPose;
 use kestrel::render::cpu::CpuRenderer;
 use kestrel::scene::Scene;
@@ -247,8 +247,8 @@ const PATTERN: [Command; 12] = {
 
 /// `n` environments on test_1 stepped together for `steps` steps each, seeds 0, 1, 2, … in
 /// order of episodes begun. One environment is reset as soon as its episode ends (Gymnasium's
-/// `Env` loop); in a batch, an ended environment is reset in place of its next step
-/// (`VectorEnv`'s next-step autoreset).
+/// `Env` loop); in a batch, an ended environment is reset in place of its next step, while
+/// the others fly it (`VectorEnv`'s next-step autoreset, as `DroneVectorEnv` does it).
 fn env_steps(n: usize, steps: usize) -> anyhow::Result<()> {
     let scene = Scene::load("scenes/test_1.ron")?;
     let mut envs: Vec<Env> = (0..n)
@@ -262,24 +262,24 @@ fn env_steps(n: usize, steps: usize) -> anyhow::Result<()> {
     let mut in_episode = vec![0; n];
     let mut ended = vec![false; n];
     for _ in 0..steps {
-        let mut commands = Vec::with_capacity(n);
+        let mut advances = Vec::with_capacity(n);
         for i in 0..n {
             if ended[i] {
-                envs[i].reset(next_seed)?;
+                advances.push(Advance::Reset(next_seed));
                 next_seed += 1;
                 (ended[i], in_episode[i]) = (false, 0);
-                commands.push(None);
             } else {
-                commands.push(Some(PATTERN[in_episode[i] % PATTERN.len()]));
+                advances.push(Advance::Fly(PATTERN[in_episode[i] % PATTERN.len()]));
             }
         }
-        for (i, step) in kestrel::env::step_all(&mut envs, &commands)
+        for (i, step) in kestrel::env::advance_all(&mut envs, &advances)
             .into_iter()
             .enumerate()
         {
-            let Some(step) = step.transpose()? else {
+            let step = step.expect("every environment advances")?;
+            if matches!(advances[i], Advance::Reset(_)) {
                 continue;
-            };
+            }
             in_episode[i] += 1;
             if step.terminated || step.truncated {
                 if n == 1 {
