@@ -254,30 +254,44 @@ pub fn run_trials(
     let (tx, rx) = mpsc::channel();
     let mut slots: Vec<Option<Result<TrialResult, TrialError>>> =
         specs.iter().map(|_| None).collect();
+    let jobs = jobs.clamp(1, specs.len().max(1));
+    // Each job decides on a rayon pool of its own, its share of the cores: a learned policy's
+    // kernels then split their work within the job's threads, instead of handing each small
+    // convolution to the global pool and waiting for it (and the results do not change:
+    // the kernels' tasks write disjoint outputs).
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pool = || {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads((cores / jobs).max(1))
+            .build()
+            .expect("a rayon pool starts")
+    };
     std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, specs.len().max(1)) {
+        for _ in 0..jobs {
             let tx = tx.clone();
             let next = &next;
             scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(spec) = specs.get(i) else { break };
-                    // A failing policy costs its own trial, not the suite.
-                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_trial(spec, options, extend)
-                    }))
-                    .unwrap_or_else(|panic| {
-                        let message = panic
-                            .downcast_ref::<String>()
-                            .cloned()
-                            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                            .unwrap_or_else(|| "unknown cause".into());
-                        Err(TrialError::Panicked(message))
-                    });
-                    if tx.send((i, result)).is_err() {
-                        break;
+                pool().install(|| {
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(spec) = specs.get(i) else { break };
+                        // A failing policy costs its own trial, not the suite.
+                        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            run_trial(spec, options, extend)
+                        }))
+                        .unwrap_or_else(|panic| {
+                            let message = panic
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_else(|| "unknown cause".into());
+                            Err(TrialError::Panicked(message))
+                        });
+                        if tx.send((i, result)).is_err() {
+                            break;
+                        }
                     }
-                }
+                })
             });
         }
         drop(tx);
