@@ -238,26 +238,21 @@ impl Ray<'_> {
     /// per horizontal metre), entering it at `eye_y + slope · s_in` metres up.
     #[inline(always)]
     fn faces(&self, hit: &Hit, slopes: &[f32], out: &mut [f32]) {
-        let y_in = |slope: f32| self.eye_y + slope * hit.s_in;
         let (shade, light) = (self.world.prisms[hit.prism].shade, hit.light);
+        // Each arm fixes the variant, so that the loop's inlined `at` has no branch.
         match hit.column {
             TextureColumn::Flat => out.fill(shade * 1.0 * light),
-            TextureColumn::Checker {
-                size,
-                contrast,
-                square_u,
-            } => {
-                let parity_u = (square_u & 1) as i32;
-                for (g, &slope) in out.iter_mut().zip(slopes) {
-                    let parity = (parity_u + floor_parity(y_in(slope) / size)) & 1;
-                    *g = shade * (1.0 + contrast * (parity as f32 - 0.5)) * light;
-                }
-            }
-            TextureColumn::Noise { .. } => {
-                for (g, &slope) in out.iter_mut().zip(slopes) {
-                    *g = shade * hit.column.at(y_in(slope)) * light;
-                }
-            }
+            column @ TextureColumn::Checker { .. } => self.face_rows(hit, column, slopes, out),
+            column @ TextureColumn::Noise { .. } => self.face_rows(hit, column, slopes, out),
+        }
+    }
+
+    /// [`Self::faces`] for one texture column.
+    #[inline(always)]
+    fn face_rows(&self, hit: &Hit, column: TextureColumn, slopes: &[f32], out: &mut [f32]) {
+        let (shade, light) = (self.world.prisms[hit.prism].shade, hit.light);
+        for (g, &slope) in out.iter_mut().zip(slopes) {
+            *g = shade * column.at(self.eye_y + slope * hit.s_in) * light;
         }
     }
 
@@ -289,44 +284,26 @@ impl Ray<'_> {
     #[inline(always)]
     fn floor(&self, s_floor: &[f32; HEIGHT / 2], out: &mut [f32; HEIGHT / 2]) {
         let floor = &self.world.floor;
-        let (origin, dir, up) = (self.origin, self.dir, self.up);
-        let point = |s: f32| origin + dir * s;
+        // As in `faces`: each arm fixes the variant for the loop.
         match floor.texture {
-            Texture::Flat => out.fill(floor.shade * 1.0 * up),
+            Texture::Flat => out.fill(floor.shade * 1.0 * self.up),
             Texture::Checker { size, contrast } => {
-                for (g, &s) in out.iter_mut().zip(s_floor) {
-                    let p = point(s);
-                    let parity = (floor_parity(p.x / size) + floor_parity(p.y / size)) & 1;
-                    *g = floor.shade * (1.0 + contrast * (parity as f32 - 0.5)) * up;
-                }
+                self.floor_rows(&Texture::Checker { size, contrast }, s_floor, out)
             }
-            Texture::Noise { .. } => {
-                for (g, &s) in out.iter_mut().zip(s_floor) {
-                    let p = point(s);
-                    *g = floor.shade * texture_factor(&floor.texture, p.x, p.y) * up;
-                }
+            Texture::Noise { scale, contrast } => {
+                self.floor_rows(&Texture::Noise { scale, contrast }, s_floor, out)
             }
         }
     }
-}
 
-/// `(x.floor() as i64).rem_euclid(2)`: 0 or 1, for every `x`. Floors from 2²⁴ up in size
-/// are even; the cast saturates from 2⁶³ up to `i64::MAX`, which is odd.
-#[inline(always)]
-fn floor_parity(x: f32) -> i32 {
-    const EVEN: f32 = 16_777_216.0; // 2²⁴
-    let floor = x.floor();
-    // SAFETY: clamped to ±2²⁴ (`max` and `min` drop a NaN). (A checked cast would not
-    // vectorize.)
-    #[expect(
-        clippy::manual_clamp,
-        reason = "clamp keeps a NaN; max and min drop it"
-    )]
-    let whole: i32 = unsafe { floor.max(-EVEN).min(EVEN).to_int_unchecked() };
-    if floor.abs() < EVEN {
-        whole & 1
-    } else {
-        (floor >= 9_223_372_036_854_775_808.0) as i32
+    /// [`Self::floor`] for one texture.
+    #[inline(always)]
+    fn floor_rows(&self, texture: &Texture, s_floor: &[f32; HEIGHT / 2], out: &mut [f32]) {
+        let shade = self.world.floor.shade;
+        for (g, &s) in out.iter_mut().zip(s_floor) {
+            let p = self.origin + self.dir * s;
+            *g = shade * texture_factor(texture, p.x, p.y) * self.up;
+        }
     }
 }
 
@@ -461,31 +438,6 @@ mod tests {
             crate::render::sensor::apply_sensor(&world, 3, i as u64, &mut fast);
             crate::render::sensor::apply_sensor_any(&world, 3, i as u64, &mut portable);
             assert_eq!(fast, portable, "pose {i}, the sensor");
-        }
-    }
-
-    #[test]
-    fn floor_parity_is_the_floor_modulo_2() {
-        let mut values = vec![
-            f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            -0.0,
-            16_777_216.0,
-        ];
-        values.extend([
-            16_777_215.0f32,
-            -16_777_215.0,
-            33_554_434.0,
-            -1e12,
-            3e9,
-            1e19,
-            -1e19,
-        ]);
-        values.extend((-5000..5000).map(|i| i as f32 * 0.31));
-        for x in values {
-            let want = (x.floor() as i64).rem_euclid(2) as i32;
-            assert_eq!(floor_parity(x), want, "{x:e}");
         }
     }
 

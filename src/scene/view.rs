@@ -277,8 +277,8 @@ pub enum TextureColumn {
         size: f32,
         /// Relative brightness difference between squares, 0–1.
         contrast: f32,
-        /// `(u / size).floor()`: the column's half of each square's parity.
-        square_u: i64,
+        /// The parity of `(u / size).floor()`, 0 or 1: the column's half of each square's.
+        parity_u: i32,
     },
     /// Value noise.
     Noise {
@@ -300,7 +300,7 @@ impl TextureColumn {
             Texture::Checker { size, contrast } => Self::Checker {
                 size,
                 contrast,
-                square_u: (u / size).floor() as i64,
+                parity_u: floor_parity(u / size),
             },
             Texture::Noise { scale, contrast } => Self::Noise {
                 scale,
@@ -318,9 +318,9 @@ impl TextureColumn {
             Self::Checker {
                 size,
                 contrast,
-                square_u,
+                parity_u,
             } => {
-                let parity = (square_u + (v / size).floor() as i64).rem_euclid(2);
+                let parity = (parity_u + floor_parity(v / size)) & 1;
                 1.0 + contrast * (parity as f32 - 0.5)
             }
             Self::Noise {
@@ -384,6 +384,26 @@ pub fn saturating_i32(x: f32) -> i32 {
     }
 }
 
+/// `(x.floor() as i64).rem_euclid(2)`: 0 or 1, for every `x`. Floors from 2²⁴ up in size
+/// are even; the cast saturates from 2⁶³ up to `i64::MAX`, which is odd.
+#[inline(always)]
+fn floor_parity(x: f32) -> i32 {
+    const EVEN: f32 = 16_777_216.0; // 2²⁴
+    let floor = x.floor();
+    // SAFETY: clamped to ±2²⁴ (`max` and `min` drop a NaN). (A checked cast would not
+    // vectorize.)
+    #[expect(
+        clippy::manual_clamp,
+        reason = "clamp keeps a NaN; max and min drop it"
+    )]
+    let whole: i32 = unsafe { floor.max(-EVEN).min(EVEN).to_int_unchecked() };
+    if floor.abs() < EVEN {
+        whole & 1
+    } else {
+        (floor >= 9_223_372_036_854_775_808.0) as i32
+    }
+}
+
 /// A fixed pseudo-random value in 0–1 per lattice point (integer hash, no state).
 #[inline(always)]
 fn lattice_hash(x: i32, y: i32) -> f32 {
@@ -397,6 +417,31 @@ fn lattice_hash(x: i32, y: i32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_parity_is_the_floor_modulo_2() {
+        let mut values = vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            16_777_216.0,
+        ];
+        values.extend([
+            16_777_215.0f32,
+            -16_777_215.0,
+            33_554_434.0,
+            -1e12,
+            3e9,
+            1e19,
+            -1e19,
+        ]);
+        values.extend((-5000..5000).map(|i| i as f32 * 0.31));
+        for x in values {
+            let want = (x.floor() as i64).rem_euclid(2) as i32;
+            assert_eq!(floor_parity(x), want, "{x:e}");
+        }
+    }
 
     #[test]
     fn saturating_i32_is_the_cast() {
