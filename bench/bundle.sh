@@ -26,18 +26,11 @@ set -euo pipefail
 work="${1:?a work folder}"
 seeds="${2:-1}"
 bin="${CARGO_TARGET_DIR:-target}/release"
+# shellcheck source=bench/lib.sh
+source bench/lib.sh
 REPORT=0 bench/compare_networks.sh kestrel "$work" "$seeds"
 # shellcheck disable=SC2086 # the seeds are separate arguments
 python3 bench/bundle.py pick "$work/kestrel" "$work/candidates" $seeds
-fly() {
-    local out="$1"
-    shift
-    if [ -f "$out/run.json" ]; then
-        "$bin/trials" --headless --resume --out "$out"
-    else
-        "$bin/trials" --headless "$@" --out "$out"
-    fi
-}
 validation=()
 for scene in scenes/validation*.ron; do
     validation+=(--suite "$scene")
@@ -54,12 +47,5 @@ for model in 3dcnn cnn dnn; do
     bundle+=(--policy "$model:assets/models/$model@mirror")
 done
 fly "$work/bundle-test" "${bundle[@]}" --policy teacher --trials 50
-mkdir -p "$work/fresh"
-suites=()
-for scene in scenes/validation*.ron; do
-    fresh="$work/fresh/$(basename "$scene")"
-    sed -E -e 's/seed: 5000000000,/seed: 7000000000,/' -e 's/name: "validation/name: "fresh/' "$scene" >"$fresh"
-    grep -q 'seed: 7000000000,' "$fresh" || { echo "$scene: no seed 5000000000 to move" >&2; exit 1; }
-    suites+=(--suite "$fresh")
-done
+fresh_suites "$work/fresh" 7000000000
 fly "$work/bundle-fresh" "${bundle[@]}" --policy teacher "${suites[@]}"

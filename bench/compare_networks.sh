@@ -26,22 +26,12 @@ work="${2:?a work folder}"
 seeds="${3:-1 2 3}"
 trials="${4:-10}"
 bin="${CARGO_TARGET_DIR:-target}/release"
+# shellcheck source=bench/lib.sh
+source bench/lib.sh
 data="$work/data/teacher-60m"
 [ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 60 \
     --seed 1000 --out "$data"
 policies=()
-# Trains (or finishes) run $1 with the flags after it, unless it is trained.
-train() {
-    local run="$1"
-    shift
-    if [ -f "$run/eval.json" ]; then
-        return
-    elif [ -f "$run/train.json" ]; then
-        "$bin/train" --resume --out "$run"
-    else
-        "$bin/train" "$@" --out "$run"
-    fi
-}
 for seed in $seeds; do
     for model in 3dcnn cnn dnn; do
         run="$work/$mode/$model-s$seed"

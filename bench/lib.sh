@@ -1,0 +1,42 @@
+# Steps the bench/ pipelines share, sourced once `bin` (the folder of the release binaries) is
+# set. Each is resumable: a finished step is kept, an interrupted one finished.
+
+# Trains (or finishes) run $1 with the flags after it, unless it is trained.
+train() {
+    local run="$1"
+    shift
+    if [ -f "$run/eval.json" ]; then
+        return
+    elif [ -f "$run/train.json" ]; then
+        "$bin/train" --resume --out "$run"
+    else
+        "$bin/train" "$@" --out "$run"
+    fi
+}
+
+# Flies the `trials` run $1 with the flags after it, or finishes it.
+fly() {
+    local out="$1"
+    shift
+    if [ -f "$out/run.json" ]; then
+        "$bin/trials" --headless --resume --out "$out"
+    else
+        "$bin/trials" --headless "$@" --out "$out"
+    fi
+}
+
+# Writes to folder $1 a copy of every validation suite's generator whose layouts start at seed
+# $2 instead of 5·10⁹, named fresh_*: layouts that no file holds and no choice has read. Sets
+# `suites` to their --suite flags.
+fresh_suites() {
+    local dir="$1" seed="$2" scene fresh
+    mkdir -p "$dir"
+    suites=()
+    for scene in scenes/validation*.ron; do
+        fresh="$dir/$(basename "$scene")"
+        sed -E -e "s/seed: 5000000000,/seed: $seed,/" -e 's/name: "validation/name: "fresh/' \
+            "$scene" >"$fresh"
+        grep -q "seed: $seed," "$fresh" || { echo "$scene: no seed 5000000000 to move" >&2; exit 1; }
+        suites+=(--suite "$fresh")
+    done
+}
