@@ -7,8 +7,9 @@
 together (rounds.csv's cumulative labels, 15 frames a second), to one decimal.
 
 `table`: per training seed, HG-DAgger's chosen student beside behaviour cloning on as many
-minutes of the person as HG-DAgger's last round had in all, on the fresh layouts (WORK/final-fresh) and the test maps
-(WORK/final-test): success per suite and map, %, and the mean over the suites.
+minutes of the person as HG-DAgger's last round had in all, on the fresh layouts
+(WORK/final-fresh) and the test maps (WORK/final-test): success per suite and map, %, and
+the mean over the suites.
 """
 
 import csv

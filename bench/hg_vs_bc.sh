@@ -20,6 +20,7 @@
 # run from the repository root after `cargo build --release`.
 set -euo pipefail
 work="${1:?a work folder}"
+work="${work%/}" # the policy specs hg_vs_bc.py looks up are built from it
 seeds="${2:-1 2 3}"
 person="${3:-1}"
 bin="${CARGO_TARGET_DIR:-target}/release"

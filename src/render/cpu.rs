@@ -242,17 +242,28 @@ impl Ray<'_> {
         // Each arm fixes the variant, so that the loop's inlined `at` has no branch.
         match hit.column {
             TextureColumn::Flat => out.fill(shade * 1.0 * light),
-            column @ TextureColumn::Checker { .. } => self.face_rows(hit, column, slopes, out),
-            column @ TextureColumn::Noise { .. } => self.face_rows(hit, column, slopes, out),
+            column @ TextureColumn::Checker { .. } => {
+                self.face_rows(hit.s_in, column, shade, light, slopes, out)
+            }
+            column @ TextureColumn::Noise { .. } => {
+                self.face_rows(hit.s_in, column, shade, light, slopes, out)
+            }
         }
     }
 
-    /// [`Self::faces`] for one texture column.
+    /// [`Self::faces`] for one texture column of a face entered `s_in` metres away.
     #[inline(always)]
-    fn face_rows(&self, hit: &Hit, column: TextureColumn, slopes: &[f32], out: &mut [f32]) {
-        let (shade, light) = (self.world.prisms[hit.prism].shade, hit.light);
+    fn face_rows(
+        &self,
+        s_in: f32,
+        column: TextureColumn,
+        shade: f32,
+        light: f32,
+        slopes: &[f32],
+        out: &mut [f32],
+    ) {
         for (g, &slope) in out.iter_mut().zip(slopes) {
-            *g = shade * column.at(self.eye_y + slope * hit.s_in) * light;
+            *g = shade * column.at(self.eye_y + slope * s_in) * light;
         }
     }
 
