@@ -45,6 +45,18 @@ pub struct Person {
     pub over_s: (f32, f32),
 }
 
+/// The settings of `human-sim` that configure the teacher the person follows.
+const TEACHER_KEYS: [&str; 8] = [
+    "range",
+    "memory",
+    "engage",
+    "release",
+    "inertia",
+    "horizon",
+    "clearance",
+    "plan",
+];
+
 /// Spread of hold times in log space (log-normal σ).
 const HOLD_SIGMA: f32 = 0.5;
 
@@ -102,7 +114,7 @@ impl Person {
                 "errors" => return Err(format!("`{key}={value}`: only errors=0 is accepted")),
                 _ => {
                     return Err(format!(
-                        "unknown human-sim setting `{key}`: use seed, delay, hold, late, over or errors"
+                        "unknown human-sim setting `{key}`: use seed, delay, hold, late, over or errors, or a teacher's setting"
                     ));
                 }
             }
@@ -139,11 +151,11 @@ pub struct HumanSim {
 }
 
 impl HumanSim {
-    /// `person` flying the default teacher's decisions.
-    pub fn new(person: Person, person_seed: u64) -> Self {
+    /// `person` flying the decisions of a teacher configured by `teacher`.
+    pub fn new(person: Person, person_seed: u64, teacher: TeacherConfig) -> Self {
         Self {
             person,
-            teacher: Teacher::new(TeacherConfig::default()),
+            teacher: Teacher::new(teacher),
             seen: VecDeque::new(),
             held: Command::Straight,
             held_ticks: 0,
@@ -154,14 +166,21 @@ impl HumanSim {
         }
     }
 
-    /// Parses `human-sim`'s argument (see [`Person::parse`]).
+    /// Parses `human-sim`'s argument: the person's settings (see [`Person::parse`]) and the
+    /// teacher's they follow (see [`TeacherConfig::parse`]), in one comma-separated list, as in
+    /// `seed=2,delay=0.3,horizon=2.5`.
     pub fn parse(text: &str) -> Result<Self, String> {
-        let seed = text
+        let (person, teacher): (Vec<&str>, Vec<&str>) = text
             .split(',')
+            .filter(|p| !p.is_empty())
+            .partition(|p| !TEACHER_KEYS.contains(&p.split('=').next().unwrap_or_default()));
+        let seed = person
+            .iter()
             .find_map(|p| p.strip_prefix("seed="))
             .and_then(|s| s.parse().ok())
             .unwrap_or(0);
-        Ok(Self::new(Person::parse(text)?, seed))
+        let teacher = TeacherConfig::parse(&teacher.join(","))?;
+        Ok(Self::new(Person::parse(&person.join(","))?, seed, teacher))
     }
 
     /// What the person makes of the teacher's choice `intent` (already delayed).
@@ -266,7 +285,7 @@ mod tests {
         for delay_s in [0.2, 0.3] {
             let person = Person::parse(&format!("delay={delay_s},hold=0,errors=0")).unwrap();
             let d = person.delay_ticks();
-            let human = episode(&mut HumanSim::new(person, 0));
+            let human = episode(&mut HumanSim::new(person, 0, TeacherConfig::default()));
             assert!(human[..d].iter().all(|&c| c == Command::Straight));
             assert_eq!(human[d..], teacher[..60 - d], "delay {delay_s} s");
         }
@@ -275,7 +294,7 @@ mod tests {
     #[test]
     fn presses_last_their_minimum_and_persons_differ() {
         let person = Person::parse("seed=3,hold=0.3,errors=0").unwrap();
-        let human = episode(&mut HumanSim::new(person, 3));
+        let human = episode(&mut HumanSim::new(person, 3, TeacherConfig::default()));
         let mut runs = human.chunk_by(|a, b| a == b).collect::<Vec<_>>();
         runs.pop(); // the last may be cut by the episode's end
         assert!(runs.len() >= 3);
@@ -286,6 +305,12 @@ mod tests {
         let fly = |seed| episode(&mut HumanSim::parse(&format!("seed={seed}")).unwrap());
         assert_eq!(fly(1), fly(1));
         assert_ne!(fly(1), fly(2));
+        // A teacher's setting reaches the teacher the person follows: at 1 m of range the
+        // wall 2 m ahead is never seen.
+        assert_ne!(
+            fly(1),
+            episode(&mut HumanSim::parse("seed=1,range=1").unwrap())
+        );
     }
 
     #[test]
@@ -296,8 +321,9 @@ mod tests {
             ("late=2", "between 0 and 1"),
             ("seed=x", "seed=x"),
             ("speed=1", "unknown human-sim setting `speed`"),
+            ("seed=1,horizon=0", "horizon"),
         ] {
-            let err = Person::parse(text).unwrap_err();
+            let err = HumanSim::parse(text).err().unwrap();
             assert!(err.contains(needle), "{text}: {err}");
         }
     }

@@ -23,12 +23,12 @@ impl Plugin for BuiltinPoliciesPlugin {
         );
         registry.register(
             "teacher",
-            "imitable scripted teacher: decides only from what the camera has seen; teacher[:range=M,memory=S,engage=DEG,release=DEG]",
+            "imitable scripted teacher: decides only from what the camera has seen; teacher[:range=M,memory=S,engage=DEG,release=DEG,inertia=M,horizon=M,clearance=M,plan=0|1]",
             |arg| Ok(Box::new(Teacher::new(TeacherConfig::parse(arg)?))),
         );
         registry.register(
             "human-sim",
-            "the teacher as a person at a keyboard flies it: late, with key holds and errors; human-sim[:seed=S,delay=S,hold=S,late=P,over=P,errors=0]",
+            "the teacher as a person at a keyboard flies it: late, with key holds and errors; human-sim[:seed=S,delay=S,hold=S,late=P,over=P,errors=0,<teacher's settings>]",
             |arg| Ok(Box::new(HumanSim::parse(arg)?)),
         );
         registry.register("straight", "always straight: the floor to beat", |_| {
