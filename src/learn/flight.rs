@@ -506,12 +506,55 @@ impl LearnedPolicy {
     }
 }
 
-/// Reads `dir/config.json` and `dir/model.bpk`; `kind`, when given, must match the config.
+/// The sizes and times of a run folder's `config.json` and `model.bpk` (none if missing).
+type Stamp = [Option<(u64, std::time::SystemTime)>; 2];
+
+/// Networks read in this process, by folder and device, with the [`Stamp`] they were read
+/// at. A trial job builds its policy again for every trial, and reading the same weights
+/// again cost a trial of the bundled 3D-CNN about 15 ms; a folder whose files changed since
+/// is read again.
+static READ: std::sync::Mutex<Vec<(PathBuf, String, Stamp, ModelConfig, Net)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// Reads `dir/config.json` and `dir/model.bpk` ([`READ`] keeps what it read); `kind`, when
+/// given, must match the config.
 fn read_network(
     dir: &Path,
     kind: Option<ModelKind>,
     device: &Device,
 ) -> Result<(ModelConfig, Net), RunError> {
+    let stamp = ["config.json", "model.bpk"].map(|name| {
+        let meta = std::fs::metadata(dir.join(name)).ok()?;
+        Some((meta.len(), meta.modified().ok()?))
+    });
+    let on = format!("{device:?}");
+    let mut read = READ.lock().unwrap_or_else(|e| e.into_inner());
+    let cached = read
+        .iter()
+        .find(|(d, o, s, ..)| d == dir && *o == on && *s == stamp);
+    let (config, net) = match cached {
+        Some((.., config, net)) => (config.clone(), net.clone()),
+        None => {
+            let (config, net) = read_network_files(dir, device)?;
+            read.retain(|(d, o, ..)| !(d == dir && *o == on));
+            read.push((dir.to_owned(), on, stamp, config.clone(), net.clone()));
+            (config, net)
+        }
+    };
+    if let Some(kind) = kind.filter(|&k| k != config.kind) {
+        let dir = crate::shipped::model(dir).map_or(dir, |m| Path::new(m.dir));
+        return Err(RunError::Kind {
+            path: dir.join("config.json"),
+            wanted: kind.as_str(),
+            found: config.kind.as_str(),
+            dir: dir.display().to_string(),
+        });
+    }
+    Ok((config, net))
+}
+
+/// [`read_network`]'s reading of the files, whatever network they hold.
+fn read_network_files(dir: &Path, device: &Device) -> Result<(ModelConfig, Net), RunError> {
     let shipped = crate::shipped::model(dir);
     let dir = shipped.map_or(dir, |m| Path::new(m.dir));
     let path = dir.join("config.json");
@@ -529,18 +572,7 @@ fn read_network(
         Some(m) => ModelConfig::parse(m.config),
         None => ModelConfig::read(&path),
     }
-    .map_err(|message| RunError::File {
-        path: path.clone(),
-        message,
-    })?;
-    if let Some(kind) = kind.filter(|&k| k != config.kind) {
-        return Err(RunError::Kind {
-            path,
-            wanted: kind.as_str(),
-            found: config.kind.as_str(),
-            dir: dir.display().to_string(),
-        });
-    }
+    .map_err(|message| RunError::File { path, message })?;
     let weights = dir.join("model.bpk");
     let net = config.init(device);
     let net = match shipped {

@@ -565,11 +565,11 @@ impl<'a> Head<'a> {
     /// The logits from a trunk output and the heading's features.
     fn logits<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let x = match self.heading {
-            Some(fc) => trunk + fc.forward(features),
+            Some(fc) => trunk + kernels::linear(fc, features),
             None => trunk,
         };
         match self.out {
-            Some(out) => out.forward(burn::tensor::activation::relu(x)),
+            Some(out) => kernels::linear(out, burn::tensor::activation::relu(x)),
             None => x,
         }
     }
@@ -670,7 +670,7 @@ impl Cnn3d {
         } else {
             x
         };
-        self.fc.forward(x.reshape([batch as i32, -1]))
+        kernels::linear(&self.fc, x.reshape([batch as i32, -1]))
     }
 }
 
@@ -727,7 +727,7 @@ impl CausalCnn3d {
             vec![steps.clone().narrow(1, 0, t - 1), steps.narrow(1, 1, t - 1)],
             2,
         );
-        self.fc.forward(pairs)
+        kernels::linear(&self.fc, pairs)
     }
 
     /// A fresh [`Stream`] for one flight.
@@ -825,18 +825,23 @@ impl Cnn {
     pub fn forward(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         let t = frames.dims()[1];
         let x = frames.narrow(1, t - 1, 1);
-        let x = self.relu.forward(self.conv1.forward(x));
+        let x = kernels::conv2d_relu(&self.conv1, x);
         trace.note(&x);
-        let x = self.relu.forward(self.conv2.forward(x));
+        let x = kernels::conv2d_relu(&self.conv2, x);
         trace.note(&x);
-        let x = self.pool.forward(x);
-        let x = self.relu.forward(self.conv3.forward(x));
+        let x = self.pool_2x2(x);
+        let x = kernels::conv2d_relu(&self.conv3, x);
         trace.note(&x);
-        let x = self.relu.forward(self.conv4.forward(x));
+        let x = kernels::conv2d_relu(&self.conv4, x);
         trace.note(&x);
-        let x = self.pool.forward(x);
+        let x = self.pool_2x2(x);
         let batch = x.dims()[0];
-        self.fc.forward(x.reshape([batch as i32, -1]))
+        kernels::linear(&self.fc, x.reshape([batch as i32, -1]))
+    }
+
+    /// The 2×2 max-pool, by [`kernels::pool`] on one frame.
+    fn pool_2x2(&self, x: Tensor<4>) -> Tensor<4> {
+        kernels::pool(&self.pool, x.unsqueeze_dim(2), 0).squeeze_dim(2)
     }
 }
 
@@ -857,12 +862,12 @@ impl Dnn {
     pub fn forward(&self, frames: Tensor<4>, trace: &mut Trace) -> Tensor<2> {
         let [batch, t, _, _] = frames.dims();
         let x = frames.narrow(1, t - 1, 1).reshape([batch as i32, -1]);
-        let x = self.relu.forward(self.fc1.forward(x));
+        let x = self.relu.forward(kernels::linear(&self.fc1, x));
         trace.note(&x);
-        let x = self.relu.forward(self.fc2.forward(x));
+        let x = self.relu.forward(kernels::linear(&self.fc2, x));
         trace.note(&x);
-        let x = self.relu.forward(self.fc3.forward(x));
+        let x = self.relu.forward(kernels::linear(&self.fc3, x));
         trace.note(&x);
-        self.out.forward(x)
+        kernels::linear(&self.out, x)
     }
 }

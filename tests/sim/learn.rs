@@ -718,6 +718,18 @@ fn an_ensemble_acts_on_the_mean_of_its_members_probabilities() {
     let pixels: Vec<&[u8]> = frames[..15].iter().map(|f| f.pixels.as_slice()).collect();
     assert_eq!(one.logits(&pixels, 0.3), a.logits(&pixels, 0.3));
 
+    // A run folder whose weights change (a retrained round) is read again, not the copy the
+    // process kept from the first reading.
+    let retrained = root.join("retrained");
+    std::fs::create_dir_all(&retrained).expect("mkdir");
+    for (file, from) in [("config.json", "a"), ("model.bpk", "a")] {
+        std::fs::copy(root.join(from).join(file), retrained.join(file)).expect("copy");
+    }
+    let load = || LearnedPolicy::load(&retrained, ModelKind::Cnn3d).expect("retrained");
+    assert_eq!(load().logits(&pixels, 0.3), a.logits(&pixels, 0.3));
+    std::fs::copy(root.join("b/model.bpk"), retrained.join("model.bpk")).expect("copy");
+    assert_eq!(load().logits(&pixels, 0.3), b.logits(&pixels, 0.3));
+
     // Bad ensembles name the file and the member.
     let error =
         |dir: &Path, kind: ModelKind| LearnedPolicy::load(dir, kind).unwrap_err().to_string();

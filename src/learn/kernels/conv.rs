@@ -13,6 +13,35 @@ use super::{Shared, dot};
 /// Values per im2col matrix: 1 MB keeps it in a core's L2 cache (measured fastest here).
 const CHUNK: usize = 1 << 18;
 
+thread_local! {
+    static SCRATCH: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+/// A thread's im2col buffer, lent for one task and handed back to the thread when dropped,
+/// so the next convolution on the thread reuses its memory. A fresh buffer per call cost a
+/// streamed step its pages: zeroed by the kernel, then filled again by `resize`.
+struct Scratch(Vec<f32>);
+
+impl Scratch {
+    fn lend() -> Self {
+        Self(SCRATCH.take())
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let col = std::mem::take(&mut self.0);
+        SCRATCH.with(|kept| {
+            let old = kept.take();
+            kept.set(if col.capacity() >= old.capacity() {
+                col
+            } else {
+                old
+            });
+        });
+    }
+}
+
 /// The sizes of one convolution.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Geometry {
@@ -168,12 +197,15 @@ impl Geometry {
     ///
     /// Each of its rows, for one frame, is the input frame shifted by the tap: one contiguous
     /// copy, then zeros where the shift crossed an edge. Every value is written, so a buffer
-    /// left from an earlier chunk is not cleared first (`resize` only fills what it adds).
+    /// left from an earlier chunk is not cleared first, and one longer than the matrix keeps
+    /// its tail (`resize` only fills what it adds).
     fn im2col(&self, x: &[f32], c: Chunk, col: &mut Vec<f32>) {
         let (h, w) = (self.h as isize, self.w as isize);
         let cols = c.cols(self.w);
         let len = (c.hi - c.lo) * self.rows_per_tap() * cols;
-        col.resize(len, 0.0);
+        if col.len() < len {
+            col.resize(len, 0.0);
+        }
         let band = c.rows * self.w;
         let (y0, y1) = (c.y0 as isize, (c.y0 + c.rows) as isize);
         let mut row = 0;
@@ -231,49 +263,52 @@ impl Geometry {
             .flat_map(|b| chunks.iter().map(move |&c| (b, c)))
             .collect();
         let sample = self.ci * self.t * hw;
-        tasks.par_iter().for_each_init(Vec::new, |col, &(b, c)| {
-            self.im2col(&x[b * sample..(b + 1) * sample], c, col);
-            let cols = c.cols(self.w);
-            // SAFETY: this task alone writes its chunk's pixels of sample b, every channel;
-            // `y` outlives the loop. The weight's columns lo..hi of each row are the taps
-            // the im2col matrix holds.
-            unsafe {
-                let dst = out
-                    .ptr()
-                    .add((b * self.co * self.to + c.t0) * hw + c.y0 * self.w);
-                for (ch, &v) in bias.iter().enumerate() {
-                    std::slice::from_raw_parts_mut(dst.add(ch * self.to * hw), cols).fill(v);
-                }
-                gemm::gemm(
-                    self.co,
-                    cols,
-                    (c.hi - c.lo) * self.rows_per_tap(),
-                    dst,
-                    1,
-                    (self.to * hw) as isize,
-                    true,
-                    weight.as_ptr().add(c.lo * self.rows_per_tap()),
-                    1,
-                    k as isize,
-                    col.as_ptr(),
-                    1,
-                    cols as isize,
-                    1.0,
-                    1.0,
-                    false,
-                    false,
-                    false,
-                    gemm::Parallelism::None,
-                );
-                if relu {
-                    for ch in 0..self.co {
-                        std::slice::from_raw_parts_mut(dst.add(ch * self.to * hw), cols)
-                            .iter_mut()
-                            .for_each(|v| *v = v.max(0.0));
+        tasks
+            .par_iter()
+            .for_each_init(Scratch::lend, |col, &(b, c)| {
+                let col = &mut col.0;
+                self.im2col(&x[b * sample..(b + 1) * sample], c, col);
+                let cols = c.cols(self.w);
+                // SAFETY: this task alone writes its chunk's pixels of sample b, every channel;
+                // `y` outlives the loop. The weight's columns lo..hi of each row are the taps
+                // the im2col matrix holds.
+                unsafe {
+                    let dst = out
+                        .ptr()
+                        .add((b * self.co * self.to + c.t0) * hw + c.y0 * self.w);
+                    for (ch, &v) in bias.iter().enumerate() {
+                        std::slice::from_raw_parts_mut(dst.add(ch * self.to * hw), cols).fill(v);
+                    }
+                    gemm::gemm(
+                        self.co,
+                        cols,
+                        (c.hi - c.lo) * self.rows_per_tap(),
+                        dst,
+                        1,
+                        (self.to * hw) as isize,
+                        true,
+                        weight.as_ptr().add(c.lo * self.rows_per_tap()),
+                        1,
+                        k as isize,
+                        col.as_ptr(),
+                        1,
+                        cols as isize,
+                        1.0,
+                        1.0,
+                        false,
+                        false,
+                        false,
+                        gemm::Parallelism::None,
+                    );
+                    if relu {
+                        for ch in 0..self.co {
+                            std::slice::from_raw_parts_mut(dst.add(ch * self.to * hw), cols)
+                                .iter_mut()
+                                .for_each(|v| *v = v.max(0.0));
+                        }
                     }
                 }
-            }
-        });
+            });
         y
     }
 
@@ -328,7 +363,8 @@ impl Geometry {
         let chunks = self.chunks();
         let per_sample: Vec<Vec<f32>> = (0..self.b)
             .into_par_iter()
-            .map_init(Vec::new, |col, b| {
+            .map_init(Scratch::lend, |col, b| {
+                let col = &mut col.0;
                 let mut dw = vec![0.0f32; self.co * k];
                 for &c in &chunks {
                     let cols = c.cols(self.w);
@@ -437,6 +473,38 @@ mod tests {
             for (i, name) in ["output", "dx", "dweight", "dbias"].iter().enumerate() {
                 close(&ours[i], &theirs[i], &format!("{what}: {name}"));
             }
+        }
+    }
+
+    #[test]
+    fn the_cnns_convolutions_and_one_row_products_equal_burns() {
+        use burn::nn::conv::Conv2dConfig;
+        use burn::nn::{LinearConfig, PaddingConfig2d};
+        let device = Device::flex();
+        let both = |f: &dyn Fn() -> Tensor<5>| {
+            let ours = with_kernels(Kernels::Kestrel, f);
+            (ours, with_kernels(Kernels::Burn, f))
+        };
+        // 'Same' and its explicit twin take these kernels; 'valid' takes burn's.
+        for padding in [
+            PaddingConfig2d::Same,
+            PaddingConfig2d::Explicit(1, 1, 1, 1),
+            PaddingConfig2d::Valid,
+        ] {
+            let conv = Conv2dConfig::new([3, 5], [3, 3])
+                .with_padding(padding.clone())
+                .init(&device);
+            let x = Tensor::<4>::random([2, 3, 7, 9], Distribution::Default, &device);
+            let (ours, theirs) = both(&|| conv2d_relu(&conv, x.clone()).unsqueeze_dim(2));
+            close(&ours, &theirs, &format!("{padding:?}"));
+        }
+        // One row (flight) takes the row product, more rows (training's batches) burn's.
+        let fc = LinearConfig::new(40, 7).init(&device);
+        for rows in [1, 3] {
+            let x = Tensor::<3>::random([rows, 1, 40], Distribution::Uniform(-1.0, 1.0), &device);
+            let (ours, theirs) = both(&|| linear(&fc, x.clone()).unsqueeze_dims(&[0, 1]));
+            assert_eq!(ours.dims(), [1, 1, rows, 1, 7]);
+            close(&ours, &theirs, &format!("{rows} rows"));
         }
     }
 

@@ -1,6 +1,6 @@
 //! The causal 3D-CNN's own CPU kernels on burn's flex backend, forward and backward, as burn
-//! backend extensions: a 3-D convolution with its ReLU ([`conv3d`]) and its max-pool
-//! ([`max_pool`]).
+//! backend extensions: a 3-D convolution with its ReLU ([`conv3d`]; the CNN's 2-D ones run as
+//! 3-D ones of one frame) and its max-pool ([`max_pool`]).
 //!
 //! burn-flex 0.22 has no convolution backward of its own. Autodiff falls back to burn's
 //! generic transposed convolution for the input gradient and to a convolution with the output
@@ -30,13 +30,14 @@ use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::ops::FloatTensorOps;
 use burn::backend::{
     Autodiff, Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension,
     tensor::FloatTensor,
 };
-use burn::nn::PaddingConfig3d;
-use burn::nn::conv::Conv3d;
+use burn::nn::conv::{Conv2d, Conv3d};
 use burn::nn::pool::MaxPool2d;
+use burn::nn::{Linear, PaddingConfig2d, PaddingConfig3d};
 use burn::prelude::*;
 
 /// Whose kernels the causal 3D-CNN runs on the CPU, and whether it streams in flight.
@@ -111,6 +112,55 @@ pub fn conv_relu(module: &Conv3d, x: Tensor<5>) -> Tensor<5> {
     }
 }
 
+/// `relu(module.forward(x))` for a 2-D convolution: where [`conv_relu`]'s kernels apply (and
+/// the padding keeps the size), as a 3-D convolution of one frame.
+///
+/// # Shapes
+/// `[batch, channels_in, height, width]` → `[batch, channels_out, height, width]`.
+pub fn conv2d_relu(module: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    let [kh, kw] = module.kernel_size;
+    let (ph, pw) = (kh / 2, kw / 2);
+    let applies = module.stride == [1, 1]
+        && module.groups == 1
+        && module.dilation == [1, 1]
+        && kh % 2 == 1
+        && kw % 2 == 1
+        && (module.padding == PaddingConfig2d::Same
+            || module.padding == PaddingConfig2d::Explicit(ph, pw, ph, pw));
+    match &module.bias {
+        Some(bias) if applies && ours(&x.device()) => {
+            let weight = module.weight.val().unsqueeze_dim(2);
+            conv3d(x.unsqueeze_dim(2), weight, bias.val(), 1, true).squeeze_dim(2)
+        }
+        _ => burn::tensor::activation::relu(module.forward(x)),
+    }
+}
+
+/// `module.forward(x)`. One row outside autodiff (a decision in flight) is this module's
+/// product over the weight's rows, where `gemm` would pack the whole weight for it; the same
+/// values to rounding.
+///
+/// # Shapes
+/// `[…, d_input]` → `[…, d_output]`.
+pub fn linear<const D: usize>(module: &Linear, x: Tensor<D>) -> Tensor<D> {
+    let mut dims = x.dims();
+    let one_row = dims[..D - 1].iter().product::<usize>() == 1;
+    match &module.bias {
+        Some(bias) if one_row && !x.is_autodiff() && ours(&x.device()) => {
+            let row: Tensor<2> = x.reshape([1, dims[D - 1]]);
+            let y: Tensor<2> =
+                Tensor::from_dispatch(<Dispatch as KestrelBackend>::kestrel_row_product(
+                    row.into_dispatch(),
+                    module.weight.val().into_dispatch(),
+                    bias.val().into_dispatch(),
+                ));
+            dims[D - 1] = y.dims()[1];
+            y.reshape(dims)
+        }
+        _ => module.forward(x),
+    }
+}
+
 /// Max over 2×2 pixels (stride 2, odd edges dropped) and, when `pair` > 0, over each frame
 /// and the one `pair` frames later, with this module's kernel where it applies; `pool` is
 /// the 2×2 module burn's path runs.
@@ -175,6 +225,14 @@ pub trait KestrelBackend: Backend {
 
     /// See [`pool`].
     fn kestrel_max_pool(x: FloatTensor<Self>, pair: usize) -> FloatTensor<Self>;
+
+    /// `x · weight + bias` for `x` of one row, `weight` `[d_input, d_output]` (see
+    /// [`linear`]).
+    fn kestrel_row_product(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self>;
 }
 
 impl KestrelBackend for Flex {
@@ -195,6 +253,29 @@ impl KestrelBackend for Flex {
         let g = pool::Geometry::new(&x, pair);
         let (y, _) = g.forward(values(&dense(x)));
         tensor(y, g.output_shape())
+    }
+
+    fn kestrel_row_product(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        let (x, weight, mut y) = (dense(x), dense(weight), dense(bias));
+        let out = values(&y).len();
+        let (x, weight, sums) = (values(&x), values(&weight), values_mut(&mut y));
+        assert_eq!(
+            x.len() * out,
+            weight.len(),
+            "one row of the weight's inputs"
+        );
+        // Zero inputs skipped: ReLU and max-pool leave many.
+        for (&v, row) in x.iter().zip(weight.chunks_exact(out)) {
+            if v != 0.0 {
+                sums.iter_mut().zip(row).for_each(|(s, &w)| *s += v * w);
+            }
+        }
+        let sums = sums.to_vec();
+        tensor(sums, vec![1, out])
     }
 }
 
@@ -273,6 +354,17 @@ impl<C: CheckpointStrategy> KestrelBackend for Autodiff<Flex, C> {
             OpsKind::Tracked(prep) => prep.finish((x, weight, y.clone(), dilation_t, relu), y),
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
+    }
+
+    fn kestrel_row_product(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        // `linear` asks only outside autodiff; here, the same product as a tracked matmul.
+        let out = bias.shape()[0];
+        let bias = Self::float_reshape(bias, [1, out].into());
+        Self::float_add(Self::float_matmul(x, weight), bias)
     }
 
     fn kestrel_max_pool(x: FloatTensor<Self>, pair: usize) -> FloatTensor<Self> {
