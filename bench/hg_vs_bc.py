@@ -52,14 +52,14 @@ def table(work: Path, seeds: list) -> None:
         hg = work / f"hg-s{seed}"
         chosen = json.loads((hg / "chosen.json").read_text())
         bc_run = work / f"bc-s{seed}"
-        for name, spec, human in (
-            (f"HG-DAgger round {chosen['round']}", f"cnn:{chosen['model']}",
+        for pipeline, name, spec, human in (
+            ("HG", f"HG-DAgger round {chosen['round']}", f"cnn:{chosen['model']}",
              minutes(hg, chosen["round"])),
-            ("BC at HG's minutes", f"cnn:{bc_run}", minutes(hg)),
+            ("BC", "BC at HG's minutes", f"cnn:{bc_run}", minutes(hg)),
         ):
             f, t = fresh[spec], test[spec]
             mean = statistics.mean(f.values())
-            gains[name].append([mean] + [t[m] for m in maps])
+            gains[pipeline].append([mean] + [t[m] for m in maps])
             cells = [f"{100 * f[s]:.0f}" for s in suites] + [f"{100 * mean:.1f}"]
             cells += [f"{100 * t[m]:.0f}" for m in maps]
             print(f"| {seed} | {name} | {human} | " + " | ".join(cells) + " |")
@@ -67,13 +67,21 @@ def table(work: Path, seeds: list) -> None:
     f, t = fresh[pilot], test[pilot]
     cells = [f"{100 * f[s]:.0f}" for s in suites] + [f"{100 * statistics.mean(f.values()):.1f}"]
     print(f"| – | {pilot} flying | – | " + " | ".join(cells + [f"{100 * t[m]:.0f}" for m in maps]) + " |")
-    hg_rows, bc_rows = gains.values()
-    diff = [[h - b for h, b in zip(hr, br)] for hr, br in zip(hg_rows, bc_rows)]
+    diff = [[h - b for h, b in zip(hr, br)] for hr, br in zip(gains["HG"], gains["BC"])]
     print("\nHG-DAgger minus BC, percentage points, per seed (fresh mean, then each test map):")
     for seed, d in zip(seeds, diff):
         print(f"  seed {seed}: " + ", ".join(f"{100 * x:+.1f}" for x in d))
-    means = [statistics.mean(col) for col in zip(*diff)]
+    cols = list(zip(*diff))
+    means = [statistics.mean(col) for col in cols]
     print("  mean: " + ", ".join(f"{100 * x:+.1f}" for x in means))
+    if len(diff) > 1:
+        # Student's t at 95 %, two-sided, for n - 1 degrees of freedom (2.262, its value at 9,
+        # for more).
+        t = {1: 12.71, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
+        t = t.get(len(diff) - 1, 2.262)
+        half = [t * statistics.stdev(col) / len(col) ** 0.5 for col in cols]
+        print("  95 % interval of the mean over seeds: " + ", ".join(
+            f"[{100 * (m - h):+.1f}, {100 * (m + h):+.1f}]" for m, h in zip(means, half)))
 
 
 if __name__ == "__main__":

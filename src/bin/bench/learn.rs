@@ -185,12 +185,14 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Opti
         });
     }
     for kind in [ModelKind::Cnn, ModelKind::Dnn] {
-        rows.push(Row {
-            kind,
-            temporal: Temporal::Same,
-            kernels: Kernels::Burn,
-            sequence: 0,
-        });
+        for kernels in [Kernels::Burn, Kernels::Kestrel] {
+            rows.push(Row {
+                kind,
+                temporal: Temporal::Same,
+                kernels,
+                sequence: 0,
+            });
+        }
     }
     rows.retain(|row| only.is_none_or(|k| k == row.kernels));
     let presets: &[Preset] = if cpu_only {

@@ -70,7 +70,7 @@ enum Section {
         /// Time decisions only, no training.
         #[arg(long)]
         inference_only: bool,
-        /// Only the rows of these kernels (the CNN and DNN run on burn's).
+        /// Only the rows of these kernels.
         #[arg(long, value_enum)]
         kernels: Option<kestrel::learn::kernels::Kernels>,
     },
