@@ -1,6 +1,7 @@
-//! The causal 3D-CNN's own CPU kernels on burn's flex backend, forward and backward, as burn
-//! backend extensions: a 3-D convolution with its ReLU ([`conv3d`]; the CNN's 2-D ones run as
-//! 3-D ones of one frame) and its max-pool ([`max_pool`]).
+//! The networks' own CPU kernels on burn's flex backend, forward and backward, as burn backend
+//! extensions: a 3-D convolution with its ReLU ([`conv3d`]; the CNN's 2-D ones run as 3-D ones
+//! of one frame), its max-pool ([`pool`]), and a fully connected layer on one row in flight
+//! ([`linear`]).
 //!
 //! burn-flex 0.22 has no convolution backward of its own. Autodiff falls back to burn's
 //! generic transposed convolution for the input gradient and to a convolution with the output
@@ -12,9 +13,10 @@
 //! register-blocked dot products where the CPU has AVX-512 (`dot`). The pool keeps the index
 //! of each maximum, so its backward pass is one scatter.
 //!
-//! The convolution covers exactly what the causal 3D-CNN uses: stride 1, no groups, a bias, no
-//! temporal padding (`valid` in time, with a temporal dilation) and `same` padding in height
-//! and width. [`conv_relu`] and [`pool`] run these kernels when the tensors live on flex;
+//! The convolution covers exactly what the causal 3D-CNN and the CNN use: stride 1, no groups,
+//! a bias, no temporal padding (`valid` in time, with a temporal dilation) and `same` padding
+//! in height and width. [`conv_relu`], [`conv2d_relu`], [`pool`] and [`linear`] run these
+//! kernels when the tensors live on flex;
 //! otherwise, or after [`set_kernels`]`(Kernels::Burn)`, they run burn's own operations, which
 //! give the same results (tests check within 1e-4).
 
