@@ -75,8 +75,7 @@ def table(work: Path, seeds: list) -> None:
     means = [statistics.mean(col) for col in cols]
     print("  mean: " + ", ".join(f"{100 * x:+.1f}" for x in means))
     if len(diff) > 1:
-        # Student's t at 95 %, two-sided, for n - 1 degrees of freedom (2.262, its value at 9,
-        # for more).
+        # Student's t at 95 %, two-sided, for n - 1 degrees of freedom (from 9 on, 2.262).
         t = {1: 12.71, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
         t = t.get(len(diff) - 1, 2.262)
         half = [t * statistics.stdev(col) / len(col) ** 0.5 for col in cols]
