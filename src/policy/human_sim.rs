@@ -45,18 +45,6 @@ pub struct Person {
     pub over_s: (f32, f32),
 }
 
-/// The settings of `human-sim` that configure the teacher the person follows.
-const TEACHER_KEYS: [&str; 8] = [
-    "range",
-    "memory",
-    "engage",
-    "release",
-    "inertia",
-    "horizon",
-    "clearance",
-    "plan",
-];
-
 /// Spread of hold times in log space (log-normal σ).
 const HOLD_SIGMA: f32 = 0.5;
 
@@ -170,10 +158,10 @@ impl HumanSim {
     /// teacher's they follow (see [`TeacherConfig::parse`]), in one comma-separated list, as in
     /// `seed=2,delay=0.3,horizon=2.5`.
     pub fn parse(text: &str) -> Result<Self, String> {
-        let (person, teacher): (Vec<&str>, Vec<&str>) = text
-            .split(',')
-            .filter(|p| !p.is_empty())
-            .partition(|p| !TEACHER_KEYS.contains(&p.split('=').next().unwrap_or_default()));
+        let (person, teacher): (Vec<&str>, Vec<&str>) =
+            text.split(',').filter(|p| !p.is_empty()).partition(|p| {
+                !TeacherConfig::SETTINGS.contains(&p.split('=').next().unwrap_or_default())
+            });
         let seed = person
             .iter()
             .find_map(|p| p.strip_prefix("seed="))

@@ -91,6 +91,18 @@ impl Default for TeacherConfig {
 }
 
 impl TeacherConfig {
+    /// The keys [`Self::parse`] reads.
+    pub const SETTINGS: [&str; 8] = [
+        "range",
+        "memory",
+        "engage",
+        "release",
+        "inertia",
+        "horizon",
+        "clearance",
+        "plan",
+    ];
+
     /// The defaults with `key=value` overrides, comma-separated: `range` (m), `memory` (s, or
     /// `inf` for the whole episode), `engage` and `release` (degrees), `plan` (1 or 0) and
     /// `inertia` (metres per radian), `horizon` (the rollouts' length, m) and `clearance` (the
@@ -496,6 +508,13 @@ mod tests {
                 .unwrap_err()
                 .contains("horizon")
         );
+        // SETTINGS is the parser's list: each key parses, and the unknown key's error names
+        // each.
+        let unknown = TeacherConfig::parse("speed=3").unwrap_err();
+        for key in TeacherConfig::SETTINGS {
+            assert!(TeacherConfig::parse(&format!("{key}=1")).is_ok(), "{key}");
+            assert!(unknown.contains(key), "{key}: {unknown}");
+        }
     }
 
     #[test]

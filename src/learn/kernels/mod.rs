@@ -262,9 +262,9 @@ impl KestrelBackend for Flex {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        let (x, weight, mut y) = (dense(x), dense(weight), dense(bias));
-        let out = values(&y).len();
-        let (x, weight, sums) = (values(&x), values(&weight), values_mut(&mut y));
+        let (x, weight, bias) = (dense(x), dense(weight), dense(bias));
+        let mut sums = values(&bias).to_vec();
+        let (x, weight, out) = (values(&x), values(&weight), sums.len());
         assert_eq!(
             x.len() * out,
             weight.len(),
@@ -276,7 +276,6 @@ impl KestrelBackend for Flex {
                 sums.iter_mut().zip(row).for_each(|(s, &w)| *s += v * w);
             }
         }
-        let sums = sums.to_vec();
         tensor(sums, vec![1, out])
     }
 }
