@@ -374,19 +374,17 @@ pub fn shrink(frames: &[u8], width: usize, height: usize, factor: usize) -> Vec<
     let (w, h) = (width / factor, height / factor);
     let area = (factor * factor) as u32;
     let mut out = Vec::with_capacity(frames.len() / (factor * factor));
+    // Each band of `factor` rows is summed row by row into one row of block sums.
+    let mut sums = vec![0u32; w];
     for frame in frames.chunks_exact(width * height) {
-        for y in 0..h {
-            for x in 0..w {
-                let mut sum = 0u32;
-                for dy in 0..factor {
-                    let row = (y * factor + dy) * width + x * factor;
-                    sum += frame[row..row + factor]
-                        .iter()
-                        .map(|&p| p as u32)
-                        .sum::<u32>();
+        for band in frame.chunks_exact(factor * width).take(h) {
+            sums.fill(0);
+            for row in band.chunks_exact(width) {
+                for (sum, block) in sums.iter_mut().zip(row.chunks_exact(factor)) {
+                    *sum += block.iter().map(|&p| p as u32).sum::<u32>();
                 }
-                out.push(((sum + area / 2) / area) as u8);
             }
+            out.extend(sums.iter().map(|&sum| ((sum + area / 2) / area) as u8));
         }
     }
     out
@@ -663,6 +661,40 @@ impl Batcher<Clip, ClipBatch> for ClipBatcher {
             frames: self.frames(&pixels, device),
             targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),
             compass_features: self.compass_features(&compasses, device),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shrink_averages_each_block_with_rounding() {
+        // Every block's mean, rounded half up, computed pixel by pixel.
+        let reference = |frames: &[u8], width: usize, height: usize, f: usize| -> Vec<u8> {
+            let mut out = Vec::new();
+            for frame in frames.chunks_exact(width * height) {
+                for y in 0..height / f {
+                    for x in 0..width / f {
+                        let sum: u32 = (0..f * f)
+                            .map(|i| frame[(y * f + i / f) * width + x * f + i % f] as u32)
+                            .sum();
+                        out.push(((sum + (f * f) as u32 / 2) / (f * f) as u32) as u8);
+                    }
+                }
+            }
+            out
+        };
+        for (width, height, factor) in [(160, 120, 4), (160, 120, 2), (12, 9, 3), (8, 8, 1)] {
+            let frames: Vec<u8> = (0..2 * width * height)
+                .map(|i| (i * 7919 % 251) as u8)
+                .collect();
+            assert_eq!(
+                shrink(&frames, width, height, factor),
+                reference(&frames, width, height, factor),
+                "{width}×{height} by {factor}"
+            );
         }
     }
 }

@@ -136,6 +136,9 @@ impl Actor {
 pub struct LearnedPolicy {
     config: ModelConfig,
     members: Vec<Member>,
+    /// What each network is asked about: the frames, and with [`View::Mirror`] their mirror
+    /// image too, in one batch.
+    view: View,
     device: Device,
     actor: Actor,
     gyro: Gyro,
@@ -179,12 +182,10 @@ impl Gyro {
     }
 }
 
-/// One network of a policy, asked about the frames as they are or in a mirror, with its
-/// stream in flight.
+/// One network of a policy, with its stream in flight.
 #[derive(Debug)]
 struct Member {
     net: Net,
-    mirrored: bool,
     streaming: Option<Streaming>,
 }
 
@@ -196,7 +197,7 @@ struct EnsembleFile {
 }
 
 /// A causal 3D-CNN's state in flight: the index of the newest frame fed, the layers'
-/// newest time steps, and that frame's trunk output ([`Net::trunk`]).
+/// newest time steps, and that frame's trunk output ([`Net::trunk`]), one row per view.
 #[derive(Debug)]
 struct Streaming {
     newest: u64,
@@ -229,13 +230,13 @@ impl LearnedPolicy {
             .into_iter()
             .map(|net| Member {
                 net,
-                mirrored: false,
                 streaming: None,
             })
             .collect();
         Ok(Self {
             config,
             members,
+            view: View::Plain,
             device,
             actor: Actor::new(Act::default()),
             gyro: Gyro::default(),
@@ -247,42 +248,34 @@ impl LearnedPolicy {
 
     /// Its networks: one, or an ensemble's members.
     pub fn networks(&self) -> Vec<&Net> {
-        self.members
-            .iter()
-            .filter(|m| !m.mirrored)
-            .map(|m| &m.net)
-            .collect()
+        self.members.iter().map(|m| &m.net).collect()
     }
 
     /// How many networks decide together (1 unless the run is an ensemble).
     pub fn members(&self) -> usize {
-        self.networks().len()
+        self.members.len()
     }
 
     /// The same policy asking its networks about `view`.
     pub fn with_view(mut self, view: View) -> Self {
-        self.members.retain(|m| !m.mirrored);
-        if view == View::Mirror {
-            let mirrored: Vec<Member> = self
-                .members
-                .iter()
-                .map(|m| Member {
-                    net: m.net.clone(),
-                    mirrored: true,
-                    streaming: None,
-                })
-                .collect();
-            self.members.extend(mirrored);
+        self.view = view;
+        for m in &mut self.members {
+            m.streaming = None;
         }
         self
     }
 
     /// The view the policy asks about.
     pub fn view(&self) -> View {
-        if self.members.iter().any(|m| m.mirrored) {
-            View::Mirror
-        } else {
-            View::Plain
+        self.view
+    }
+
+    /// How many questions each network answers per decision: the plain view, and the
+    /// mirror's too with [`View::Mirror`].
+    fn views(&self) -> usize {
+        match self.view {
+            View::Plain => 1,
+            View::Mirror => 2,
         }
     }
 
@@ -351,11 +344,18 @@ impl LearnedPolicy {
     /// (softmax gives that mean back), and so are those of the mirror view.
     pub fn logits(&self, frames: &[&[u8]], heading: impl Into<Compass>) -> [f32; 3] {
         let heading = heading.into();
-        let each = self
+        let each: Vec<Vec<[f32; 3]>> = self
             .members
             .iter()
-            .map(|m| self.member_logits(m, self.frame_trunk(m, frames), heading));
-        mean_logits(each)
+            .map(|m| self.member_logits(&m.net, self.frame_trunk(m, frames), heading))
+            .collect();
+        self.mean_of(each)
+    }
+
+    /// The mean of every member's answers (each member's, one per view): the members' plain
+    /// answers first, then their mirrored ones.
+    fn mean_of(&self, each: Vec<Vec<[f32; 3]>>) -> [f32; 3] {
+        mean_logits((0..self.views()).flat_map(|v| each.iter().map(move |m| m[v])))
     }
 
     /// Explains `questions` in one batch, as this policy decides.
@@ -389,23 +389,26 @@ impl LearnedPolicy {
         )
     }
 
-    /// The network input of one camera frame, seen in a mirror when `mirrored`.
-    fn input_frame(&self, mirrored: bool, pixels: &[u8]) -> Vec<u8> {
+    /// The network input of camera frames (oldest first) in every view: shrunk as they are,
+    /// then (with [`View::Mirror`]) in a mirror, back to back.
+    fn input<'a>(&self, frames: impl Iterator<Item = &'a [u8]>) -> Vec<u8> {
         let c = &self.config;
-        let small = shrink(pixels, c.camera_width, c.camera_height, c.downsample);
-        if mirrored {
-            mirror_frames(&small, c.width())
-        } else {
-            small
+        let mut pixels: Vec<u8> = frames
+            .flat_map(|f| shrink(f, c.camera_width, c.camera_height, c.downsample))
+            .collect();
+        if self.view == View::Mirror {
+            let mirrored = mirror_frames(&pixels, c.width());
+            pixels.extend(mirrored);
         }
+        pixels
     }
 
+    /// The trunk output ([`Net::trunk`]) of `member` on the clip ending at the newest of
+    /// `frames`: one row per view.
     fn frame_trunk(&self, member: &Member, frames: &[&[u8]]) -> Vec<f32> {
         let c = &self.config;
-        let pixels: Vec<u8> = clip_frames(frames.len() - 1, c.frames_used())
-            .flat_map(|f| self.input_frame(member.mirrored, frames[f]))
-            .collect();
-        let input = ClipBatcher::new(c).frames(&pixels, &self.device);
+        let clip = clip_frames(frames.len() - 1, c.frames_used()).map(|f| frames[f]);
+        let input = ClipBatcher::new(c).frames(&self.input(clip), &self.device);
         member
             .net
             .trunk(input)
@@ -422,44 +425,44 @@ impl LearnedPolicy {
     pub fn flight_logits(&mut self, history: &[&Frame], heading: impl Into<Compass>) -> [f32; 3] {
         let heading = heading.into();
         let mut members = std::mem::take(&mut self.members);
-        let each: Vec<[f32; 3]> = members
+        let each: Vec<Vec<[f32; 3]>> = members
             .iter_mut()
             .map(|m| {
                 let trunk = self.frame_flight_trunk(m, history);
-                self.member_logits(m, trunk, heading)
+                self.member_logits(&m.net, trunk, heading)
             })
             .collect();
         self.members = members;
-        mean_logits(each)
+        self.mean_of(each)
     }
 
-    /// A member's logits from the trunk output of its frames and the compass, in the
-    /// camera's world: a mirrored member reads the mirrored compass, and its left and right
-    /// swap back.
-    fn member_logits(&self, member: &Member, trunk: Vec<f32>, heading: Compass) -> [f32; 3] {
-        if !member.mirrored {
-            return self.head(&member.net, trunk, heading);
+    /// A network's logits, one per view, from its trunk output (one row per view) and the
+    /// compass, in the camera's world: the mirror view reads the mirrored compass, and its
+    /// left and right swap back.
+    fn member_logits(&self, net: &Net, trunk: Vec<f32>, heading: Compass) -> Vec<[f32; 3]> {
+        let compasses = [heading, heading.mirrored()];
+        let logits = self.head(net, trunk, &compasses[..self.views()]);
+        let mut each: Vec<[f32; 3]> = logits.chunks_exact(3).map(|v| [v[0], v[1], v[2]]).collect();
+        if let Some(mirrored) = each.get_mut(1) {
+            *mirrored = std::array::from_fn(|k| mirrored[mirror_label(k)]);
         }
-        let mirrored = self.head(&member.net, trunk, heading.mirrored());
-        std::array::from_fn(|k| mirrored[mirror_label(k)])
+        each
     }
 
-    /// The logits of a trunk output and the compass, computed as [`Net::logits`] does; a
-    /// network with neither a heading input nor a hidden layer has them already.
-    fn head(&self, net: &Net, trunk: Vec<f32>, heading: Compass) -> [f32; 3] {
-        let v = if !self.config.reads_heading && self.config.hidden == 0 {
-            trunk
-        } else {
-            let features =
-                ClipBatcher::new(&self.config).compass_features(&[heading], &self.device);
-            let width = trunk.len();
-            let trunk = Tensor::<2>::from_data(TensorData::new(trunk, [1, width]), &self.device);
-            net.head(trunk, features)
-                .into_data()
-                .try_to_vec()
-                .expect("logits are f32")
-        };
-        [v[0], v[1], v[2]]
+    /// The logits of trunk outputs (one row per compass) and the compasses, computed as
+    /// [`Net::logits`] does; a network with neither a heading input nor a hidden layer has
+    /// them already.
+    fn head(&self, net: &Net, trunk: Vec<f32>, compasses: &[Compass]) -> Vec<f32> {
+        if !self.config.reads_heading && self.config.hidden == 0 {
+            return trunk;
+        }
+        let features = ClipBatcher::new(&self.config).compass_features(compasses, &self.device);
+        let shape = [compasses.len(), trunk.len() / compasses.len()];
+        let trunk = Tensor::<2>::from_data(TensorData::new(trunk, shape), &self.device);
+        net.head(trunk, features)
+            .into_data()
+            .try_to_vec()
+            .expect("logits are f32")
     }
 
     fn frame_flight_trunk(&self, member: &mut Member, history: &[&Frame]) -> Vec<f32> {
@@ -471,14 +474,13 @@ impl LearnedPolicy {
         }
         let newest = history.last().expect("a frame to decide on").index;
         let c = &self.config;
-        let mirrored = member.mirrored;
+        // One frame in every view: `[views, 1, height, width]`.
         let frame = |f: &Frame| {
-            let pixels = self.input_frame(mirrored, &f.pixels);
             ClipBatcher {
                 frames_used: 1,
                 ..ClipBatcher::new(c)
             }
-            .frames(&pixels, &self.device)
+            .frames(&self.input([f.pixels.as_slice()].into_iter()), &self.device)
         };
         match &mut member.streaming {
             Some(s) if s.newest == newest => s.trunk.clone(),

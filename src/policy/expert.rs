@@ -98,7 +98,10 @@ impl Expert {
                 // Reaching the goal sooner is better.
                 return -((steps - i) as f32) * c.spacing;
             }
-            if obs.free_space.clearance([x, z]) - obs.radius < limit {
+            // Only whether the clearance is below the limit matters here; the bound's
+            // centimetre keeps rounding on the safe side of that question.
+            let within = limit + obs.radius + 0.01;
+            if obs.free_space.clearance_within([x, z], within) - obs.radius < limit {
                 return BLOCKED + (steps - i + 1) as f32 * c.spacing;
             }
         }

@@ -33,6 +33,14 @@ pub trait FreeSpace {
     /// wall surface, metres; 0 inside one.
     fn clearance(&self, at: [f32; 2]) -> f32;
 
+    /// [`Self::clearance`] where it is below `within` metres; elsewhere any value at least
+    /// `within` (infinity for the physics' geometry, which then stops searching early). For
+    /// a question that only asks whether the clearance is below a bound.
+    fn clearance_within(&self, at: [f32; 2], within: f32) -> f32 {
+        let _ = within;
+        self.clearance(at)
+    }
+
     /// Distance along the horizontal ray at flight altitude from `from` (x, z, metres) in
     /// the unit direction `dir` to the first obstacle or wall surface, metres; `None` when
     /// nothing lies within `max` metres. What a camera pixel column at `from` would see.

@@ -31,7 +31,13 @@ pub fn running(episode: Res<Episode>) -> bool {
 /// Distance from a sphere of `radius` at `centre` to the nearest fixed collider, metres;
 /// negative when the centre is inside one.
 pub fn clearance(context: &RapierContext, centre: Vec3, radius: f32) -> f32 {
-    match context.project_point(centre, f32::MAX, true, QueryFilter::only_fixed()) {
+    clearance_within(context, centre, radius, f32::MAX)
+}
+
+/// [`clearance`] where the centre lies within `within` metres of a fixed collider; infinity
+/// elsewhere, found without searching the farther colliders.
+pub fn clearance_within(context: &RapierContext, centre: Vec3, radius: f32, within: f32) -> f32 {
+    match context.project_point(centre, within, true, QueryFilter::only_fixed()) {
         Some((_, p)) if p.is_inside => -radius,
         Some((_, p)) => centre.distance(p.point) - radius,
         None => f32::INFINITY,
@@ -114,6 +120,11 @@ impl FreeSpace for RapierFreeSpace<'_, '_> {
     fn clearance(&self, at: [f32; 2]) -> f32 {
         let point = Vec3::new(at[0], self.altitude, at[1]);
         clearance(self.context, point, 0.0).max(0.0)
+    }
+
+    fn clearance_within(&self, at: [f32; 2], within: f32) -> f32 {
+        let point = Vec3::new(at[0], self.altitude, at[1]);
+        clearance_within(self.context, point, 0.0, within).max(0.0)
     }
 
     fn ray(&self, from: [f32; 2], dir: [f32; 2], max: f32) -> Option<f32> {

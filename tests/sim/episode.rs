@@ -200,3 +200,46 @@ fn results_do_not_depend_on_the_number_of_jobs() {
     assert_eq!(one.len(), 12);
     assert_eq!(one, run(2));
 }
+
+/// Compares the physics' bounded clearance with the full one around the drone at every
+/// decision: (points where the clearance was below the bound, points where it was not).
+struct BoundedProbe(std::sync::Arc<std::sync::Mutex<(usize, usize)>>);
+
+impl kestrel::policy::Policy for BoundedProbe {
+    fn decide(&mut self, obs: &kestrel::policy::Observation) -> Command {
+        let mut seen = self.0.lock().expect("not poisoned");
+        for i in 0..60 {
+            let at = [
+                obs.pose.x + (i % 10) as f32 * 0.3,
+                obs.pose.z + (i / 10) as f32 * 0.5 - 1.25,
+            ];
+            let full = obs.free_space.clearance(at);
+            for within in [0.05, 0.3, 1.0, 3.0] {
+                let bounded = obs.free_space.clearance_within(at, within);
+                if full < within {
+                    assert_eq!(bounded.to_bits(), full.to_bits(), "{at:?} within {within}");
+                    seen.0 += 1;
+                } else {
+                    assert!(bounded >= within, "{at:?}: {bounded} within {within}");
+                    seen.1 += 1;
+                }
+            }
+        }
+        Command::Straight
+    }
+}
+
+#[test]
+fn the_bounded_clearance_is_the_clearance_below_its_bound() {
+    let seen = std::sync::Arc::new(std::sync::Mutex::new((0, 0)));
+    fly(
+        &shipped("test_4.ron"),
+        0,
+        Box::new(BoundedProbe(seen.clone())),
+    );
+    let (below, beyond) = *seen.lock().expect("not poisoned");
+    assert!(
+        below > 100 && beyond > 100,
+        "both cases probed: {below} below the bound, {beyond} beyond"
+    );
+}

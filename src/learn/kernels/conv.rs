@@ -256,7 +256,14 @@ impl Geometry {
     pub(super) fn forward(&self, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
         let (hw, k) = (self.hw(), self.k());
         let weight = self.reorder_weight(weight, false);
-        let mut y = vec![0.0f32; self.b * self.co * self.to * hw];
+        // Every output starts as its channel's bias; the products are added to it.
+        let plane = self.to * hw;
+        let mut y = Vec::with_capacity(self.b * self.co * plane);
+        for _ in 0..self.b {
+            for &v in bias {
+                y.resize(y.len() + plane, v);
+            }
+        }
         let out = Shared(y.as_mut_ptr());
         let chunks = self.chunks();
         let tasks: Vec<(usize, Chunk)> = (0..self.b)
@@ -276,9 +283,6 @@ impl Geometry {
                     let dst = out
                         .ptr()
                         .add((b * self.co * self.to + c.t0) * hw + c.y0 * self.w);
-                    for (ch, &v) in bias.iter().enumerate() {
-                        std::slice::from_raw_parts_mut(dst.add(ch * self.to * hw), cols).fill(v);
-                    }
                     gemm::gemm(
                         self.co,
                         cols,

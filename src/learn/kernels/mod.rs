@@ -138,21 +138,25 @@ pub fn conv2d_relu(module: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     }
 }
 
-/// `module.forward(x)`. One row outside autodiff (a decision in flight) is this module's
-/// product over the weight's rows, where `gemm` would pack the whole weight for it; the same
-/// values to rounding.
+/// Rows that [`linear`] multiplies by its own product over the weight's rows: a decision
+/// in flight asks one per view.
+const FEW_ROWS: usize = 2;
+
+/// `module.forward(x)`. Up to [`FEW_ROWS`] rows outside autodiff (a decision in flight) are
+/// this module's product over the weight's rows, each row's sums in the same order, where
+/// `gemm` would pack the whole weight for them; the same values to rounding.
 ///
 /// # Shapes
 /// `[…, d_input]` → `[…, d_output]`.
 pub fn linear<const D: usize>(module: &Linear, x: Tensor<D>) -> Tensor<D> {
     let mut dims = x.dims();
-    let one_row = dims[..D - 1].iter().product::<usize>() == 1;
+    let rows = dims[..D - 1].iter().product::<usize>();
     match &module.bias {
-        Some(bias) if one_row && !x.is_autodiff() && ours(&x.device()) => {
-            let row: Tensor<2> = x.reshape([1, dims[D - 1]]);
+        Some(bias) if rows <= FEW_ROWS && !x.is_autodiff() && ours(&x.device()) => {
+            let rows: Tensor<2> = x.reshape([rows, dims[D - 1]]);
             let y: Tensor<2> =
                 Tensor::from_dispatch(<Dispatch as KestrelBackend>::kestrel_row_product(
-                    row.into_dispatch(),
+                    rows.into_dispatch(),
                     module.weight.val().into_dispatch(),
                     bias.val().into_dispatch(),
                 ));
@@ -228,8 +232,8 @@ pub trait KestrelBackend: Backend {
     /// See [`pool`].
     fn kestrel_max_pool(x: FloatTensor<Self>, pair: usize) -> FloatTensor<Self>;
 
-    /// `x · weight + bias` for `x` of one row, `weight` `[d_input, d_output]` (see
-    /// [`linear`]).
+    /// `x · weight + bias` for `x` of a few rows `[rows, d_input]`, `weight` `[d_input,
+    /// d_output]` (see [`linear`]).
     fn kestrel_row_product(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
@@ -253,8 +257,7 @@ impl KestrelBackend for Flex {
 
     fn kestrel_max_pool(x: FloatTensor<Self>, pair: usize) -> FloatTensor<Self> {
         let g = pool::Geometry::new(&x, pair);
-        let (y, _) = g.forward(values(&dense(x)));
-        tensor(y, g.output_shape())
+        tensor(g.max(values(&dense(x))), g.output_shape())
     }
 
     fn kestrel_row_product(
@@ -262,21 +265,23 @@ impl KestrelBackend for Flex {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
+        let [rows, inputs] = x.shape().dims();
         let (x, weight, bias) = (dense(x), dense(weight), dense(bias));
-        let mut sums = values(&bias).to_vec();
-        let (x, weight, out) = (values(&x), values(&weight), sums.len());
-        assert_eq!(
-            x.len() * out,
-            weight.len(),
-            "one row of the weight's inputs"
-        );
-        // Zero inputs skipped: ReLU and max-pool leave many.
-        for (&v, row) in x.iter().zip(weight.chunks_exact(out)) {
-            if v != 0.0 {
-                sums.iter_mut().zip(row).for_each(|(s, &w)| *s += v * w);
+        let (x, weight, bias) = (values(&x), values(&weight), values(&bias));
+        let out = bias.len();
+        assert_eq!(inputs * out, weight.len(), "rows of the weight's inputs");
+        let mut sums = bias.repeat(rows);
+        // Each weight row, once loaded, serves every row of `x`. Zero inputs are skipped: ReLU
+        // and max-pool leave many.
+        for (i, w) in weight.chunks_exact(out).enumerate() {
+            for (r, sums) in sums.chunks_exact_mut(out).enumerate() {
+                let v = x[r * inputs + i];
+                if v != 0.0 {
+                    sums.iter_mut().zip(w).for_each(|(s, &w)| *s += v * w);
+                }
             }
         }
-        tensor(sums, vec![1, out])
+        tensor(sums, vec![rows, out])
     }
 }
 

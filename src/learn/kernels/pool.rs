@@ -81,6 +81,39 @@ impl Geometry {
         (y, argmax)
     }
 
+    /// The pooled values alone, as [`Self::forward`] computes them (the first of equal
+    /// candidates kept, in the same order), without noting where each came from: what a
+    /// pass outside autodiff needs.
+    pub(super) fn max(&self, x: &[f32]) -> Vec<f32> {
+        let (ho, wo, to) = (self.h / 2, self.w / 2, self.t - self.pair);
+        let (plane_in, plane_out) = (self.t * self.h * self.w, to * ho * wo);
+        let mut y = vec![0.0f32; self.b * self.c * plane_out];
+        let larger = |a: f32, b: f32| if b > a { b } else { a };
+        y.par_chunks_mut(plane_out)
+            .zip(x.par_chunks(plane_in))
+            .for_each(|(y, x)| {
+                for (s, y) in y.chunks_exact_mut(ho * wo).enumerate() {
+                    for (r, y) in y.chunks_exact_mut(wo).enumerate() {
+                        let block = |f: usize| {
+                            let top = ((s + f) * self.h + 2 * r) * self.w;
+                            let up = &x[top..top + 2 * wo];
+                            let down = &x[top + self.w..top + self.w + 2 * wo];
+                            up.chunks_exact(2).zip(down.chunks_exact(2))
+                        };
+                        for (y, (u, d)) in y.iter_mut().zip(block(0)) {
+                            *y = larger(larger(larger(u[0], u[1]), d[0]), d[1]);
+                        }
+                        if self.pair > 0 {
+                            for (y, (u, d)) in y.iter_mut().zip(block(self.pair)) {
+                                *y = larger(larger(larger(larger(*y, u[0]), u[1]), d[0]), d[1]);
+                            }
+                        }
+                    }
+                }
+            });
+        y
+    }
+
     /// The input gradient: each output's gradient added at its maximum.
     pub(super) fn backward(&self, dy: &[f32], argmax: &[u32]) -> Vec<f32> {
         let plane_in = self.t * self.h * self.w;
@@ -106,6 +139,23 @@ mod tests {
     fn close(a: Tensor<5>, b: Tensor<5>, what: &str) {
         let worst = largest_difference(&a, &b, false);
         assert!(worst <= 1e-6, "{what}: off by {worst}");
+    }
+
+    #[test]
+    fn the_pool_without_its_argmax_gives_the_same_bits() {
+        for (shape, pair) in [
+            ([2, 3, 5, 7, 9], 1),
+            ([1, 2, 9, 4, 6], 2),
+            ([3, 1, 2, 5, 5], 0),
+        ] {
+            // Few distinct values, so that many candidates tie.
+            let n = shape.iter().product::<usize>();
+            let values = (0..n).map(|i| (i * 7919 % 13) as f32 - 6.0).collect();
+            let x = super::super::tensor(values, shape.to_vec());
+            let g = super::Geometry::new(&x, pair);
+            let x = super::super::values(&x);
+            assert_eq!(g.max(x), g.forward(x).0, "{shape:?}, frames {pair} apart");
+        }
     }
 
     #[test]
