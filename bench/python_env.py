@@ -1,5 +1,5 @@
 """The step loop of `bench env`, from Python: DroneEnv and DroneVectorEnv(2) with the CPU
-camera on test_1, the same actions and seeds, steps per second.
+camera on test_1, the same actions and seeds as `bench env`, steps per second.
 
     python bench/python_env.py [--steps 3000]
 
@@ -18,7 +18,7 @@ import kestrel
 PATTERN = [1] * 8 + [0, 0, 2, 2]
 
 
-def single(steps: int) -> float:
+def single(steps: int) -> tuple:
     env = kestrel.DroneEnv("scenes/test_1.ron", renderer="cpu")
     start = time.perf_counter()
     env.reset(seed=0)
@@ -29,13 +29,27 @@ def single(steps: int) -> float:
         if terminated or truncated:
             env.reset(seed=next_seed)
             next_seed, k = next_seed + 1, 0
-    return steps / (time.perf_counter() - start)
+    return steps / (time.perf_counter() - start), next_seed
 
 
-def batch(n: int, steps: int) -> float:
+class Sequential:
+    """Seeds n, n + 1, ... in the order the environments ask for them: the seeds `bench env`
+    gives its autoresets, so that both loops fly the same episodes (a reset costs as much as
+    a few dozen steps)."""
+
+    def __init__(self, first: int):
+        self.next = first
+
+    def integers(self, _high):
+        self.next += 1
+        return self.next - 1
+
+
+def batch(n: int, steps: int) -> tuple:
     envs = kestrel.DroneVectorEnv(["scenes/test_1.ron"] * n, renderer="cpu")
     start = time.perf_counter()
     envs.reset(seed=0)
+    envs._np_random = Sequential(n)
     k = np.zeros(n, dtype=int)
     ended = np.zeros(n, dtype=bool)
     for _ in range(steps):
@@ -43,15 +57,18 @@ def batch(n: int, steps: int) -> float:
         _, _, terminated, truncated, _ = envs.step(actions)
         k = np.where(ended, 0, k + 1)
         ended = terminated | truncated
-    return n * steps / (time.perf_counter() - start)
+    return n * steps / (time.perf_counter() - start), envs._np_random.next
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="steps per environment")
     args = parser.parse_args()
-    print(f"{'DroneEnv, CPU camera, test_1, 1 env(s)':<48} {single(args.steps):>8.0f} steps/s")
-    print(f"{'DroneVectorEnv, CPU camera, test_1, 2 env(s)':<48} {batch(2, args.steps):>8.0f} steps/s")
+    for name, (rate, episodes) in [
+        ("DroneEnv, CPU camera, test_1, 1 env(s)", single(args.steps)),
+        ("DroneVectorEnv, CPU camera, test_1, 2 env(s)", batch(2, args.steps)),
+    ]:
+        print(f"{name:<48} {rate:>8.0f} steps/s ({episodes} episodes begun)")
 
 
 if __name__ == "__main__":

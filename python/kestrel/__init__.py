@@ -254,17 +254,23 @@ class DroneVectorEnv(_Native, VectorEnv):
         self.single_observation_space = _observation_space(widest, self._camera, stack, frame_layout)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._ended = [False] * self.num_envs
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._same_step = mode == AutoresetMode.SAME_STEP
+        self._frames_shape = (self.num_envs, *self.single_observation_space["frame"].shape) if self._camera else None
 
-    def _batch(self, ticks: Sequence[dict]):
+    def _batch(self, frames: Optional[bytearray], numbers: list, outcomes: list):
+        """Observations and infos of every environment from one native batch of ticks
+        (``Envs.ticks``): frames back to back, ``_TICK_NUMBERS`` numbers each, outcomes."""
         n = self.num_envs
-        obs = {"pose": np.array([[t["x"], t["z"], t["heading"]] for t in ticks], dtype=np.float32)}
+        table = np.array(numbers).reshape(n, len(_TICK_NUMBERS))
+        obs = {"pose": table[:, :3].astype(np.float32)}
         if self._camera:
-            frames = np.empty((n, *self.single_observation_space["frame"].shape), dtype=np.uint8)
-            for i, t in enumerate(ticks):
-                frames[i] = self._frame(t, i)
-            obs["frame"] = frames
-        return obs, _batch_infos(ticks, np.ones(n, dtype=bool))
+            if self._stack:
+                obs["frame"] = np.stack([_arrange(self._envs.frame_stack(i), self._layout) for i in range(n)])
+            else:
+                obs["frame"] = np.frombuffer(frames, dtype=np.uint8).reshape(self._frames_shape)
+        return obs, _batch_infos(table, outcomes, self._all)
 
     def _draw_seed(self) -> int:
         return int(self.np_random.integers(2**63))
@@ -280,52 +286,63 @@ class DroneVectorEnv(_Native, VectorEnv):
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
         else:
             seeds = [self._draw_seed() for _ in range(self.num_envs)]
-        self._ended = [False] * self.num_envs
-        self._ticks = self._envs.reset(seeds)
-        return self._batch(self._ticks)
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+        self._envs.reset(seeds)
+        return self._batch(*self._envs.ticks())
 
     def step(self, actions):
-        n = self.num_envs
         flying = np.asarray(actions).tolist()
         # An ended environment starts its next episode in the native step, beside the others.
-        seeds = [self._draw_seed() if ended else None for ended in self._ended]
-        rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
-        for i, result in enumerate(self._envs.step(flying, seeds)):
-            if result is not None:
-                self._ticks[i], rewards[i], terminated[i], truncated[i] = result
-        ended = np.array([a or b for a, b in zip(terminated, truncated)])
-        final = None
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and ended.any():
-            final_obs = np.full(n, None, dtype=object)
-            final_info = _batch_infos(self._ticks, ended)
+        seeds = [self._draw_seed() if ended else None for ended in self._ended] if self._ended.any() else None
+        ticks, rewards, terminated, truncated = self._envs.step_batch(flying, seeds)
+        terminated, truncated = np.array(terminated), np.array(truncated)
+        ended = terminated | truncated
+        if self._same_step and ended.any():
+            final_obs, final_info = self._batch(*ticks)
+            last = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(ended):
-                final_obs[i] = self._observation(self._ticks[i], i)
-                self._ticks[i] = self._envs.reset_one(i, self._draw_seed())
-            final = {"final_obs": final_obs, "_final_obs": ended, "final_info": final_info}
+                last[i] = {key: value[i] for key, value in final_obs.items()}
+                self._envs.reset_one(i, self._draw_seed())
+            final = {"final_obs": last, "_final_obs": ended, "final_info": _masked(final_info, ended)}
             final["_final_info"] = ended.copy()
+            obs, infos = self._batch(*self._envs.ticks())
+            infos.update(final)
         else:
-            self._ended = list(ended)
-        obs, infos = self._batch(self._ticks)
-        infos.update(final or {})
-        return obs, np.array(rewards), np.array(terminated), np.array(truncated), infos
+            self._ended = ended
+            obs, infos = self._batch(*ticks)
+        return obs, np.array(rewards, dtype=np.float64), terminated, truncated, infos
 
 
-def _batch_infos(ticks: Sequence[dict], present: np.ndarray) -> dict:
-    """``info`` of each environment in Gymnasium's batched form: an array per key, and its
-    mask ``_key`` saying which environments have it (``present``)."""
-    numbers = _INFO_KEYS[1:]
-    table = np.array(
-        [[t[k] for k in numbers] if p else [0.0] * len(numbers) for t, p in zip(ticks, present)],
-        dtype=np.float64,
-    ).reshape(len(ticks), len(numbers))
-    infos: dict = {
-        "outcome": np.array([t["outcome"] if p else None for t, p in zip(ticks, present)], dtype=object),
-        "_outcome": present.copy(),
-    }
-    for key, column in zip(numbers, table.T.copy()):
+#: The numbers of a native batch of ticks (``Envs.ticks``), in order, and where ``info``'s
+#: numbers stand among them.
+_TICK_NUMBERS = tuple(_native.TICK_NUMBERS)
+_INFO_COLUMNS = [_TICK_NUMBERS.index(key) for key in _INFO_KEYS[1:]]
+
+
+def _batch_infos(table: np.ndarray, outcomes: list, present: np.ndarray) -> dict:
+    """``info`` of each environment in Gymnasium's batched form from a batch's numbers
+    (``table``, a row per environment) and outcomes: an array per key, and its mask ``_key``
+    saying which environments have it (``present``)."""
+    outcome = np.empty(len(outcomes), dtype=object)
+    outcome[:] = outcomes
+    infos: dict = {"outcome": outcome, "_outcome": present.copy()}
+    for key, column in zip(_INFO_KEYS[1:], table[:, _INFO_COLUMNS].T.copy()):
         infos[key] = column
         infos["_" + key] = present.copy()
     return infos
+
+
+def _masked(infos: dict, present: np.ndarray) -> dict:
+    """Batched ``infos`` for the environments ``present`` alone: the others' entries blank
+    (None or 0) and masked off."""
+    out = {}
+    for key, value in infos.items():
+        if key.startswith("_"):
+            out[key] = present.copy()
+        else:
+            blank = np.where(present, value, None if value.dtype == object else 0)
+            out[key] = blank.astype(value.dtype)
+    return out
 
 
 class Policy:

@@ -98,6 +98,68 @@ fn tick_dict<'py>(py: Python<'py>, tick: &Tick) -> PyResult<Bound<'py, PyDict>> 
     Ok(d)
 }
 
+/// Every environment's tick at once, as `Envs.ticks` and `Envs.step_batch` give it:
+/// the frames back to back (`None` without a camera), [`TICK_NUMBERS`] numbers per
+/// environment, and each outcome.
+type Batch<'py> = (
+    Option<Bound<'py, PyByteArray>>,
+    Vec<f64>,
+    Vec<Option<&'static str>>,
+);
+
+/// The numbers of a tick in a [`Batch`], in this order.
+const TICK_NUMBERS: [&str; 7] = [
+    "x",
+    "z",
+    "heading",
+    "time_s",
+    "clearance",
+    "min_clearance",
+    "farthest_x",
+];
+
+fn batch<'py>(py: Python<'py>, envs: &[Env]) -> PyResult<Batch<'py>> {
+    let ticks = envs
+        .iter()
+        .map(|env| env.tick().ok_or_else(|| env_error(EnvError::NotReset)))
+        .collect::<PyResult<Vec<&Tick>>>()?;
+    let pixels: Vec<&[u8]> = ticks
+        .iter()
+        .filter_map(|t| t.frame.as_ref().map(|f| f.pixels.as_slice()))
+        .collect();
+    let frames = match pixels.first() {
+        Some(first) if pixels.len() == ticks.len() => {
+            let len = first.len();
+            Some(PyByteArray::new_with(py, len * pixels.len(), |buf| {
+                for (chunk, p) in buf.chunks_exact_mut(len).zip(&pixels) {
+                    chunk.copy_from_slice(p);
+                }
+                Ok(())
+            })?)
+        }
+        _ => None,
+    };
+    let numbers = ticks
+        .iter()
+        .flat_map(|t| {
+            [
+                t.pose.x as f64,
+                t.pose.z as f64,
+                t.pose.heading as f64,
+                t.time_s,
+                t.clearance as f64,
+                t.min_clearance as f64,
+                t.farthest_x as f64,
+            ]
+        })
+        .collect();
+    let outcomes = ticks
+        .iter()
+        .map(|t| t.outcome.map(|o| o.as_str()))
+        .collect();
+    Ok((frames, numbers, outcomes))
+}
+
 /// N environments on one map each, stepped together on N simulation threads.
 #[pyclass(module = "kestrel._native")]
 struct Envs {
@@ -113,6 +175,39 @@ impl Envs {
         self.with(|envs| {
             let env = envs.get(i).ok_or_else(|| index_error(i, envs.len()))?;
             tick_dict(py, env.tick().ok_or_else(|| env_error(EnvError::NotReset))?)
+        })
+    }
+    /// Flies or resets every environment as [`Envs::step`] documents; each one's step.
+    fn advance(
+        &self,
+        py: Python<'_>,
+        actions: Vec<Option<i64>>,
+        seeds: Option<Vec<Option<u64>>>,
+    ) -> PyResult<Vec<Option<Step>>> {
+        let n = self.__len__();
+        let seeds = seeds.unwrap_or_else(|| vec![None; n]);
+        if actions.len() != n || seeds.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} actions and {} seeds for {n} environments",
+                actions.len(),
+                seeds.len()
+            )));
+        }
+        let advances = actions
+            .into_iter()
+            .zip(seeds)
+            .map(|(action, seed)| match (seed, action) {
+                (Some(seed), _) => Ok(Advance::Reset(seed)),
+                (None, Some(a)) => command(a).map(Advance::Fly),
+                (None, None) => Ok(Advance::Stay),
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        py.detach(|| {
+            self.with(|envs| kestrel::env::advance_all(envs, &advances))
+                .into_iter()
+                .map(Option::transpose)
+                .collect::<Result<Vec<Option<Step>>, _>>()
+                .map_err(env_error)
         })
     }
 }
@@ -207,32 +302,7 @@ impl Envs {
         actions: Vec<Option<i64>>,
         seeds: Option<Vec<Option<u64>>>,
     ) -> PyResult<Vec<Option<(Bound<'py, PyDict>, f32, bool, bool)>>> {
-        let n = self.__len__();
-        let seeds = seeds.unwrap_or_else(|| vec![None; n]);
-        if actions.len() != n || seeds.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "{} actions and {} seeds for {n} environments",
-                actions.len(),
-                seeds.len()
-            )));
-        }
-        let advances = actions
-            .into_iter()
-            .zip(seeds)
-            .map(|(action, seed)| match (seed, action) {
-                (Some(seed), _) => Ok(Advance::Reset(seed)),
-                (None, Some(a)) => command(a).map(Advance::Fly),
-                (None, None) => Ok(Advance::Stay),
-            })
-            .collect::<PyResult<Vec<_>>>()?;
-        let steps = py.detach(|| {
-            self.with(|envs| kestrel::env::advance_all(envs, &advances))
-                .into_iter()
-                .map(Option::transpose)
-                .collect::<Result<Vec<Option<Step>>, _>>()
-                .map_err(env_error)
-        })?;
-        steps
+        self.advance(py, actions, seeds)?
             .into_iter()
             .enumerate()
             .map(|(i, s)| {
@@ -240,6 +310,40 @@ impl Envs {
                     .transpose()
             })
             .collect()
+    }
+
+    /// [`Self::step`] with every environment's new tick in one batch: (frames, numbers,
+    /// outcomes) as [`Self::ticks`] gives them, then the rewards and both flags (0 and
+    /// false where the action was None or the environment reset).
+    #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (actions, seeds=None))]
+    fn step_batch<'py>(
+        &self,
+        py: Python<'py>,
+        actions: Vec<Option<i64>>,
+        seeds: Option<Vec<Option<u64>>>,
+    ) -> PyResult<(Batch<'py>, Vec<f32>, Vec<bool>, Vec<bool>)> {
+        let steps = self.advance(py, actions, seeds)?;
+        let taken = |f: fn(&Step) -> bool| -> Vec<bool> {
+            steps.iter().map(|s| s.as_ref().is_some_and(f)).collect()
+        };
+        Ok((
+            self.with(|envs| batch(py, envs))?,
+            steps
+                .iter()
+                .map(|s| s.as_ref().map_or(0.0, |s| s.reward))
+                .collect(),
+            taken(|s| s.terminated),
+            taken(|s| s.truncated),
+        ))
+    }
+
+    /// Every environment's current tick in one batch: the frames back to back (bytes,
+    /// environment by environment; None without a camera), the numbers `TICK_NUMBERS` names
+    /// (x, z, heading, time_s, clearance, min_clearance, farthest_x) for each environment
+    /// in turn, and each outcome.
+    fn ticks<'py>(&self, py: Python<'py>) -> PyResult<Batch<'py>> {
+        self.with(|envs| batch(py, envs))
     }
 
     /// Environment i's last 15 frames, oldest first, padded with the oldest early on:
@@ -515,14 +619,15 @@ mod _native {
     };
 
     /// The constants the Python package reads from here rather than copying: the camera's
-    /// size and clip length, the command names in action order, and the env's collision
-    /// penalty.
+    /// size and clip length, the command names in action order, the env's collision
+    /// penalty, and the order of a batch's tick numbers.
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         use kestrel::vocab::{Command, HEIGHT, HISTORY_LEN, WIDTH};
         m.add("HEIGHT", HEIGHT)?;
         m.add("WIDTH", WIDTH)?;
         m.add("HISTORY", HISTORY_LEN)?;
+        m.add("TICK_NUMBERS", super::TICK_NUMBERS)?;
         m.add(
             "ACTIONS",
             Command::ALL.map(kestrel::dataset::command_name).to_vec(),
