@@ -287,8 +287,7 @@ class DroneVectorEnv(_Native, VectorEnv):
         else:
             seeds = [self._draw_seed() for _ in range(self.num_envs)]
         self._ended = np.zeros(self.num_envs, dtype=bool)
-        self._envs.reset(seeds)
-        return self._batch(*self._envs.ticks())
+        return self._batch(*self._envs.reset(seeds))
 
     def step(self, actions):
         flying = np.asarray(actions).tolist()

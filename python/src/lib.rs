@@ -272,8 +272,9 @@ impl Envs {
         self.tick(py, i)
     }
 
-    /// Resets every environment, environment i with `seeds[i]`, all at once.
-    fn reset<'py>(&self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    /// Resets every environment, environment i with `seeds[i]`, all at once; their first
+    /// ticks in one batch, as [`Self::ticks`] gives them.
+    fn reset<'py>(&self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Batch<'py>> {
         let n = self.__len__();
         if seeds.len() != n {
             return Err(PyValueError::new_err(format!(
@@ -287,7 +288,7 @@ impl Envs {
                 .collect::<Result<Vec<()>, _>>()
                 .map_err(env_error)
         })?;
-        (0..n).map(|i| self.tick(py, i)).collect()
+        self.ticks(py)
     }
 
     /// Flies `actions[i]` in environment i until its next decision tick, all at once; per

@@ -89,6 +89,9 @@ impl Expert {
         let max_turn = obs.max_yaw_rate * c.spacing / obs.speed.max(0.1);
         let (mut x, mut z, mut heading) = (obs.pose.x, obs.pose.z, obs.pose.heading);
         let steps = (c.horizon / c.spacing).ceil() as usize;
+        // Only whether a sample's clearance is below the limit matters; the bound's centimetre
+        // keeps rounding on the safe side of that question.
+        let within = limit + obs.radius + 0.01;
         for i in 1..=steps {
             heading += (target - heading).clamp(-max_turn, max_turn);
             let [fx, fz] = forward(heading);
@@ -98,9 +101,6 @@ impl Expert {
                 // Reaching the goal sooner is better.
                 return -((steps - i) as f32) * c.spacing;
             }
-            // Only whether the clearance is below the limit matters here; the bound's
-            // centimetre keeps rounding on the safe side of that question.
-            let within = limit + obs.radius + 0.01;
             if obs.free_space.clearance_within([x, z], within) - obs.radius < limit {
                 return BLOCKED + (steps - i + 1) as f32 * c.spacing;
             }

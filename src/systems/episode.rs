@@ -118,8 +118,7 @@ pub(crate) struct RapierFreeSpace<'a, 'w> {
 
 impl FreeSpace for RapierFreeSpace<'_, '_> {
     fn clearance(&self, at: [f32; 2]) -> f32 {
-        let point = Vec3::new(at[0], self.altitude, at[1]);
-        clearance(self.context, point, 0.0).max(0.0)
+        self.clearance_within(at, f32::MAX)
     }
 
     fn clearance_within(&self, at: [f32; 2], within: f32) -> f32 {
