@@ -463,6 +463,27 @@ fn snapshot(episode: &Episode, scene: &Scene, drones: &Drones, cameras: &Cameras
     })
 }
 
+/// How long a simulation thread that has handed over its tick keeps looking for the next
+/// request before it sleeps. A step loop sends the next one within tens of microseconds, and
+/// on a small VM putting a thread to sleep and waking it costs about as long as a step's
+/// simulation: waiting awake (yielding to runnable threads) made 2 environments' steps 1.2×
+/// faster from Rust and 1.4× from Python (BENCHMARKS.md). After it, the thread sleeps, so a
+/// slow caller costs it at most this much CPU per step.
+const AWAKE: std::time::Duration = std::time::Duration::from_micros(400);
+
+/// The caller's next request, or `None` once the caller has gone.
+fn next_request(requests: &Receiver<Request>) -> Option<Request> {
+    let start = std::time::Instant::now();
+    while start.elapsed() < AWAKE {
+        match requests.try_recv() {
+            Ok(request) => return Some(request),
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => return None,
+            Err(std::sync::mpsc::TryRecvError::Empty) => std::thread::yield_now(),
+        }
+    }
+    requests.recv().ok()
+}
+
 /// The pilot of an environment's drone: it flies whatever the caller sends.
 struct Handoff {
     pending: Arc<Mutex<Option<Tick>>>,
@@ -482,7 +503,7 @@ impl Policy for Handoff {
             .expect("take_tick runs before Decide on every decision tick");
         let requests = self.requests.get_mut().expect("not poisoned");
         if self.replies.send(Reply::Tick(tick)).is_ok() {
-            while let Ok(request) = requests.recv() {
+            while let Some(request) = next_request(requests) {
                 match request {
                     Request::Fly(command) => return command,
                     Request::Ask(mut policy) => {
