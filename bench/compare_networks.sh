@@ -12,8 +12,10 @@
 #          slower here); the CNN and DNN runs are the thesis mode's own, shared.
 # kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
 #          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour
-#          cloning on that session and DAgger rounds 1-2 of 15 minutes, the round kept the
-#          one `dagger` chooses on the validation suite (chosen.json), mirror view.
+#          cloning on that session for 4500 iterations (3x the preset's; BENCHMARKS.md,
+#          "Longer behaviour cloning for the 3D-CNN") and DAgger rounds 1-2 of 15 minutes,
+#          the round kept the one `dagger` chooses on the validation suites (chosen.json),
+#          mirror view.
 #
 # SEEDS (default "1 2 3") are the training seeds (kestrel: also DAgger's layout seeds,
 # 1000·SEED); TRIALS (default 10) the trials per test map. Everything else is equal across
@@ -52,7 +54,8 @@ for seed in $seeds; do
             hidden=(--hidden 256)
             [ "$model" = dnn ] && hidden=()
             bc="$work/$mode/$model-bc-s$seed"
-            train "$bc" --model "$model" "${hidden[@]}" --seed "$seed" --data "$data"
+            train "$bc" --model "$model" "${hidden[@]}" --seed "$seed" --iterations 4500 \
+                --data "$data"
             if [ -f "$run/dagger.json" ]; then
                 "$bin/dagger" --resume --out "$run"
             else

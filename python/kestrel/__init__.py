@@ -216,6 +216,10 @@ class DroneEnv(_Native, gym.Env):
 class DroneVectorEnv(_Native, VectorEnv):
     """N drones, each on its own map and simulation thread, stepped together.
 
+    After handing over its step, each simulation thread waits awake for the next ``step``
+    (yielding to other threads) for up to 400 µs before it sleeps: a fast step loop never
+    pays for waking it, and a slow one costs each thread at most that much CPU per step.
+
     Spaces, rewards and infos are ``DroneEnv``'s, batched. An environment whose episode ended
     starts its next one with a seed drawn from the vector environment's generator, as
     ``autoreset_mode`` says (Gymnasium's two modes):
