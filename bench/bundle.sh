@@ -23,7 +23,7 @@
 # Resumable: finished steps are kept. Run from the repository root after
 # `cargo build --release`. About 45 minutes per seed on the project's 2-core machine with
 # 1500 iterations of behaviour cloning; 4500 add about 10 minutes for the 3D-CNN (860-900 s
-# against 270-290 s) and less for the smaller networks (not timed end to end yet).
+# against 270-290 s); the CNN's and the DNN's longer runs are not timed yet.
 set -euo pipefail
 work="${1:?a work folder}"
 seeds="${2:-1}"

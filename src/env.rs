@@ -466,8 +466,8 @@ fn snapshot(episode: &Episode, scene: &Scene, drones: &Drones, cameras: &Cameras
 /// How long a simulation thread that has handed over its tick keeps looking for the next
 /// request before it sleeps. A step loop sends the next one within tens of microseconds, and
 /// on a small VM putting a thread to sleep and waking it costs about as long as a step's
-/// simulation: waiting awake (yielding to runnable threads) made 2 environments' steps 1.2×
-/// faster from Rust and 1.4× from Python (BENCHMARKS.md). After it, the thread sleeps, so a
+/// simulation: waiting awake (yielding to runnable threads) made 2 environments' steps
+/// 1.16–1.31× faster from Rust and 1.08–1.46× from Python (BENCHMARKS.md). After it, the thread sleeps, so a
 /// slow caller costs it at most this much CPU per step.
 const AWAKE: std::time::Duration = std::time::Duration::from_micros(400);
 

@@ -329,7 +329,7 @@ impl Envs {
             steps.iter().map(|s| s.as_ref().is_some_and(f)).collect()
         };
         Ok((
-            self.with(|envs| batch(py, envs))?,
+            self.ticks(py)?,
             steps
                 .iter()
                 .map(|s| s.as_ref().map_or(0.0, |s| s.reward))
