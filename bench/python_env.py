@@ -10,8 +10,6 @@ interleaved) and compare the two as a ratio.
 import argparse
 import time
 
-import numpy as np
-
 import kestrel
 
 # Mostly straight, with turns, by step within the episode (src/bin/bench/main.rs: PATTERN).
@@ -50,13 +48,15 @@ def batch(n: int, steps: int) -> tuple:
     start = time.perf_counter()
     envs.reset(seed=0)
     envs._np_random = Sequential(n)
-    k = np.zeros(n, dtype=int)
-    ended = np.zeros(n, dtype=bool)
+    # The loop's own counters in plain Python, as `bench env` keeps them in plain Rust: numpy
+    # calls on arrays of 2 cost this loop more than the env's wrapper costs it.
+    k = [0] * n
+    ended = [False] * n
     for _ in range(steps):
         actions = [PATTERN[k[i] % len(PATTERN)] for i in range(n)]
         _, _, terminated, truncated, _ = envs.step(actions)
-        k = np.where(ended, 0, k + 1)
-        ended = terminated | truncated
+        k = [0 if ended[i] else k[i] + 1 for i in range(n)]
+        ended = (terminated | truncated).tolist()
     return n * steps / (time.perf_counter() - start), envs._np_random.next
 
 

@@ -99,7 +99,7 @@ def _observation_space(scene: dict, camera: bool, stack: bool, layout: str) -> s
 
 
 #: What ``info`` holds, per step: the outcome, then numbers.
-_INFO_KEYS = ("outcome", "time_s", "clearance", "min_clearance", "farthest_x")
+_INFO_KEYS = tuple(_native.INFO_KEYS)
 
 
 def _info(tick: dict) -> dict:
@@ -259,22 +259,19 @@ class DroneVectorEnv(_Native, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._ended = np.zeros(self.num_envs, dtype=bool)
-        self._all = np.ones(self.num_envs, dtype=bool)
         self._same_step = mode == AutoresetMode.SAME_STEP
         self._frames_shape = (self.num_envs, *self.single_observation_space["frame"].shape) if self._camera else None
 
-    def _batch(self, frames: Optional[bytearray], numbers: list, outcomes: list):
+    def _batch(self, frames: Optional[np.ndarray], pose: np.ndarray, infos: dict):
         """Observations and infos of every environment from one native batch of ticks
-        (``Envs.ticks``): frames back to back, ``_TICK_NUMBERS`` numbers each, outcomes."""
-        n = self.num_envs
-        table = np.array(numbers).reshape(n, len(_TICK_NUMBERS))
-        obs = {"pose": table[:, :3].astype(np.float32)}
+        (``Envs.ticks``): frames (n x 120 x 160), poses and infos, already batched."""
+        obs = {"pose": pose}
         if self._camera:
             if self._stack:
-                obs["frame"] = np.stack([_arrange(self._envs.frame_stack(i), self._layout) for i in range(n)])
+                obs["frame"] = np.stack([_arrange(self._envs.frame_stack(i), self._layout) for i in range(self.num_envs)])
             else:
-                obs["frame"] = np.frombuffer(frames, dtype=np.uint8).reshape(self._frames_shape)
-        return obs, _batch_infos(table, outcomes, self._all)
+                obs["frame"] = frames.reshape(self._frames_shape)
+        return obs, infos
 
     def _draw_seed(self) -> int:
         return int(self.np_random.integers(2**63))
@@ -298,7 +295,6 @@ class DroneVectorEnv(_Native, VectorEnv):
         # An ended environment starts its next episode in the native step, beside the others.
         seeds = [self._draw_seed() if ended else None for ended in self._ended] if self._ended.any() else None
         ticks, rewards, terminated, truncated = self._envs.step_batch(flying, seeds)
-        terminated, truncated = np.array(terminated), np.array(truncated)
         ended = terminated | truncated
         if self._same_step and ended.any():
             final_obs, final_info = self._batch(*ticks)
@@ -313,26 +309,7 @@ class DroneVectorEnv(_Native, VectorEnv):
         else:
             self._ended = ended
             obs, infos = self._batch(*ticks)
-        return obs, np.array(rewards, dtype=np.float64), terminated, truncated, infos
-
-
-#: The numbers of a native batch of ticks (``Envs.ticks``), in order, and where ``info``'s
-#: numbers stand among them.
-_TICK_NUMBERS = tuple(_native.TICK_NUMBERS)
-_INFO_COLUMNS = [_TICK_NUMBERS.index(key) for key in _INFO_KEYS[1:]]
-
-
-def _batch_infos(table: np.ndarray, outcomes: list, present: np.ndarray) -> dict:
-    """``info`` of each environment in Gymnasium's batched form from a batch's numbers
-    (``table``, a row per environment) and outcomes: an array per key, and its mask ``_key``
-    saying which environments have it (``present``)."""
-    outcome = np.empty(len(outcomes), dtype=object)
-    outcome[:] = outcomes
-    infos: dict = {"outcome": outcome, "_outcome": present.copy()}
-    for key, column in zip(_INFO_KEYS[1:], table[:, _INFO_COLUMNS].T.copy()):
-        infos[key] = column
-        infos["_" + key] = present.copy()
-    return infos
+        return obs, rewards, terminated, truncated, infos
 
 
 def _masked(infos: dict, present: np.ndarray) -> dict:

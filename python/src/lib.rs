@@ -8,6 +8,9 @@
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
+use numpy::ndarray::{Array2, Array3};
+use numpy::{Element, PyArray1, PyArray2, PyArray3};
+use pyo3::IntoPyObjectExt;
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -20,7 +23,7 @@ use kestrel::scene::{Scene, SceneError};
 use kestrel::systems::learned::with_learned_policies;
 use kestrel::systems::policy::policy_registry;
 use kestrel::trials::{Summary, TrialOptions, TrialResult, TrialSpec, run_trial};
-use kestrel::vocab::{Command, Outcome, RendererKind};
+use kestrel::vocab::{Command, HEIGHT, Outcome, RendererKind, WIDTH};
 
 pyo3::create_exception!(
     _native,
@@ -98,66 +101,78 @@ fn tick_dict<'py>(py: Python<'py>, tick: &Tick) -> PyResult<Bound<'py, PyDict>> 
     Ok(d)
 }
 
-/// Every environment's tick at once, as `Envs.ticks` and `Envs.step_batch` give it:
-/// the frames back to back (`None` without a camera), [`TICK_NUMBERS`] numbers per
-/// environment, and each outcome.
+/// Every environment's tick at once, as `Envs.ticks` and `Envs.step_batch` give it, batched
+/// as Gymnasium's vector environments batch them: the frames (n × HEIGHT × WIDTH uint8;
+/// `None` without a camera), the poses (n × 3 float32: x, z, heading) and the infos (an
+/// array per key of [`INFO_KEYS`], with its mask `_key`, all true).
 type Batch<'py> = (
-    Option<Bound<'py, PyByteArray>>,
-    Vec<f64>,
-    Vec<Option<&'static str>>,
+    Option<Bound<'py, PyArray3<u8>>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyDict>,
 );
 
-/// The numbers of a tick in a [`Batch`], in this order.
-const TICK_NUMBERS: [&str; 7] = [
-    "x",
-    "z",
-    "heading",
+/// The keys of a step's `info`, in order: the outcome (`None` while flying), then numbers.
+const INFO_KEYS: [&str; 5] = [
+    "outcome",
     "time_s",
     "clearance",
     "min_clearance",
     "farthest_x",
 ];
 
+/// The numbers of `info` after its outcome, in [`INFO_KEYS`]' order.
+fn info_numbers(tick: &Tick) -> [f64; 4] {
+    [
+        tick.time_s,
+        tick.clearance as f64,
+        tick.min_clearance as f64,
+        tick.farthest_x as f64,
+    ]
+}
+
+/// A small 1-D array of `values`, copied into numpy's own memory (cheaper than lending numpy
+/// a `Vec`, as `PyArray1::from_vec` does).
+fn array<'py, T: Element>(
+    py: Python<'py>,
+    values: impl Iterator<Item = T>,
+) -> Bound<'py, PyArray1<T>> {
+    PyArray1::from_slice(py, &values.collect::<Vec<T>>())
+}
+
 fn batch<'py>(py: Python<'py>, envs: &[Env]) -> PyResult<Batch<'py>> {
     let ticks = envs
         .iter()
         .map(|env| env.tick().ok_or_else(|| env_error(EnvError::NotReset)))
         .collect::<PyResult<Vec<&Tick>>>()?;
-    let pixels: Vec<&[u8]> = ticks
+    let n = ticks.len();
+    let frames = ticks
         .iter()
-        .filter_map(|t| t.frame.as_ref().map(|f| f.pixels.as_slice()))
-        .collect();
-    let frames = match pixels.first() {
-        Some(first) if pixels.len() == ticks.len() => {
-            let len = first.len();
-            Some(PyByteArray::new_with(py, len * pixels.len(), |buf| {
-                for (chunk, p) in buf.chunks_exact_mut(len).zip(&pixels) {
-                    chunk.copy_from_slice(p);
-                }
-                Ok(())
-            })?)
-        }
-        _ => None,
-    };
-    let numbers = ticks
+        .map(|t| t.frame.as_ref().map(|f| f.pixels.as_slice()))
+        .collect::<Option<Vec<&[u8]>>>()
+        .map(|pixels| {
+            let shaped = Array3::from_shape_vec((n, HEIGHT, WIDTH), pixels.concat())
+                .expect("the camera's frames are HEIGHT × WIDTH");
+            PyArray3::from_owned_array(py, shaped)
+        });
+    let poses = ticks
         .iter()
-        .flat_map(|t| {
-            [
-                t.pose.x as f64,
-                t.pose.z as f64,
-                t.pose.heading as f64,
-                t.time_s,
-                t.clearance as f64,
-                t.min_clearance as f64,
-                t.farthest_x as f64,
-            ]
-        })
+        .flat_map(|t| [t.pose.x, t.pose.z, t.pose.heading])
         .collect();
+    let poses = Array2::from_shape_vec((n, 3), poses).expect("three numbers per tick");
+    let infos = PyDict::new(py);
     let outcomes = ticks
         .iter()
-        .map(|t| t.outcome.map(|o| o.as_str()))
-        .collect();
-    Ok((frames, numbers, outcomes))
+        .map(|t| t.outcome.map(|o| o.as_str()).into_py_any(py))
+        .collect::<PyResult<Vec<Py<PyAny>>>>()?;
+    let all = || array(py, ticks.iter().map(|_| true));
+    infos.set_item(INFO_KEYS[0], PyArray1::from_slice(py, &outcomes))?;
+    infos.set_item(format!("_{}", INFO_KEYS[0]), all())?;
+    for (k, key) in INFO_KEYS[1..].iter().enumerate() {
+        let column = array(py, ticks.iter().map(|t| info_numbers(t)[k]));
+        infos.set_item(*key, column)?;
+        infos.set_item(format!("_{key}"), all())?;
+    }
+    Ok((frames, PyArray2::from_owned_array(py, poses), infos))
 }
 
 /// N environments on one map each, stepped together on N simulation threads.
@@ -313,8 +328,8 @@ impl Envs {
             .collect()
     }
 
-    /// [`Self::step`] with every environment's new tick in one batch: (frames, numbers,
-    /// outcomes) as [`Self::ticks`] gives them, then the rewards and both flags (0 and
+    /// [`Self::step`] with every environment's new tick in one batch, as [`Self::ticks`]
+    /// gives it, then the rewards (float64) and both flags (bool), one array each (0 and
     /// false where the action was None or the environment reset).
     #[allow(clippy::type_complexity)]
     #[pyo3(signature = (actions, seeds=None))]
@@ -323,26 +338,30 @@ impl Envs {
         py: Python<'py>,
         actions: Vec<Option<i64>>,
         seeds: Option<Vec<Option<u64>>>,
-    ) -> PyResult<(Batch<'py>, Vec<f32>, Vec<bool>, Vec<bool>)> {
+    ) -> PyResult<(
+        Batch<'py>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
         let steps = self.advance(py, actions, seeds)?;
-        let taken = |f: fn(&Step) -> bool| -> Vec<bool> {
-            steps.iter().map(|s| s.as_ref().is_some_and(f)).collect()
-        };
+        let taken =
+            |f: fn(&Step) -> bool| array(py, steps.iter().map(|s| s.as_ref().is_some_and(f)));
         Ok((
             self.ticks(py)?,
-            steps
-                .iter()
-                .map(|s| s.as_ref().map_or(0.0, |s| s.reward))
-                .collect(),
+            array(
+                py,
+                steps
+                    .iter()
+                    .map(|s| s.as_ref().map_or(0.0, |s| s.reward as f64)),
+            ),
             taken(|s| s.terminated),
             taken(|s| s.truncated),
         ))
     }
 
-    /// Every environment's current tick in one batch: the frames back to back (bytes,
-    /// environment by environment; None without a camera), the numbers `TICK_NUMBERS` names
-    /// (x, z, heading, time_s, clearance, min_clearance, farthest_x) for each environment
-    /// in turn, and each outcome.
+    /// Every environment's current tick in one batch: its frames, poses and infos (see
+    /// `Batch`).
     fn ticks<'py>(&self, py: Python<'py>) -> PyResult<Batch<'py>> {
         self.with(|envs| batch(py, envs))
     }
@@ -628,7 +647,7 @@ mod _native {
         m.add("HEIGHT", HEIGHT)?;
         m.add("WIDTH", WIDTH)?;
         m.add("HISTORY", HISTORY_LEN)?;
-        m.add("TICK_NUMBERS", super::TICK_NUMBERS)?;
+        m.add("INFO_KEYS", super::INFO_KEYS)?;
         m.add(
             "ACTIONS",
             Command::ALL.map(kestrel::dataset::command_name).to_vec(),

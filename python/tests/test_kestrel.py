@@ -170,6 +170,8 @@ def test_the_vector_env_equals_single_envs_and_autoresets():
     single_done, just_ended, autoresets = [False, False], [False, False], 0
     for k in range(2000):
         obs, rewards, terminated, truncated, infos = vec.step([actions[k % 6]] * 2)
+        assert rewards.dtype == np.float64 and terminated.dtype == truncated.dtype == np.bool_
+        batched = {}
         for i, env in enumerate(singles):
             if just_ended[i]:
                 # Next-step autoreset: a new episode, not this action.
@@ -180,7 +182,13 @@ def test_the_vector_env_equals_single_envs_and_autoresets():
                 assert (o["frame"] == obs["frame"][i]).all() and (o["pose"] == obs["pose"][i]).all()
                 assert (r, te, tr) == (rewards[i], terminated[i], truncated[i])
                 assert info["outcome"] == infos["outcome"][i]
+                batched = vec._add_info(batched, info, i)
                 single_done[i] = te or tr
+        if batched and batched["_outcome"].all():
+            # Both flew this step: the infos are Gymnasium's batching of theirs, dtypes and masks too.
+            assert infos.keys() == batched.keys()
+            for key, value in batched.items():
+                assert infos[key].dtype == value.dtype and (infos[key] == value).all(), key
         just_ended = list(terminated | truncated)
         if autoresets == 2:
             break
