@@ -5,7 +5,7 @@
 #     bench/bundle.sh WORK [SEEDS]
 #
 # 1. Trains every network for every training seed in SEEDS (default "1"): kestrel's pipeline
-#    of bench/compare_networks.sh (one teacher session of 60 simulated minutes, behaviour
+#    of bench/compare_networks.sh (one teacher session of 120 simulated minutes, behaviour
 #    cloning, two DAgger rounds of 15 minutes, each round's student flown on the validation
 #    suites, `chosen.json` naming the round with the best mean success over them).
 # 2. For each network, the seed whose chosen round has the best mean validation success

@@ -12,8 +12,10 @@
 #          slower here); the CNN and DNN runs are the thesis mode's own, shared.
 # kestrel: kestrel's pipeline: the heading, a hidden layer of 256 units for the 3D-CNN and
 #          the CNN (the DNN has its own three hidden layers), the causal 3D-CNN, behaviour
-#          cloning on that session for 4500 iterations (3x the preset's; BENCHMARKS.md,
-#          "Longer behaviour cloning for the 3D-CNN") and DAgger rounds 1-2 of 15 minutes,
+#          cloning for 4500 iterations (3x the preset's; BENCHMARKS.md, "Longer behaviour
+#          cloning for the 3D-CNN") on a teacher session of 120 simulated minutes (seed
+#          1000: the 60-minute session's episodes and as many more; BENCHMARKS.md, "Two
+#          hours of the teacher") and DAgger rounds 1-2 of 15 minutes,
 #          the round kept the one `dagger` chooses on the validation suites (chosen.json),
 #          mirror view.
 #
@@ -30,8 +32,10 @@ trials="${4:-10}"
 bin="${CARGO_TARGET_DIR:-target}/release"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
-data="$work/data/teacher-60m"
-[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 60 \
+minutes=60
+[ "$mode" = kestrel ] && minutes=120
+data="$work/data/teacher-${minutes}m"
+[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes "$minutes" \
     --seed 1000 --out "$data"
 policies=()
 for seed in $seeds; do
