@@ -131,9 +131,14 @@ def test_the_index_links_replays_gallery_and_layers_and_its_images_load(report, 
     images_load(page)
     links = page.eval_on_selector_all("a[href^='replay/']", "as => as.map(a => a.getAttribute('href'))")
     assert sorted(links) == sorted(f"replay/{s}.html" for s in (STEM, "dnn_assets_models_dnn__test_4__000"))
-    # The DNN crashes on test_4: its last 2 s are in the gallery. Both networks' layers show.
+    # Every failed trial's last 2 s are in the gallery, and no successful one's (the expert's).
+    # Both networks' layers show.
+    outcomes = {f.stem: json.loads(f.read_text())["outcome"] for f in (report / "trials").glob("*.json")}
+    failed = sorted(f"gallery/{stem}.png" for stem, outcome in outcomes.items() if outcome != "success")
+    assert "dnn_assets_models_dnn__test_4__000" in outcomes and outcomes["expert__test_4__000"] == "success"
+    assert failed, "the DNN crashes on test_4's first start"
     gallery = page.eval_on_selector_all("img[src^='gallery/']", "is => is.map(i => i.getAttribute('src'))")
-    assert gallery == ["gallery/dnn_assets_models_dnn__test_4__000.png"]
+    assert sorted(gallery) == failed
     assert page.locator("img.layers").count() == 2
     page.click(f"a[href='replay/{STEM}.html']")
     page.wait_for_load_state("load")
