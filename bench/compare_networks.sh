@@ -15,9 +15,8 @@
 #          cloning for 4500 iterations (3x the preset's; BENCHMARKS.md, "Longer behaviour
 #          cloning for the 3D-CNN") on a teacher session of 120 simulated minutes (seed
 #          1000: the 60-minute session's episodes and as many more; BENCHMARKS.md, "Two
-#          hours of the teacher") and DAgger rounds 1-2 of 15 minutes,
-#          the round kept the one `dagger` chooses on the validation suites (chosen.json),
-#          mirror view.
+#          hours of the teacher") and DAgger rounds 1-2 of 15 minutes, the round kept the
+#          one `dagger` chooses on the validation suites (chosen.json), mirror view.
 #
 # SEEDS (default "1 2 3") are the training seeds (kestrel: also DAgger's layout seeds,
 # 1000·SEED); TRIALS (default 10) the trials per test map. Everything else is equal across
