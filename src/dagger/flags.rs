@@ -33,7 +33,7 @@ pub struct DaggerArgs {
     #[arg(long, conflicts_with_all = [
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
-        "validation", "downsample", "fc_input", "temporal",
+        "validation", "downsample", "fc_input", "temporal", "label_lead",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -93,6 +93,10 @@ pub struct DaggerArgs {
     /// on single clips.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub sequence: usize,
+    /// Label every round's frames with the command N frames (15 Hz) later, to undo a
+    /// person's reaction delay (see `train --label-lead`); 0 (default): as recorded.
+    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
+    pub label_lead: usize,
     /// Maps also flown after each round, for the report only (none by default): their
     /// columns in rounds.csv are marked `report_only_`, and no choice reads them. Test maps
     /// are flown once, after every choice (EVALUATION.md).
@@ -160,6 +164,7 @@ impl DaggerArgs {
             bc_data: self.bc_data.clone(),
             bc_model: self.bc_model.clone(),
             sequence: self.sequence,
+            label_lead: self.label_lead,
         };
         settings.check()?;
         Ok(settings)

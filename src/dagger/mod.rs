@@ -96,6 +96,10 @@ pub struct Settings {
     /// Sequence training's window (0: clips).
     #[serde(default)]
     pub sequence: usize,
+    /// Every round's frames are labelled with the command this many frames later (see
+    /// [`TrainConfig::label_lead`]; 0: as recorded).
+    #[serde(default)]
+    pub label_lead: usize,
 }
 
 /// Who flies the later rounds' ticks: DAgger's β mixing, or a person watching the student.
@@ -549,7 +553,8 @@ fn round_config(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
             .with_learning_rate(settings.preset.learning_rate())
             .with_seed(settings.seed + round as u64)
             .with_init_from(init_from)
-            .with_sequence(sequence),
+            .with_sequence(sequence)
+            .with_label_lead(settings.label_lead),
     )
 }
 

@@ -139,6 +139,11 @@ pub struct TrainingArgs {
     /// Largest number of clips per side evaluated at the end (0 = all).
     #[arg(long, default_value_t = 3000)]
     pub eval_clips: usize,
+    /// Label each frame with the command recorded N frames (15 Hz) later in its episode, to
+    /// undo a person's reaction delay (4 frames ≈ 0.27 s); an episode's last N frames are
+    /// not trained on. 0 (default): the commands as recorded.
+    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
+    pub label_lead: usize,
 }
 
 impl TrainingArgs {
@@ -162,7 +167,8 @@ impl TrainingArgs {
         .with_sampling(self.sampling)
         .with_mirror(!self.no_mirror)
         .with_eval_clips(self.eval_clips)
-        .with_sequence(self.sequence);
+        .with_sequence(self.sequence)
+        .with_label_lead(self.label_lead);
         Ok(config)
     }
 }

@@ -194,6 +194,27 @@ impl Recordings {
         }
     }
 
+    /// Labels every frame with the command recorded `frames` frames later in its episode
+    /// (and trains on it only if that later frame is a label); an episode's last `frames`
+    /// frames have no later command and are not trained on. 0 changes nothing.
+    pub fn lead_labels(&mut self, frames: usize) {
+        if frames == 0 {
+            return;
+        }
+        for episode in &mut self.episodes {
+            let n = episode.labels.len();
+            for t in 0..n {
+                match t + frames {
+                    later if later < n => {
+                        episode.labels[t] = episode.labels[later];
+                        episode.targets[t] = episode.targets[later];
+                    }
+                    _ => episode.targets[t] = false,
+                }
+            }
+        }
+    }
+
     /// Small sets: a side with no episode takes a free one (not inherited from `before`)
     /// where the hash order puts it: training the lowest-hashed, test the highest,
     /// validation the next.

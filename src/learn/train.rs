@@ -139,6 +139,13 @@ pub struct TrainConfig {
     /// and the loss is class-weighted instead of balanced sampling. 0 trains on single clips.
     #[config(default = 0)]
     pub sequence: usize,
+    /// Label each frame with the command recorded this many frames (at 15 Hz) later in its
+    /// episode: a person's command follows what they saw by their reaction time, so the
+    /// command issued 0.2–0.35 s after a frame is the one that frame called for. The last
+    /// frames of an episode, which have no later command, are not trained on. 0 (the
+    /// default) trains on the commands as recorded.
+    #[config(default = 0)]
+    pub label_lead: usize,
 }
 
 impl TrainConfig {
@@ -150,6 +157,7 @@ impl TrainConfig {
             serde_json::from_str(&text).map_err(|e| format!("not a training config: {e}"))?;
         if let Some(fields) = value.as_object_mut() {
             fields.entry("sequence").or_insert(serde_json::json!(0));
+            fields.entry("label_lead").or_insert(serde_json::json!(0));
             if let Some(model) = fields.get_mut("model") {
                 super::model::upgrade_model_config(model);
             }
@@ -455,7 +463,8 @@ impl Trainer {
                     .into(),
             ));
         }
-        let recordings = Recordings::load(&config.sessions, config.model.downsample)?;
+        let mut recordings = Recordings::load(&config.sessions, config.model.downsample)?;
+        recordings.lead_labels(config.label_lead);
         config.model.renderer = recordings.renderer;
         config.model.camera_width = recordings.camera_width;
         config.model.camera_height = recordings.camera_height;
@@ -501,10 +510,14 @@ impl Trainer {
             (Sampling::Uniform, true) => " (loss weighted by inverse frequency)",
             (Sampling::Uniform, false) => "",
         };
+        let lead = match c.label_lead {
+            0 => String::new(),
+            n => format!(", each frame labelled with the command {n} frames later"),
+        };
         format!(
             "{} on {:?}: {}×{} input, {} frame(s) per clip, {} iterations of {}, lr {}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
-             training class balance: {classes}{drawn}",
+             training class balance: {classes}{drawn}{lead}",
             c.model.kind.as_str(),
             self.device,
             c.model.width(),

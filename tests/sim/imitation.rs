@@ -168,8 +168,25 @@ fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context
         serde_json::from_str(&std::fs::read_to_string(&manifest).expect("read")).expect("json");
     json.as_object_mut().expect("object").remove("labelled");
     std::fs::write(&manifest, json.to_string()).expect("write");
-    let recordings = Recordings::load(&[every], 8).expect("load");
+    let recordings = Recordings::load(std::slice::from_ref(&every), 8).expect("load");
     assert_eq!(recordings.split_frames(1.0, 15, 0).0.len(), 40);
+    // Labels led by 4 frames (`train --label-lead 4`): a frame takes the command 4 frames on
+    // and is a label only if that frame is, so the takeover's labels move to frames 16..=25
+    // and the last 4 frames of an episode are not trained on.
+    let led = |session: &Path| {
+        let mut recordings = Recordings::load(&[session.to_owned()], 8).expect("load");
+        recordings.lead_labels(4);
+        let (all, _) = recordings.split_frames(1.0, 15, 0);
+        let mut labels: Vec<(usize, usize)> = (0..all.len())
+            .map(|i| (all.clip(i).end, all.clip(i).label))
+            .collect();
+        labels.sort_unstable();
+        labels
+    };
+    let lead =
+        |frames: std::ops::Range<usize>| frames.map(|e| (e, (e + 4) % 3)).collect::<Vec<_>>();
+    assert_eq!(led(&session), lead(16..26));
+    assert_eq!(led(&every), lead(0..36));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -875,7 +892,10 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
         (ModelKind::Cnn3d, true, 256, false, 4)
     );
     assert!(n.is_causal() && n.fc_input == kestrel::learn::FcInput::All);
-    assert_eq!((settings.rounds, settings.validation), (2, vec![]));
+    assert_eq!(
+        (settings.rounds, settings.validation, settings.label_lead),
+        (2, vec![], 0)
+    );
     // A run from before there were several validation suites flew one.
     let mut one_suite = old.clone();
     one_suite["validation"] = serde_json::json!({"scene": "scenes/validation.ron", "layouts": 100});
