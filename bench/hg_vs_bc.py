@@ -19,6 +19,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from seeds import outcomes, print_differences
+
 FPS = 15
 
 
@@ -31,11 +33,7 @@ def minutes(hg: Path, up_to: int = -1) -> float:
 
 def success(flight: Path) -> dict:
     """Per policy spec, per map or suite: the share of trials that reached the goal."""
-    outcomes = defaultdict(lambda: defaultdict(list))
-    with open(flight / "trials.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            outcomes[row["policy"]][row["map"]].append(row["outcome"] == "success")
-    return {p: {m: sum(v) / len(v) for m, v in maps.items()} for p, maps in outcomes.items()}
+    return {p: {m: sum(v) / len(v) for m, v in maps.items()} for p, maps in outcomes(flight).items()}
 
 
 def table(work: Path, seeds: list) -> None:
@@ -68,19 +66,8 @@ def table(work: Path, seeds: list) -> None:
     cells = [f"{100 * f[s]:.0f}" for s in suites] + [f"{100 * statistics.mean(f.values()):.1f}"]
     print(f"| – | {pilot} flying | – | " + " | ".join(cells + [f"{100 * t[m]:.0f}" for m in maps]) + " |")
     diff = [[h - b for h, b in zip(hr, br)] for hr, br in zip(gains["HG"], gains["BC"])]
-    print("\nHG-DAgger minus BC, percentage points, per seed (fresh mean, then each test map):")
-    for seed, d in zip(seeds, diff):
-        print(f"  seed {seed}: " + ", ".join(f"{100 * x:+.1f}" for x in d))
-    cols = list(zip(*diff))
-    means = [statistics.mean(col) for col in cols]
-    print("  mean: " + ", ".join(f"{100 * x:+.1f}" for x in means))
-    if len(diff) > 1:
-        # Student's t at 95 %, two-sided, for n - 1 degrees of freedom (from 9 on, 2.262).
-        t = {1: 12.71, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
-        t = t.get(len(diff) - 1, 2.262)
-        half = [t * statistics.stdev(col) / len(col) ** 0.5 for col in cols]
-        print("  95 % interval of the mean over seeds: " + ", ".join(
-            f"[{100 * (m - h):+.1f}, {100 * (m + h):+.1f}]" for m, h in zip(means, half)))
+    print_differences("\nHG-DAgger minus BC, percentage points, per seed (fresh mean, then each "
+                      "test map):", seeds, diff)
 
 
 if __name__ == "__main__":

@@ -27,13 +27,8 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 pilot="human-sim:seed=$person"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
-# Records $2 simulated minutes of the person to $1, unless it is recorded.
-record() {
-    [ -f "$1/manifest.json" ] || "$bin/record" --headless --policy "$pilot" --perturb-rate 0 \
-        --minutes "$2" --seed 2000 --out "$1"
-}
 demos15="$work/data/person$person-15m"
-record "$demos15" 15
+record_person "$demos15" 15
 finals=()
 for seed in $seeds; do
     bc15="$work/bc15-s$seed"
@@ -48,7 +43,7 @@ for seed in $seeds; do
     fi
     minutes="$(python3 bench/hg_vs_bc.py minutes "$hg")"
     demos="$work/data/person$person-s$seed-${minutes}m"
-    record "$demos" "$minutes"
+    record_person "$demos" "$minutes"
     bc="$work/bc-s$seed"
     train "$bc" --model cnn --hidden 256 --seed "$seed" --data "$demos" --iterations 2500
     chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$hg/chosen.json")"

@@ -13,7 +13,6 @@ test map, the pilots beside them, and the chosen lead minus lead 0 per seed with
 Student's t interval of the mean over seeds.
 """
 
-import csv
 import json
 import math
 import re
@@ -22,17 +21,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-# Student's t at 95 %, two-sided, for n - 1 degrees of freedom (from 9 on, 2.262).
-T95 = {1: 12.71, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
-
-
-def outcomes(flight: Path) -> dict:
-    """Per policy spec, per map or suite: the list of trials' successes."""
-    result = defaultdict(lambda: defaultdict(list))
-    with open(flight / "trials.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            result[row["policy"]][row["map"]].append(row["outcome"] == "success")
-    return result
+from seeds import outcomes, print_differences
 
 
 def rate(trials: list) -> float:
@@ -114,18 +103,8 @@ def table(work: Path) -> None:
         base, led = by_lead[leads[0]], by_lead[leads[1]]
         seeds = sorted(set(base) & set(led))
         diff = [[a - b for a, b in zip(led[s], base[s])] for s in seeds]
-        print(f"\nlead {leads[1]} minus lead {leads[0]}, percentage points (fresh mean, then each "
-              "test map):")
-        for seed, d in zip(seeds, diff):
-            print(f"  seed {seed}: " + ", ".join(f"{100 * x:+.1f}" for x in d))
-        cols = list(zip(*diff))
-        means = [statistics.mean(c) for c in cols]
-        print("  mean: " + ", ".join(f"{100 * x:+.1f}" for x in means))
-        if len(diff) > 1:
-            t = T95.get(len(diff) - 1, 2.262)
-            half = [t * statistics.stdev(c) / len(c) ** 0.5 for c in cols]
-            print("  95 % interval of the mean over seeds: " + ", ".join(
-                f"[{100 * (m - h):+.1f}, {100 * (m + h):+.1f}]" for m, h in zip(means, half)))
+        print_differences(f"\nlead {leads[1]} minus lead {leads[0]}, percentage points (fresh "
+                          "mean, then each test map):", seeds, diff)
 
 
 if __name__ == "__main__":

@@ -30,8 +30,7 @@ pilot="human-sim:seed=$person"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
 demos="$work/data/person$person-120m"
-[ -f "$demos/manifest.json" ] || "$bin/record" --headless --policy "$pilot" --perturb-rate 0 \
-    --minutes 120 --seed 2000 --out "$demos"
+record_person "$demos" 120
 validation=()
 for scene in scenes/validation*.ron; do validation+=(--suite "$scene"); done
 # Trains the student of lead $1 and seed $2 and flies it on the validation suites.

@@ -14,6 +14,13 @@ train() {
     fi
 }
 
+# Records $2 simulated minutes of the person `$pilot` to $1 as a person would fly them (no
+# recovery perturbations; layouts from seed 2000, the same for every study), unless recorded.
+record_person() {
+    [ -f "$1/manifest.json" ] || "$bin/record" --headless --policy "$pilot" --perturb-rate 0 \
+        --minutes "$2" --seed 2000 --out "$1"
+}
+
 # Flies the `trials` run $1 with the flags after it, or finishes it.
 fly() {
     local out="$1"
