@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # A play session at real time under Xvfb with a student flying, recorded from the start (R):
 # play's pace line on leaving (wall and simulated seconds, late updates, the camera's frames
-# shown, unshown and lost to lag), then the frames the session recorded against those it
-# expected (its manifest).
+# shown, shown late, unshown and lost to lag), then the frames the session recorded against
+# those it expected (its manifest).
 #
 #   bench/play_pace.sh STUDENT SECONDS OUT
 #

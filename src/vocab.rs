@@ -257,6 +257,26 @@ impl FrameHistory {
         self.frames.back()
     }
 
+    /// For a viewer that has shown frame `shown` of this episode (`None`: none yet): the next
+    /// frame to show, the oldest held after it, and how many frames between the two are no
+    /// longer held. `None` when the newest frame is shown. Indices restart at 0 with each
+    /// episode, so a `shown` at or past the newest frame's index means a new episode, unless
+    /// it is the newest. A viewer that shows one frame a draw this way shows every frame as
+    /// long as it falls fewer than [`HISTORY_LEN`] frames behind.
+    pub fn next_to_show(&self, shown: Option<u64>) -> Option<(&Frame, u64)> {
+        let newest = self.latest()?.index;
+        let first_unseen = match shown {
+            Some(index) if index == newest => return None,
+            Some(index) if index < newest => index + 1,
+            _ => 0,
+        };
+        // One episode's frames are consecutive, and the history ends with the newest.
+        let oldest_held = newest.saturating_sub(self.frames.len() as u64 - 1);
+        let next = first_unseen.max(oldest_held);
+        let frame = &self.frames[self.frames.len() - 1 - (newest - next) as usize];
+        Some((frame, next - first_unseen))
+    }
+
     /// Number of frames held (≤ [`HISTORY_LEN`]).
     pub fn len(&self) -> usize {
         self.frames.len()

@@ -49,8 +49,8 @@ struct Args {
     #[arg(long, value_enum, default_value_t = RendererArg::Cpu)]
     renderer: RendererArg,
     /// Leave after SECONDS of wall-clock time unpaused, as Esc does (closing any recording);
-    /// on leaving, `play` prints whether it kept up with real time (frames shown, unshown
-    /// and lost to lag).
+    /// on leaving, `play` prints whether it kept up with real time (frames shown, shown
+    /// late, unshown and lost to lag).
     #[arg(long, value_name = "SECONDS")]
     quit_after: Option<f64>,
 }

@@ -179,7 +179,8 @@ pub struct PlaySession {
 
 /// Whether the window keeps up with real time. Simulated time trails the wall clock when an
 /// update takes longer than `Time<Virtual>`'s largest step (the simulation slows down), and
-/// a camera frame goes unshown when a later one arrives before the window draws it.
+/// a camera frame is shown late when a newer one has come by the draw that shows it, and goes
+/// unshown when the window falls so far behind that the camera no longer holds it.
 #[derive(Resource, Debug, Default, Clone, Copy, PartialEq)]
 pub struct Pace {
     /// Wall-clock time while unpaused, seconds.
@@ -190,7 +191,10 @@ pub struct Pace {
     pub late_updates: u64,
     /// Drone-camera frames shown in the window.
     pub shown: u64,
-    /// Drone-camera frames never shown: a later one came first.
+    /// Of those, frames shown when a newer one had already come (a draw, about 1/60 s, late
+    /// or more).
+    pub shown_late: u64,
+    /// Drone-camera frames never shown: the camera no longer held them when the window drew.
     pub unshown: u64,
 }
 
@@ -206,11 +210,12 @@ impl std::fmt::Display for Pace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "pace: {:.1} s wall, {:.1} s simulated, {} late updates; camera frames: {} shown, {} unshown, {} lost to lag",
+            "pace: {:.1} s wall, {:.1} s simulated, {} late updates; camera frames: {} shown ({} late), {} unshown, {} lost to lag",
             self.wall_s,
             self.sim_s,
             self.late_updates,
             self.shown,
+            self.shown_late,
             self.unshown,
             self.frames_lost_to_lag()
         )

@@ -372,8 +372,10 @@ pub fn keep_pace(real: Res<Time<Real>>, virt: Res<Time<Virtual>>, mut pace: ResM
     }
 }
 
-/// Copies the drone camera's newest frame into the on-screen image, counting in [`Pace`]
-/// the frames that came and went between two updates.
+/// Copies the next drone-camera frame into the on-screen image: one frame a draw, in order,
+/// so that after a late draw the window shows the frames it missed on the next draws (about
+/// 4 draws to a camera frame at 60 Hz) instead of skipping them. Counts in [`Pace`] the
+/// frames shown, those shown after a newer one had come, and those skipped.
 pub fn show_frame(
     cameras: Query<&Frames, With<DroneCamera>>,
     mut views: Query<&mut FrameView>,
@@ -383,19 +385,17 @@ pub fn show_frame(
     let (Ok(frames), Ok(mut view)) = (cameras.single(), views.single_mut()) else {
         return;
     };
-    let Some(frame) = frames.latest() else {
+    let Some((frame, skipped)) = frames.next_to_show(view.shown) else {
         return;
     };
-    if view.shown == Some(frame.index) {
-        return;
-    }
-    // Frame indices restart at 0 with each episode.
-    let first_unseen = match view.shown {
-        Some(shown) if shown < frame.index => shown + 1,
-        _ => 0,
-    };
-    pace.unshown += frame.index - first_unseen;
+    pace.unshown += skipped;
     pace.shown += 1;
+    if frames
+        .latest()
+        .is_some_and(|newest| newest.index > frame.index)
+    {
+        pace.shown_late += 1;
+    }
     view.shown = Some(frame.index);
     if let Some(mut image) = images.get_mut(&view.image)
         && let Some(data) = image.data.as_mut()

@@ -10,7 +10,7 @@ use kestrel::render::CameraPose;
 use kestrel::render::cpu::{CpuRenderer, focal_px};
 use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
-use kestrel::vocab::{Command, HEIGHT, Outcome, RendererKind, WIDTH};
+use kestrel::vocab::{Command, Frame, FrameHistory, HEIGHT, Outcome, RendererKind, WIDTH};
 
 use crate::common::{corridor, scene, shipped};
 
@@ -220,4 +220,51 @@ fn a_camera_does_not_change_how_the_drone_flies() {
     let seeing = run_episode(&mut app);
     assert_eq!(seeing.outcome, Some(Outcome::Success));
     assert_eq!(blind, seeing);
+}
+
+#[test]
+fn a_viewer_behind_the_camera_shows_every_frame_in_order() {
+    let frame = |index: u64| Frame {
+        index,
+        time_s: index as f64 / 15.0,
+        pixels: Vec::new(),
+        renderer: RendererKind::Cpu,
+    };
+    let next = |history: &FrameHistory, shown| {
+        history
+            .next_to_show(shown)
+            .map(|(frame, skipped)| (frame.index, skipped))
+    };
+    let mut history = FrameHistory::new();
+    assert_eq!(next(&history, None), None, "nothing captured");
+    // A viewer drawing once per frame, then stalling for 5 frames, then drawing four times
+    // a frame (60 Hz against 15 Hz): it shows every frame, in order, and catches up.
+    let mut shown = None;
+    let mut seen = Vec::new();
+    for index in 0..40 {
+        history.push(frame(index));
+        let draws = match index {
+            10..15 => 0,
+            _ => 4,
+        };
+        for _ in 0..draws {
+            if let Some((index, skipped)) = next(&history, shown) {
+                assert_eq!(skipped, 0);
+                seen.push(index);
+                shown = Some(index);
+            }
+        }
+    }
+    assert_eq!(seen, (0..40).collect::<Vec<_>>());
+    assert_eq!(next(&history, Some(39)), None, "the newest is shown");
+    // Fallen further behind than the camera holds: the oldest held, the rest counted.
+    assert_eq!(next(&history, Some(20)), Some((25, 4)));
+    assert_eq!(next(&history, Some(30)), Some((31, 0)));
+    // A new episode restarts the indices: its first frame comes next.
+    history.push(frame(0));
+    assert_eq!(next(&history, Some(39)), Some((0, 0)));
+    history.push(frame(1));
+    assert_eq!(next(&history, Some(39)), Some((0, 0)));
+    assert_eq!(next(&history, Some(0)), Some((1, 0)));
+    assert_eq!(next(&history, None), Some((0, 0)));
 }

@@ -161,7 +161,8 @@ impl Window {
     }
 
     /// The numbers of the pace line `play` prints on leaving, by name: wall and simulated
-    /// seconds, and the frames shown, unshown and lost to lag.
+    /// seconds, and the frames shown, unshown and lost to lag (the late updates and the
+    /// frames shown late are left out).
     fn pace(&self) -> [f64; 5] {
         let out = std::fs::read_to_string(self.dir.join("play.out")).expect("play's output");
         let line = out
@@ -172,8 +173,8 @@ impl Window {
             .split(|c: char| !(c.is_ascii_digit() || c == '.'))
             .filter_map(|w| w.parse().ok())
             .collect();
-        let [wall, sim, _late, shown, unshown, lost] = numbers[..] else {
-            panic!("six numbers in {line:?}");
+        let [wall, sim, _late, shown, _shown_late, unshown, lost] = numbers[..] else {
+            panic!("seven numbers in {line:?}");
         };
         [wall, sim, shown, unshown, lost]
     }
