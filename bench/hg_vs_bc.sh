@@ -2,10 +2,12 @@
 # Human-gated DAgger against behaviour cloning at equal human minutes (issue 27), over
 # several training seeds, with a simulated person:
 #
-#     bench/hg_vs_bc.sh WORK [SEEDS] [PERSON]
+#     bench/hg_vs_bc.sh WORK [SEEDS] [PERSON] [LEAD] [TAKEOVER]
 #
 # For each training seed S in SEEDS (default "1 2 3"), with person PERSON (`human-sim:seed=`,
-# default 1), the CNN (hidden layer of 256, the heading), plain view:
+# default 1), the CNN (hidden layer of 256, the heading), plain view, and every training's
+# labels led by LEAD frames (`--label-lead`, default 0: the commands as recorded), and the
+# person taking over below TAKEOVER metres of clearance (`dagger --takeover`, default 0.75):
 # 1. BC-15: 15 simulated minutes of the person's demonstrations (no recovery perturbations:
 #    a person gives none; layouts from seed 2000, the same for every S), 1500 iterations.
 # 2. HG-DAgger from BC-15: two rounds of 10 minutes, the person as the gate, 500 iterations
@@ -23,6 +25,8 @@ work="${1:?a work folder}"
 work="${work%/}" # the policy specs hg_vs_bc.py looks up are built from it
 seeds="${2:-1 2 3}"
 person="${3:-1}"
+lead="${4:-0}"
+takeover="${5:-0.75}"
 bin="${CARGO_TARGET_DIR:-target}/release"
 pilot="human-sim:seed=$person"
 # shellcheck source=bench/lib.sh
@@ -33,19 +37,20 @@ finals=()
 for seed in $seeds; do
     bc15="$work/bc15-s$seed"
     hg="$work/hg-s$seed"
-    train "$bc15" --model cnn --hidden 256 --seed "$seed" --data "$demos15"
+    train "$bc15" --model cnn --hidden 256 --seed "$seed" --label-lead "$lead" --data "$demos15"
     if [ -f "$hg/dagger.json" ]; then
         "$bin/dagger" --resume --out "$hg"
     else
         "$bin/dagger" --model cnn --bc-data "$demos15" --bc-model "$bc15" --gate human \
-            --teacher "$pilot" --rounds 2 --minutes 10 --round-iterations 500 --seed 3000 \
-            --out "$hg"
+            --takeover "$takeover" --teacher "$pilot" --rounds 2 --minutes 10 \
+            --round-iterations 500 --seed 3000 --label-lead "$lead" --out "$hg"
     fi
     minutes="$(python3 bench/hg_vs_bc.py minutes "$hg")"
     demos="$work/data/person$person-s$seed-${minutes}m"
     record_person "$demos" "$minutes"
     bc="$work/bc-s$seed"
-    train "$bc" --model cnn --hidden 256 --seed "$seed" --data "$demos" --iterations 2500
+    train "$bc" --model cnn --hidden 256 --seed "$seed" --label-lead "$lead" --data "$demos" \
+        --iterations 2500
     chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$hg/chosen.json")"
     finals+=(--policy "cnn:$chosen" --policy "cnn:$bc")
 done
