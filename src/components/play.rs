@@ -191,8 +191,7 @@ pub struct Pace {
     pub late_updates: u64,
     /// Drone-camera frames shown in the window.
     pub shown: u64,
-    /// Of those, frames shown when a newer one had already come (a draw, about 1/60 s, late
-    /// or more).
+    /// Of those, frames shown when a newer one had already come (a draw late or more).
     pub shown_late: u64,
     /// Drone-camera frames never shown: the camera no longer held them when the window drew.
     pub unshown: u64,
