@@ -15,7 +15,7 @@ use crate::scene::Scene;
 use crate::trials::{
     self, AppExtension, ExplainOptions, Shard, Suite, TrialOptions, TrialResult, TrialSpec,
 };
-use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
+use crate::vocab::{FRAMES_KEPT, HEIGHT, RendererKind, WIDTH};
 
 /// The models bundled in assets/models, flown when no `--policy` is given, each with the
 /// mirror view, as the controlled comparison chose and flew them (assets/models/README.md).
@@ -433,7 +433,7 @@ fn check_cameras(
         renderer,
         width: WIDTH,
         height: HEIGHT,
-        history: HISTORY_LEN,
+        history: FRAMES_KEPT,
     };
     for spec in &settings.policies {
         let policy = registry.create(spec)?;

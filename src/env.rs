@@ -23,7 +23,7 @@ use crate::policy::{CameraSpec, Observation, Policy, Pose};
 use crate::scene::Scene;
 use crate::trials::{AppExtension, attach_pilot, trial_app};
 use crate::vocab::{
-    Command, Frame, FrameHistory, HEIGHT, HISTORY_LEN, Outcome, RendererKind, WIDTH,
+    Command, FRAMES_KEPT, Frame, FrameHistory, HEIGHT, HISTORY_LEN, Outcome, RendererKind, WIDTH,
 };
 
 /// Reward lost on a collision or on leaving the corridor, on top of the progress reward
@@ -132,7 +132,7 @@ impl Env {
             renderer: self.renderer,
             width: WIDTH,
             height: HEIGHT,
-            history: HISTORY_LEN,
+            history: FRAMES_KEPT,
         }
     }
 

@@ -222,10 +222,19 @@ pub struct Frame {
     pub renderer: RendererKind,
 }
 
-/// How many frames a [`FrameHistory`] keeps: the thesis's 15-frame clips.
+/// The code a run was made with: the crate version and the commit it was built from.
+pub fn code_version() -> String {
+    format!("{} ({})", env!("CARGO_PKG_VERSION"), env!("KESTREL_COMMIT"))
+}
+
+/// Frames per clip: the thesis's 15 (1 s at 15 Hz).
 pub const HISTORY_LEN: usize = 15;
 
-/// The last [`HISTORY_LEN`] frames of a camera, oldest first.
+/// How many frames a [`FrameHistory`] keeps: a clip of [`HISTORY_LEN`] frames taken every
+/// third frame (a strided 3D-CNN's widest clip, 2.8 s).
+pub const FRAMES_KEPT: usize = 43;
+
+/// The last [`FRAMES_KEPT`] frames of a camera, oldest first.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameHistory {
     frames: VecDeque<Frame>,
@@ -239,9 +248,9 @@ impl FrameHistory {
         }
     }
 
-    /// Adds the newest frame, dropping the oldest beyond [`HISTORY_LEN`].
+    /// Adds the newest frame, dropping the oldest beyond [`FRAMES_KEPT`].
     pub fn push(&mut self, frame: Frame) {
-        if self.frames.len() == HISTORY_LEN {
+        if self.frames.len() == FRAMES_KEPT {
             self.frames.pop_front();
         }
         self.frames.push_back(frame);
@@ -270,14 +279,16 @@ impl FrameHistory {
             Some(index) if index < newest => index + 1,
             _ => 0,
         };
-        // One episode's frames are consecutive, and the history ends with the newest.
-        let oldest_held = newest.saturating_sub(self.frames.len() as u64 - 1);
+        // One episode's frames are consecutive, and the history ends with the newest; a
+        // viewer is shown no frame older than a clip.
+        let shown_from = self.frames.len().min(HISTORY_LEN) as u64;
+        let oldest_held = newest.saturating_sub(shown_from - 1);
         let next = first_unseen.max(oldest_held);
         let frame = &self.frames[self.frames.len() - 1 - (newest - next) as usize];
         Some((frame, next - first_unseen))
     }
 
-    /// Number of frames held (≤ [`HISTORY_LEN`]).
+    /// Number of frames held (≤ [`FRAMES_KEPT`]).
     pub fn len(&self) -> usize {
         self.frames.len()
     }

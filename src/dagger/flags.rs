@@ -33,7 +33,7 @@ pub struct DaggerArgs {
     #[arg(long, conflicts_with_all = [
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
-        "validation", "downsample", "fc_input", "temporal", "label_lead",
+        "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].

@@ -44,6 +44,11 @@ pub struct NetworkArgs {
     /// read the convolutions' features directly.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub hidden: usize,
+    /// 3D-CNN: a clip's 15 frames are N frames apart, the newest last (1, default: 15
+    /// consecutive frames, 1 s; 2: 29 frames, about 2 s; at most 3), for the same network
+    /// and cost. Trains on clips (not with --sequence).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub frame_stride: usize,
 }
 
 impl NetworkArgs {
@@ -65,12 +70,14 @@ impl NetworkArgs {
             .with_temporal(self.temporal)
             .with_reads_heading(!self.no_heading)
             .with_hidden(self.hidden)
-            .with_reads_yaw_rate(self.yaw_rate);
+            .with_reads_yaw_rate(self.yaw_rate)
+            .with_frame_stride(self.frame_stride);
         config.check().map_err(|e| {
             anyhow::anyhow!(
-                "--hidden {} --downsample {}: {e}",
+                "--hidden {} --downsample {} --frame-stride {}: {e}",
                 self.hidden,
-                config.downsample
+                config.downsample,
+                self.frame_stride
             )
         })?;
         Ok(config)

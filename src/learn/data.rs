@@ -18,7 +18,9 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::model::{Compass, ModelConfig, heading_feature_count, heading_features, yaw_rate};
+use super::model::{
+    ClipShape, Compass, ModelConfig, heading_feature_count, heading_features, yaw_rate,
+};
 use crate::dataset::{self, DatasetError};
 use crate::vocab::RendererKind;
 
@@ -267,7 +269,7 @@ impl Recordings {
     pub fn split_frames(
         self,
         train_fraction: f64,
-        frames_used: usize,
+        shape: ClipShape,
         seed: u64,
     ) -> (ClipDataset, ClipDataset) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -279,7 +281,7 @@ impl Recordings {
         let make = |items| ClipDataset {
             recordings: shared.clone(),
             items,
-            frames_used,
+            shape,
         };
         (make(items), make(test))
     }
@@ -297,7 +299,7 @@ impl Recordings {
         self,
         train_fraction: f64,
         validation_fraction: f64,
-        frames_used: usize,
+        shape: ClipShape,
         before: &HashMap<String, Role>,
     ) -> EpisodeSplit {
         let held_from = train_fraction;
@@ -328,7 +330,7 @@ impl Recordings {
         let make = |items| ClipDataset {
             recordings: shared.clone(),
             items,
-            frames_used,
+            shape,
         };
         EpisodeSplit {
             train: make(train),
@@ -411,11 +413,10 @@ pub fn shrink(frames: &[u8], width: usize, height: usize, factor: usize) -> Vec<
     out
 }
 
-/// Indices of the `frames_used` frames ending at frame `end`, oldest first. Before the
-/// episode's first frame, that frame stands in: training clips and the flying policy are
-/// padded alike.
+/// Indices of the `frames_used` consecutive frames ending at frame `end`, oldest first
+/// ([`ClipShape::indices`] of a clip of consecutive frames).
 pub fn clip_frames(end: usize, frames_used: usize) -> impl Iterator<Item = usize> {
-    (0..frames_used).map(move |k| (end + k + 1).saturating_sub(frames_used))
+    ClipShape::consecutive(frames_used).indices(end)
 }
 
 /// One training example.
@@ -438,7 +439,7 @@ pub struct Clip {
 pub struct ClipDataset {
     recordings: Arc<Recordings>,
     items: Vec<(u32, u32)>,
-    frames_used: usize,
+    shape: ClipShape,
 }
 
 impl ClipDataset {
@@ -464,8 +465,8 @@ impl ClipDataset {
         let (e, end) = self.items[index];
         let episode = &self.recordings.episodes[e as usize];
         let size = self.recordings.width() * self.recordings.height();
-        let mut frames = Vec::with_capacity(self.frames_used * size);
-        for f in clip_frames(end as usize, self.frames_used) {
+        let mut frames = Vec::with_capacity(self.shape.frames * size);
+        for f in self.shape.indices(end as usize) {
             frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
         }
         Clip {
@@ -482,7 +483,7 @@ impl ClipDataset {
 /// gives every clip's decision in one pass.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Window {
-    /// `steps + frames_used − 1` frames, oldest first, padded with the episode's first.
+    /// `steps + frames − 1` frames, oldest first, padded with the episode's first.
     pub frames: Vec<u8>,
     /// The label of the clip ending at each of the last `steps` frames; `None` for a clip
     /// that would end before the episode's first frame, or at a frame that is no training
@@ -511,7 +512,11 @@ impl ClipDataset {
         let (episode, end) = (&self.recordings.episodes[e as usize], end as usize);
         let size = self.recordings.width() * self.recordings.height();
         let first = end as isize - steps as isize + 1;
-        let reach = steps + self.frames_used - 1;
+        assert_eq!(
+            self.shape.stride, 1,
+            "a window holds clips of consecutive frames"
+        );
+        let reach = steps + self.shape.frames - 1;
         let mut frames = Vec::with_capacity(reach * size);
         for f in clip_frames(end, reach) {
             frames.extend_from_slice(&episode.frames[f * size..(f + 1) * size]);
@@ -566,7 +571,7 @@ impl ClipDataset {
         let make = |items| ClipDataset {
             recordings: self.recordings.clone(),
             items,
-            frames_used: self.frames_used,
+            shape: self.shape,
         };
         (make(keep), make(off))
     }

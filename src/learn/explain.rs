@@ -10,7 +10,7 @@
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
-use super::data::{ClipBatcher, clip_frames, shrink};
+use super::data::{ClipBatcher, shrink};
 use super::eval::View;
 use super::model::{Compass, ModelConfig, Net, Trace};
 pub use crate::policy::explained::Explanation;
@@ -38,7 +38,8 @@ pub struct Question {
 pub fn input_clip(config: &ModelConfig, frames: &[&[u8]]) -> Vec<u8> {
     let c = config;
     assert!(!frames.is_empty(), "a frame to explain");
-    clip_frames(frames.len() - 1, c.frames_used())
+    c.clip_shape()
+        .indices(frames.len() - 1)
         .flat_map(|f| shrink(frames[f], c.camera_width, c.camera_height, c.downsample))
         .collect()
 }
@@ -348,9 +349,10 @@ mod tests {
             assert!(first.saliency.iter().any(|&v| v > 0.0), "{kind:?}");
             // The probabilities are the network's own, computed without autodiff.
             let batcher = ClipBatcher::new(&config);
-            let pixels: Vec<u8> = clip_frames(frames.len() - 1, config.frames_used())
-                .flat_map(|f| shrink(frames[f], WIDTH, HEIGHT, 4))
-                .collect();
+            let pixels: Vec<u8> =
+                crate::learn::data::clip_frames(frames.len() - 1, config.frames_used())
+                    .flat_map(|f| shrink(frames[f], WIDTH, HEIGHT, 4))
+                    .collect();
             let logits = net.logits(
                 batcher.frames(&pixels, &device),
                 batcher.compass_features(&[compass], &device),

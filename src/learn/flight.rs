@@ -13,9 +13,7 @@ use burn::prelude::*;
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 
-use super::data::{
-    ClipBatcher, DataError, Recordings, clip_frames, mirror_frames, mirror_label, shrink,
-};
+use super::data::{ClipBatcher, DataError, Recordings, mirror_frames, mirror_label, shrink};
 pub use super::eval::View;
 use super::eval::{evaluate, mean_logits, softmax};
 use super::explain::{Explanation, Question, explain, explain_all, input_clip};
@@ -186,7 +184,9 @@ impl Gyro {
 #[derive(Debug)]
 struct Member {
     net: Net,
-    streaming: Option<Streaming>,
+    /// One stream per residue of the frame index modulo the clip's frame stride (one for
+    /// consecutive frames): stream r is fed the frames r, r + stride, ….
+    streaming: Vec<Option<Streaming>>,
 }
 
 /// `ensemble.json`: the member runs, folders relative to the file's.
@@ -197,7 +197,8 @@ struct EnsembleFile {
 }
 
 /// A causal 3D-CNN's state in flight: the index of the newest frame fed, the layers'
-/// newest time steps, and that frame's trunk output ([`Net::trunk`]), one row per view.
+/// newest time steps (of the clip's frames, [`ModelConfig::frame_stride`] apart), and that
+/// frame's trunk output ([`Net::trunk`]), one row per view.
 #[derive(Debug)]
 struct Streaming {
     newest: u64,
@@ -230,7 +231,7 @@ impl LearnedPolicy {
             .into_iter()
             .map(|net| Member {
                 net,
-                streaming: None,
+                streaming: (0..config.frame_stride).map(|_| None).collect(),
             })
             .collect();
         Ok(Self {
@@ -260,7 +261,7 @@ impl LearnedPolicy {
     pub fn with_view(mut self, view: View) -> Self {
         self.view = view;
         for m in &mut self.members {
-            m.streaming = None;
+            m.streaming.fill_with(|| None);
         }
         self
     }
@@ -313,7 +314,7 @@ impl LearnedPolicy {
             });
         }
         let episodes = recordings.episodes.len();
-        let (all, _) = recordings.split_frames(1.0, c.frames_used(), 0);
+        let (all, _) = recordings.split_frames(1.0, c.clip_shape(), 0);
         let batcher = ClipBatcher::new(c);
         let confusion = evaluate(
             &self.networks(),
@@ -407,7 +408,7 @@ impl LearnedPolicy {
     /// `frames`: one row per view.
     fn frame_trunk(&self, member: &Member, frames: &[&[u8]]) -> Vec<f32> {
         let c = &self.config;
-        let clip = clip_frames(frames.len() - 1, c.frames_used()).map(|f| frames[f]);
+        let clip = c.clip_shape().indices(frames.len() - 1).map(|f| frames[f]);
         let input = ClipBatcher::new(c).frames(&self.input(clip), &self.device);
         member
             .net
@@ -419,7 +420,8 @@ impl LearnedPolicy {
 
     /// The logits of the clip ending at the newest of `history` (oldest first) and the
     /// compass `heading`, as [`Self::logits`] gives them. A causal 3D-CNN streams: when the
-    /// newest frame follows the last one fed, only its time step is computed; at a new
+    /// newest frame follows the last one its stream was fed (one stream per residue of the
+    /// frame index modulo the frame stride), only its time step is computed; at a new
     /// episode (or a gap) the stream restarts from the padded clip. Other networks, and
     /// `--kernels burn`, run the whole clip.
     pub fn flight_logits(&mut self, history: &[&Frame], heading: impl Into<Compass>) -> [f32; 3] {
@@ -482,9 +484,11 @@ impl LearnedPolicy {
             }
             .frames(&self.input([f.pixels.as_slice()].into_iter()), &self.device)
         };
-        match &mut member.streaming {
+        let stride = c.frame_stride as u64;
+        let streaming = &mut member.streaming[(newest % stride) as usize];
+        match streaming {
             Some(s) if s.newest == newest => s.trunk.clone(),
-            Some(s) if s.newest + 1 == newest => {
+            Some(s) if s.newest + stride == newest => {
                 let trunk = net.step(&mut s.stream, frame(history[history.len() - 1]));
                 s.newest = newest;
                 s.trunk = trunk.expect("a full stream decides at every frame");
@@ -493,11 +497,11 @@ impl LearnedPolicy {
             _ => {
                 let mut stream = net.stream();
                 let mut trunk = None;
-                for f in clip_frames(history.len() - 1, c.frames_used()) {
+                for f in c.clip_shape().indices(history.len() - 1) {
                     trunk = net.step(&mut stream, frame(history[f]));
                 }
                 let trunk = trunk.expect("a clip's worth of frames fills the stream");
-                member.streaming = Some(Streaming {
+                *streaming = Some(Streaming {
                     newest,
                     stream,
                     trunk: trunk.clone(),
@@ -725,10 +729,10 @@ impl Policy for LearnedPolicy {
                 c.camera_width, c.camera_height, camera.width, camera.height
             ));
         }
-        if camera.history < c.frames_used() {
+        let span = c.clip_shape().span();
+        if camera.history < span {
             problems.push(format!(
-                "reads {}-frame clips, the camera keeps {} frames",
-                c.frames_used(),
+                "reads clips spanning {span} frames, the camera keeps {} frames",
                 camera.history
             ));
         }

@@ -18,7 +18,7 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::kernels;
-use crate::vocab::{DECISION_HZ, RendererKind};
+use crate::vocab::{DECISION_HZ, FRAMES_KEPT, RendererKind};
 
 /// Which network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -80,6 +80,40 @@ pub enum Temporal {
 /// connected layer reads two neighbouring time steps).
 pub const CAUSAL_REACH: usize = 15;
 
+/// The widest [`ModelConfig::frame_stride`]: a 15-frame clip then spans 43 frames, what a
+/// camera's [`FrameHistory`](crate::vocab::FrameHistory) keeps ([`FRAMES_KEPT`]).
+pub const MAX_FRAME_STRIDE: usize = 3;
+const _: () = assert!((CAUSAL_REACH - 1) * MAX_FRAME_STRIDE < FRAMES_KEPT);
+
+/// Which frames of an episode a clip holds: `frames` of them, `stride` apart, ending at
+/// the labelled (newest) frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClipShape {
+    /// Frames per clip.
+    pub frames: usize,
+    /// Frames between two of the clip's frames (1: consecutive).
+    pub stride: usize,
+}
+
+impl ClipShape {
+    /// `frames` consecutive frames.
+    pub const fn consecutive(frames: usize) -> Self {
+        Self { frames, stride: 1 }
+    }
+
+    /// Frames from the clip's oldest to its newest, both included.
+    pub fn span(&self) -> usize {
+        (self.frames - 1) * self.stride + 1
+    }
+
+    /// Indices of the clip's frames when it ends at frame `end`, oldest first. Before the
+    /// episode's first frame, that frame stands in: training clips and the flying policy are
+    /// padded alike.
+    pub fn indices(self, end: usize) -> impl Iterator<Item = usize> {
+        (0..self.frames).map(move |k| end.saturating_sub((self.frames - 1 - k) * self.stride))
+    }
+}
+
 /// What a model was trained on and how it is built; saved as `config.json` beside the weights.
 #[derive(Config, Debug)]
 pub struct ModelConfig {
@@ -117,6 +151,11 @@ pub struct ModelConfig {
     /// reading, see [`Compass::yaw_rate`]); needs `reads_heading`.
     #[config(default = false)]
     pub reads_yaw_rate: bool,
+    /// 3D-CNN only: frames between two of a clip's frames, the newest last (1: consecutive
+    /// frames, the thesis's clip of 1 s; 2: every other frame, a clip spanning 29 frames,
+    /// about 2 s at 15 Hz, for the same network and cost). See [`ClipShape`].
+    #[config(default = 1)]
+    pub frame_stride: usize,
 }
 
 impl ModelConfig {
@@ -135,6 +174,15 @@ impl ModelConfig {
         match self.kind {
             ModelKind::Cnn3d => self.clip,
             ModelKind::Cnn | ModelKind::Dnn => 1,
+        }
+    }
+
+    /// Which camera frames a decision reads: [`Self::frames_used`] of them,
+    /// [`Self::frame_stride`] apart.
+    pub fn clip_shape(&self) -> ClipShape {
+        ClipShape {
+            frames: self.frames_used(),
+            stride: self.frame_stride,
         }
     }
 
@@ -177,8 +225,8 @@ impl ModelConfig {
     /// Says why this config cannot be built: a downsample other than 1, 2, 4 or 8, an image
     /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
     /// more than 64 frames, a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames, or
-    /// a hidden layer on the DNN or wider than 1024 units, or the yaw rate without the
-    /// heading.
+    /// a hidden layer on the DNN or wider than 1024 units, the yaw rate without the
+    /// heading, or a frame stride other than 1 to [`MAX_FRAME_STRIDE`] (1 unless a 3D-CNN).
     pub fn check(&self) -> Result<(), String> {
         if ![1, 2, 4, 8].contains(&self.downsample) {
             return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
@@ -216,6 +264,19 @@ impl ModelConfig {
                 "reads_yaw_rate: the yaw rate is read beside the heading; it needs reads_heading: true"
                     .into(),
             );
+        }
+        if !(1..=MAX_FRAME_STRIDE).contains(&self.frame_stride) {
+            return Err(format!(
+                "frame_stride: 1 to {MAX_FRAME_STRIDE}, not {}",
+                self.frame_stride
+            ));
+        }
+        if self.frame_stride > 1 && self.kind != ModelKind::Cnn3d {
+            return Err(format!(
+                "frame_stride: the {} reads the newest frame alone; 1 for it, not {}",
+                self.kind.as_str(),
+                self.frame_stride
+            ));
         }
         Ok(())
     }
@@ -335,13 +396,15 @@ impl ModelConfig {
 /// | `reads_heading` | named `heading`; absent: `false` | the heading input |
 /// | `hidden` | absent: 0 | `--hidden` |
 /// | `reads_yaw_rate` | named `yaw_rate`; absent: `false` | `--yaw-rate` |
-pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 6] = [
+/// | `frame_stride` | absent: 1 (consecutive frames) | `--frame-stride` |
+pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 7] = [
     ("downsample", None, "1"),
     ("fc_input", None, "\"latest\""),
     ("temporal", None, "\"same\""),
     ("reads_heading", Some("heading"), "false"),
     ("hidden", None, "0"),
     ("reads_yaw_rate", Some("yaw_rate"), "false"),
+    ("frame_stride", None, "1"),
 ];
 
 /// Brings a model config written by an older kestrel up to today's fields, by

@@ -238,6 +238,11 @@ pub struct Evaluation {
     /// `Device<Flex(Cpu)>`; empty in runs from before it was recorded.
     #[serde(default)]
     pub trained_on: String,
+    /// The code that trained it ([`crate::vocab::code_version`]): the same settings and data
+    /// train the same weights only with the same code. Empty in runs from before it was
+    /// recorded.
+    #[serde(default)]
+    pub code: String,
 }
 
 impl Evaluation {
@@ -354,7 +359,7 @@ fn split(
 ) -> (ClipDataset, ClipDataset, ClipDataset, SplitFile) {
     let before_roles: HashMap<String, Role> =
         before.iter().map(|e| (e.key.clone(), e.role)).collect();
-    let frames_used = config.model.frames_used();
+    let shape = config.model.clip_shape();
     let origins: Vec<(String, String)> = recordings
         .episodes
         .iter()
@@ -365,7 +370,7 @@ fn split(
             let s = recordings.split_episodes(
                 config.train_fraction,
                 config.validation_fraction,
-                frames_used,
+                shape,
                 &before_roles,
             );
             let split = SplitFile::new(&origins, &s.roles, before);
@@ -374,7 +379,7 @@ fn split(
         SplitMode::Frame => {
             // Clips of every episode train: all of them count as trained on.
             let (train, held_out) =
-                recordings.split_frames(config.train_fraction, frames_used, config.seed);
+                recordings.split_frames(config.train_fraction, shape, config.seed);
             let (test, validation) = held_out.split_off(config.validation_fraction, config.seed);
             let roles = vec![Role::Train; origins.len()];
             let split = SplitFile::new(&origins, &roles, before);
@@ -456,6 +461,13 @@ impl Trainer {
                     .into(),
             ));
         }
+        if config.sequence > 0 && config.model.frame_stride > 1 {
+            return Err(TrainError::Settings(format!(
+                "sequence training (--sequence) reads windows of consecutive clips; with \
+                 --frame-stride {} train on clips (no --sequence)",
+                config.model.frame_stride
+            )));
+        }
         if config.sequence > 0 && config.split != SplitMode::Episode {
             return Err(TrainError::Settings(
                 "sequence training (--sequence) needs --split episode: a window would cross \
@@ -514,8 +526,12 @@ impl Trainer {
             0 => String::new(),
             n => format!(", each frame labelled with the command {n} frames later"),
         };
+        let apart = match c.model.frame_stride {
+            1 => String::new(),
+            n => format!(" {n} apart"),
+        };
         format!(
-            "{} on {:?}: {}×{} input, {} frame(s) per clip, {} iterations of {}, lr {}\n\
+            "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
              training class balance: {classes}{drawn}{lead}",
             c.model.kind.as_str(),
@@ -683,6 +699,7 @@ impl Trainer {
             train_classes: self.train.class_counts(),
             samples_per_s,
             trained_on: format!("{:?}", self.device),
+            code: crate::vocab::code_version(),
         }
     }
 

@@ -390,7 +390,4 @@ impl Suite {
     }
 }
 
-/// The code a run was made with: the crate version and the commit it was built from.
-pub fn code_version() -> String {
-    format!("{} ({})", env!("CARGO_PKG_VERSION"), env!("KESTREL_COMMIT"))
-}
+pub use crate::vocab::code_version;

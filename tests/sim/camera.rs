@@ -10,7 +10,9 @@ use kestrel::render::CameraPose;
 use kestrel::render::cpu::{CpuRenderer, focal_px};
 use kestrel::scene::view::RenderWorld;
 use kestrel::trials::{attach_pilot, run_episode, trial_app};
-use kestrel::vocab::{Command, Frame, FrameHistory, HEIGHT, Outcome, RendererKind, WIDTH};
+use kestrel::vocab::{
+    Command, FRAMES_KEPT, Frame, FrameHistory, HEIGHT, Outcome, RendererKind, WIDTH,
+};
 
 use crate::common::{corridor, scene, shipped};
 
@@ -72,8 +74,8 @@ fn frames_come_at_exactly_15_hz_each_paired_with_its_tick() {
         assert_eq!(renderer, RendererKind::Cpu);
         assert_eq!(
             held,
-            (k + 1).min(15),
-            "the history keeps the last 15 frames"
+            (k + 1).min(FRAMES_KEPT),
+            "the history keeps the last {FRAMES_KEPT} frames"
         );
     }
 }

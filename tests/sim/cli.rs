@@ -443,4 +443,7 @@ fn a_gpu_backend_this_build_lacks_is_a_clear_error_and_runs_record_their_backend
         eval.contains("\"trained_on\": \"Device<Flex(Cpu)>\""),
         "{eval}"
     );
+    // The code that trained it, as a trial records the code that flew it.
+    let code = format!("\"code\": \"{}\"", kestrel::vocab::code_version());
+    assert!(eval.contains(&code), "{eval}");
 }

@@ -16,10 +16,10 @@ use kestrel::dataset::{
 use kestrel::learn::data::{Clip, mirror_label};
 use kestrel::learn::model::max_pool_2x2x2;
 use kestrel::learn::{
-    ClipBatcher, Compass, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings, Temporal,
-    TrainConfig, Trainer,
+    ClipBatcher, ClipShape, Compass, FcInput, LearnedPolicy, ModelConfig, ModelKind, Recordings,
+    Temporal, TrainConfig, Trainer,
 };
-use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
+use kestrel::vocab::{Command, FRAMES_KEPT, Frame, HEIGHT, RendererKind, WIDTH};
 
 use crate::common::temp_dir;
 use crate::learn::{config, synthetic_session, tiny_run};
@@ -71,25 +71,30 @@ fn gray_ramp_session_flown(
     dir.to_owned()
 }
 
+/// Which frames of a gray-ramp session (frame i flat at level 10 + i) a clip of `size`-pixel
+/// frames holds, oldest first.
+fn ramp_frames(clip: &Clip, size: usize) -> Vec<usize> {
+    clip.frames
+        .chunks_exact(size)
+        .map(|f| {
+            assert!(f.iter().all(|&p| p == f[0]), "a frame stays flat");
+            f[0] as usize - 10
+        })
+        .collect()
+}
+
 #[test]
 fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
     let dir = temp_dir("clip-ramp");
     let session = gray_ramp_session(&dir, 40);
     let recordings = Recordings::load(&[session], 8).expect("load");
-    let (all, _) = recordings.split_frames(1.0, 15, 0);
+    let (all, _) = recordings.split_frames(1.0, ClipShape::consecutive(15), 0);
     assert_eq!(all.len(), 40);
     let size = (WIDTH / 8) * (HEIGHT / 8);
     for i in 0..all.len() {
         let clip = all.clip(i);
         let t = clip.end;
-        let levels: Vec<usize> = clip
-            .frames
-            .chunks_exact(size)
-            .map(|f| {
-                assert!(f.iter().all(|&p| p == f[0]), "a frame stays flat");
-                f[0] as usize - 10
-            })
-            .collect();
+        let levels = ramp_frames(&clip, size);
         let expected: Vec<usize> = (0..15).map(|k| (t + k).saturating_sub(14)).collect();
         assert_eq!(levels, expected, "clip ending at {t}");
         assert_eq!(clip.label, t % 3, "the label is labels[{t}]");
@@ -118,6 +123,31 @@ fn the_clip_ending_at_t_is_frames_t_minus_14_to_t_padded_with_frame_0() {
 }
 
 #[test]
+fn a_strided_clip_holds_every_nth_frame_up_to_t_padded_with_frame_0() {
+    let dir = temp_dir("clip-stride");
+    let session = gray_ramp_session(&dir, 40);
+    let recordings = Recordings::load(&[session], 8).expect("load");
+    let size = (WIDTH / 8) * (HEIGHT / 8);
+    for stride in [2, 3] {
+        let shape = ClipShape { frames: 15, stride };
+        assert_eq!(shape.span(), 14 * stride + 1);
+        let (all, _) = recordings.clone().split_frames(1.0, shape, 0);
+        assert_eq!(all.len(), 40, "a clip ends at every labelled frame");
+        for i in 0..all.len() {
+            let clip = all.clip(i);
+            let t = clip.end;
+            let levels = ramp_frames(&clip, size);
+            let expected: Vec<usize> = (0..15)
+                .map(|k| t.saturating_sub((14 - k) * stride))
+                .collect();
+            assert_eq!(levels, expected, "stride {stride}, clip ending at {t}");
+            assert_eq!(clip.label, t % 3, "the label is labels[{t}]");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context() {
     let dir = temp_dir("takeover-ramp");
     let taken = |i: usize| (20..30).contains(&i);
@@ -130,7 +160,7 @@ fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context
     };
     let session = gray_ramp_session_flown(&dir, 40, Labelled::Takeovers, by);
     let recordings = Recordings::load(std::slice::from_ref(&session), 8).expect("load");
-    let (all, _) = recordings.split_frames(1.0, 15, 0);
+    let (all, _) = recordings.split_frames(1.0, ClipShape::consecutive(15), 0);
     let mut ends: Vec<usize> = (0..all.len()).map(|i| all.clip(i).end).collect();
     let at = |end: usize| {
         ends.iter()
@@ -169,14 +199,20 @@ fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context
     json.as_object_mut().expect("object").remove("labelled");
     std::fs::write(&manifest, json.to_string()).expect("write");
     let recordings = Recordings::load(std::slice::from_ref(&every), 8).expect("load");
-    assert_eq!(recordings.split_frames(1.0, 15, 0).0.len(), 40);
+    assert_eq!(
+        recordings
+            .split_frames(1.0, ClipShape::consecutive(15), 0)
+            .0
+            .len(),
+        40
+    );
     // Labels led by 4 frames (`train --label-lead 4`): a frame takes the command 4 frames on
     // and is a label only if that frame is, so the takeover's labels move to frames 16..=25
     // and the last 4 frames of an episode are not trained on.
     let led = |session: &Path| {
         let mut recordings = Recordings::load(&[session.to_owned()], 8).expect("load");
         recordings.lead_labels(4);
-        let (all, _) = recordings.split_frames(1.0, 15, 0);
+        let (all, _) = recordings.split_frames(1.0, ClipShape::consecutive(15), 0);
         let mut labels: Vec<(usize, usize)> = (0..all.len())
             .map(|i| (all.clip(i).end, all.clip(i).label))
             .collect();
@@ -196,11 +232,14 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     // Networks that read the heading too, so that its input is checked as well: the
     // thesis's padded 3D-CNN, and the causal one with a hidden layer, which streams in flight,
-    // without and with the yaw rate.
-    for (name, temporal, hidden, yaw_rate) in [
-        ("same", Temporal::Same, 0, false),
-        ("causal-hidden", Temporal::Causal, 16, false),
-        ("causal-yaw-rate", Temporal::Causal, 16, true),
+    // without and with the yaw rate, and with clips of every other and every third frame
+    // (spanning 29 and 43 frames, longer than the episodes' 40: padded as in flight).
+    for (name, temporal, hidden, yaw_rate, stride) in [
+        ("same", Temporal::Same, 0, false, 1),
+        ("causal-hidden", Temporal::Causal, 16, false, 1),
+        ("causal-yaw-rate", Temporal::Causal, 16, true, 1),
+        ("causal-stride-2", Temporal::Causal, 16, false, 2),
+        ("causal-stride-3", Temporal::Causal, 0, true, 3),
     ] {
         let run = root.join(name);
         let mut c = config(ModelKind::Cnn3d, &session, 30);
@@ -209,7 +248,8 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
             .with_reads_heading(true)
             .with_temporal(temporal)
             .with_hidden(hidden)
-            .with_reads_yaw_rate(yaw_rate);
+            .with_reads_yaw_rate(yaw_rate)
+            .with_frame_stride(stride);
         Trainer::create(&run, c, Device::flex())
             .expect("trainer")
             .run(|_| {})
@@ -236,15 +276,16 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
     let camera =
         crate::learn::camera_frames(&frames.iter().map(|f| f.to_vec()).collect::<Vec<_>>());
     let recordings = Recordings::load(&[session.to_owned()], config.downsample).expect("load");
-    let (all, _) = recordings.split_frames(1.0, config.frames_used(), 0);
+    let (all, _) = recordings.split_frames(1.0, config.clip_shape(), 0);
     let batcher = ClipBatcher::new(&config);
     for i in 0..all.len() {
         let clip = all.clip(i);
         if clip.episode != 0 {
             continue;
         }
-        // What the policy sees in flight: the history up to this frame, at most 15.
-        let history = &frames[(clip.end + 1).saturating_sub(15)..=clip.end];
+        // What the policy sees in flight: the history up to this frame, as much as a camera
+        // keeps.
+        let history = &frames[(clip.end + 1).saturating_sub(FRAMES_KEPT)..=clip.end];
         // The compass as flight reads it: the newest frame's heading, and the yaw rate from
         // the heading one frame before.
         let heading = episode.labels[clip.end].heading;
@@ -266,7 +307,7 @@ fn flight_and_training_agree(run: &Path, session: &Path) {
             .expect("f32");
         assert_eq!(flown.to_vec(), trained, "frame {}", clip.end);
         // Flight streams the causal network; it decides as the whole clip does.
-        let streamed: Vec<&Frame> = camera[(clip.end + 1).saturating_sub(15)..=clip.end]
+        let streamed: Vec<&Frame> = camera[(clip.end + 1).saturating_sub(FRAMES_KEPT)..=clip.end]
             .iter()
             .collect();
         let streamed = policy.flight_logits(&streamed, compass);

@@ -12,8 +12,8 @@ use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
 use kestrel::learn::flight::View;
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
-    ClipBatcher, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings, Role,
-    SplitFile, Temporal, TrainConfig, Trainer,
+    ClipBatcher, ClipShape, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings,
+    Role, SplitFile, Temporal, TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -189,7 +189,7 @@ fn clips_stay_inside_their_episode_and_pad_with_its_first_frame() {
     let dir = temp_dir("clips");
     let session = synthetic_session(&dir, 4, 20, RendererKind::Cpu, true);
     let recordings = Recordings::load(&[session], 4).expect("load");
-    let (train, test) = recordings.split_frames(0.7, 15, 1);
+    let (train, test) = recordings.split_frames(0.7, ClipShape::consecutive(15), 1);
     for data in [&train, &test] {
         for i in 0..data.len() {
             let clip = data.clip(i);
@@ -213,7 +213,7 @@ fn the_episode_split_shares_no_episode_keeps_about_seventy_percent_and_ignores_t
     let keys = |sessions: &[PathBuf]| {
         let recordings = Recordings::load(sessions, 8).expect("load");
         let keys: Vec<String> = recordings.episodes.iter().map(|e| e.key.clone()).collect();
-        let split = recordings.split_episodes(0.7, 0.5, 1, &HashMap::new());
+        let split = recordings.split_episodes(0.7, 0.5, ClipShape::consecutive(1), &HashMap::new());
         let side = |d: &kestrel::learn::ClipDataset| -> Vec<String> {
             d.episodes().iter().map(|&e| keys[e].clone()).collect()
         };
@@ -252,7 +252,7 @@ fn the_episode_split_shares_no_episode_keeps_about_seventy_percent_and_ignores_t
     // The frame split, for comparison, puts clips of one episode on both sides.
     let session = synthetic_session(&dir.join("frames"), 10, 12, RendererKind::Cpu, false);
     let recordings = Recordings::load(&[session], 8).expect("load");
-    let (train, test) = recordings.split_frames(0.7, 1, 3);
+    let (train, test) = recordings.split_frames(0.7, ClipShape::consecutive(1), 3);
     assert!(train.episodes().iter().any(|e| test.episodes().contains(e)));
 }
 
@@ -429,7 +429,7 @@ fn the_saved_model_is_the_trained_model_in_memory() {
         .expect("weights");
     let fresh = config.init_seeded(99, &device);
     let recordings = Recordings::load(&[session], config.downsample).expect("load");
-    let (clips, _) = recordings.split_frames(1.0, config.frames_used(), 0);
+    let (clips, _) = recordings.split_frames(1.0, config.clip_shape(), 0);
     let batch = ClipBatcher::new(&config).batch((0..40).map(|i| clips.clip(i)).collect(), &device);
     let logits = |net: &kestrel::learn::Net| -> Vec<f32> {
         net.logits(batch.frames.clone(), batch.compass_features.clone())
@@ -516,6 +516,17 @@ fn bad_datasets_and_model_files_give_clear_errors() {
             "\"hidden\": 16",
             "hidden: the dnn has three hidden layers",
         ),
+        // A frame stride on a network that reads one frame, and one past the camera's history.
+        (
+            "\"frame_stride\": 1",
+            "\"frame_stride\": 2",
+            "frame_stride: the dnn reads the newest frame alone",
+        ),
+        (
+            "\"frame_stride\": 1",
+            "\"frame_stride\": 4",
+            "frame_stride: 1 to 3, not 4",
+        ),
     ] {
         let changed = text.replace(field, bad);
         assert_ne!(changed, text, "the config names {field}");
@@ -562,6 +573,12 @@ fn the_train_command_names_a_missing_dataset_or_a_bad_flag_and_writes_nothing() 
     let stderr = train(&["--model", "3dcnn", "--yaw-rate", "--no-heading"]);
     assert!(
         stderr.contains("--yaw-rate") && stderr.contains("--no-heading"),
+        "{stderr}"
+    );
+    // A frame stride is the 3D-CNN's, and its clips are not sequence training's windows.
+    let stderr = train(&["--model", "cnn", "--frame-stride", "2"]);
+    assert!(
+        stderr.contains("--frame-stride 2") && stderr.contains("the cnn reads the newest frame"),
         "{stderr}"
     );
 }
