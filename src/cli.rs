@@ -200,7 +200,7 @@ pub struct RunSettings {
     seed: u64,
     policies: Vec<String>,
     renderer: RendererArg,
-    /// The code that flew it ([`trials::code_version`]); empty in runs from before sharding.
+    /// The code that flew it ([`crate::vocab::code_version`]); empty in runs from before sharding.
     #[serde(default)]
     version: String,
     /// The part of the run this folder holds; absent for a whole run.
@@ -229,7 +229,7 @@ impl RunSettings {
             seed,
             policies,
             renderer: RendererArg::Cpu,
-            version: trials::code_version(),
+            version: crate::vocab::code_version(),
             shard: None,
         }
     }

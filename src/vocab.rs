@@ -267,8 +267,8 @@ impl FrameHistory {
     }
 
     /// For a viewer that has shown frame `shown` of this episode (`None`: none yet): the next
-    /// frame to show, the oldest held after it, and how many frames between the two are no
-    /// longer held. `None` when the newest frame is shown. Indices restart at 0 with each
+    /// frame to show, the oldest after it among the newest [`HISTORY_LEN`] held, and how many
+    /// frames between the two it skips. `None` when the newest frame is shown. Indices restart at 0 with each
     /// episode, so a `shown` at or past the newest frame's index means a new episode, unless
     /// it is the newest. A viewer that shows one frame a draw this way shows every frame as
     /// long as it falls fewer than [`HISTORY_LEN`] frames behind.

@@ -180,7 +180,8 @@ pub struct PlaySession {
 /// Whether the window keeps up with real time. Simulated time trails the wall clock when an
 /// update takes longer than `Time<Virtual>`'s largest step (the simulation slows down), and
 /// a camera frame is shown late when a newer one has come by the draw that shows it, and goes
-/// unshown when the window falls so far behind that the camera no longer holds it.
+/// unshown when the window falls a clip ([`HISTORY_LEN`](crate::vocab::HISTORY_LEN) frames)
+/// or more behind it.
 #[derive(Resource, Debug, Default, Clone, Copy, PartialEq)]
 pub struct Pace {
     /// Wall-clock time while unpaused, seconds.
@@ -193,7 +194,7 @@ pub struct Pace {
     pub shown: u64,
     /// Of those, frames shown when a newer one had already come (a draw late or more).
     pub shown_late: u64,
-    /// Drone-camera frames never shown: the camera no longer held them when the window drew.
+    /// Drone-camera frames never shown: the window had fallen a clip or more behind them.
     pub unshown: u64,
 }
 

@@ -389,5 +389,3 @@ impl Suite {
         specs
     }
 }
-
-pub use crate::vocab::code_version;

@@ -113,7 +113,7 @@ fn merges_of_parts_of_different_runs_or_code_are_refused_naming_both() {
     // Another code version.
     let run = parts[2].join("run.json");
     let text = std::fs::read_to_string(&run).expect("run.json");
-    let version = kestrel::trials::code_version();
+    let version = kestrel::vocab::code_version();
     assert!(text.contains(&version), "run.json records the code: {text}");
     std::fs::write(&run, text.replace(&version, "0.0.9 (0123456789ab)")).expect("edited");
     let err = refused(&[&parts[0], &parts[1], &parts[2]]);
