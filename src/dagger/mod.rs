@@ -282,7 +282,8 @@ impl Settings {
     }
 }
 
-/// Brings a `dagger.json` written by an older kestrel up to today's fields. Before the
+/// Brings a `dagger.json` written by an older kestrel up to today's fields. Its network
+/// lacks what [`crate::learn::model::MODEL_CONFIG_HISTORY`] says older configs lack. Before the
 /// settings held round 0's network, they held its kind as `model` and what it reads as
 /// `heading`, `hidden` and `yaw_rate` (each absent, `false` or 0, in still older files);
 /// round 0's network was then the causal 3D-CNN (or the CNN or DNN) with every time step
@@ -303,7 +304,9 @@ pub fn upgrade_settings(settings: &mut serde_json::Value) {
         }
         _ => {}
     }
-    if fields.contains_key("network") {
+    // A network written before some of its fields: as older `config.json` files read.
+    if let Some(network) = fields.get_mut("network") {
+        crate::learn::model::upgrade_model_config(network);
         return;
     }
     let old = |name: &str| fields.get(name).cloned().unwrap_or_default();

@@ -944,6 +944,13 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
     let settings = kestrel::dagger::Settings::load(&dir).expect("a one-suite dagger.json loads");
     assert_eq!(settings.validation.len(), 1);
     assert_eq!(settings.validation[0].layouts, 100);
+    // A network written before the frame stride (2026-12-22) has consecutive frames.
+    let mut before_stride = serde_json::to_value(&settings).expect("settings serialize");
+    let network = before_stride["network"].as_object_mut().expect("a network");
+    assert!(network.remove("frame_stride").is_some());
+    std::fs::write(dir.join("dagger.json"), before_stride.to_string()).expect("dagger.json");
+    let settings = kestrel::dagger::Settings::load(&dir).expect("a dagger.json before strides");
+    assert_eq!(settings.network.frame_stride, 1);
     std::fs::remove_dir_all(&dir).ok();
 }
 
