@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::Parser;
 
-use super::train::Sampling;
+use super::train::{LrSchedule, Sampling};
 use super::{FcInput, ModelConfig, ModelKind, Preset, SplitMode, Temporal, TrainConfig};
 use crate::vocab::{HEIGHT, HISTORY_LEN, RendererKind, WIDTH};
 
@@ -118,6 +118,10 @@ pub struct TrainingArgs {
     /// Override the preset's Adam learning rate.
     #[arg(long)]
     pub learning_rate: Option<f64>,
+    /// `constant` (default, as the thesis): the learning rate at every iteration; `cosine`:
+    /// annealed from it towards 0 at the last iteration.
+    #[arg(long, value_enum, default_value_t = LrSchedule::Constant)]
+    pub lr_schedule: LrSchedule,
     /// Clips per batch (the thesis: 50); with --sequence, ⌈N/sequence⌉ windows.
     #[arg(long, default_value_t = 50, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub batch_size: usize,
@@ -167,6 +171,7 @@ impl TrainingArgs {
             self.iterations.unwrap_or(preset.iterations()),
         )
         .with_learning_rate(self.learning_rate.unwrap_or(preset.learning_rate()))
+        .with_lr_schedule(self.lr_schedule)
         .with_seed(self.seed)
         .with_batch_size(self.batch_size)
         .with_split(self.split)

@@ -19,7 +19,7 @@ pub use data::{Clip, ClipBatcher, ClipDataset, EpisodeSplit, Recordings, Role, S
 pub use explain::{Explanation, explain};
 pub use flight::{LearnedPolicy, RunError};
 pub use model::{CAUSAL_REACH, ClipShape, Compass, FcInput, ModelConfig, ModelKind, Net, Temporal};
-pub use train::{Preset, SplitFile, TrainConfig, Trained, Trainer};
+pub use train::{LrSchedule, Preset, SplitFile, TrainConfig, Trained, Trainer};
 
 /// Makes glibc's allocator keep freed memory for reuse instead of handing it back to the OS,
 /// for the rest of the process; the binaries that train call it first, and `trials

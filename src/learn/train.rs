@@ -69,6 +69,32 @@ impl Preset {
     }
 }
 
+/// How the Adam learning rate moves over a run's iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LrSchedule {
+    /// The same rate at every iteration, as the thesis trained. The default.
+    Constant,
+    /// Cosine annealing (Loshchilov and Hutter 2017, without restarts): the rate at iteration
+    /// i of N is lr · ½(1 + cos(π(i − 1)/N)), from lr at the first iteration towards 0 at
+    /// the last, so the last checkpoints are taken with small steps.
+    Cosine,
+}
+
+impl LrSchedule {
+    /// The learning rate of iteration `iteration` (1-based) of `iterations`, for base rate
+    /// `lr`.
+    pub fn rate(self, lr: f64, iteration: usize, iterations: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine => {
+                let done = iteration.saturating_sub(1) as f64 / iterations.max(1) as f64;
+                lr * 0.5 * (1.0 + (std::f64::consts::PI * done.min(1.0)).cos())
+            }
+        }
+    }
+}
+
 /// How training batches are drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -89,9 +115,12 @@ pub struct TrainConfig {
     pub preset: Preset,
     /// Recording sessions read.
     pub sessions: Vec<PathBuf>,
-    /// Adam learning rate.
+    /// Adam learning rate (of the first iteration, under `lr_schedule`).
     #[config(default = 0.005)]
     pub learning_rate: f64,
+    /// How the learning rate moves over the iterations.
+    #[config(default = "LrSchedule::Constant")]
+    pub lr_schedule: LrSchedule,
     /// Clips per batch.
     #[config(default = 50)]
     pub batch_size: usize,
@@ -149,8 +178,15 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
+    /// The learning rate of iteration `iteration` (1-based).
+    pub fn learning_rate_at(&self, iteration: usize) -> f64 {
+        self.lr_schedule
+            .rate(self.learning_rate, iteration, self.iterations)
+    }
+
     /// Reads a `train.json`, giving the fields that older files lack the values those runs
-    /// used (see [`ModelConfig::read`]; `sequence: 0`).
+    /// used (see [`ModelConfig::read`]; `sequence: 0`, `label_lead: 0`, `lr_schedule:
+    /// constant`).
     pub fn read(path: &Path) -> Result<Self, String> {
         let text = fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -158,6 +194,9 @@ impl TrainConfig {
         if let Some(fields) = value.as_object_mut() {
             fields.entry("sequence").or_insert(serde_json::json!(0));
             fields.entry("label_lead").or_insert(serde_json::json!(0));
+            fields
+                .entry("lr_schedule")
+                .or_insert(serde_json::json!("constant"));
             if let Some(model) = fields.get_mut("model") {
                 super::model::upgrade_model_config(model);
             }
@@ -526,12 +565,16 @@ impl Trainer {
             0 => String::new(),
             n => format!(", each frame labelled with the command {n} frames later"),
         };
+        let schedule = match c.lr_schedule {
+            LrSchedule::Constant => "",
+            LrSchedule::Cosine => ", cosine to 0",
+        };
         let apart = match c.model.frame_stride {
             1 => String::new(),
             n => format!(" {n} apart"),
         };
         format!(
-            "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}\n\
+            "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}{schedule}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
              training class balance: {classes}{drawn}{lead}",
             c.model.kind.as_str(),
@@ -796,9 +839,11 @@ impl Session<'_> {
             accuracy: correct as f32 / count.max(1) as f32,
         };
         let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let model = self
-            .optim
-            .step(self.trainer.config.learning_rate, model, grads);
+        let model = self.optim.step(
+            self.trainer.config.learning_rate_at(iteration),
+            model,
+            grads,
+        );
         writeln!(
             self.loss_log,
             "{},{},{}",

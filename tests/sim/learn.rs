@@ -12,8 +12,8 @@ use kestrel::dataset::{EpisodeSummary, Label, Manifest, SessionWriter};
 use kestrel::learn::flight::View;
 use kestrel::learn::train::read_loss_log;
 use kestrel::learn::{
-    ClipBatcher, ClipShape, FcInput, LearnedPolicy, ModelConfig, ModelKind, Preset, Recordings,
-    Role, SplitFile, Temporal, TrainConfig, Trainer,
+    ClipBatcher, ClipShape, FcInput, LearnedPolicy, LrSchedule, ModelConfig, ModelKind, Preset,
+    Recordings, Role, SplitFile, Temporal, TrainConfig, Trainer,
 };
 use kestrel::vocab::{Command, Frame, HEIGHT, RendererKind, WIDTH};
 
@@ -367,6 +367,44 @@ fn training_is_seeded_and_a_resumed_run_matches_an_uninterrupted_one() {
     let a = read_loss_log(&whole.join("loss.csv")).expect("whole");
     let b = read_loss_log(&split.join("loss.csv")).expect("split");
     assert_eq!(a, b, "same seed, same batches, same losses");
+}
+
+#[test]
+fn a_cosine_schedule_anneals_the_rate_and_older_runs_read_as_constant() {
+    let rate = |i| LrSchedule::Cosine.rate(0.001, i, 100);
+    assert_eq!(rate(1), 0.001, "the first iteration steps at the base rate");
+    assert!((rate(51) - 0.0005).abs() < 1e-12, "half way: half the rate");
+    assert!((1..100).all(|i| rate(i + 1) < rate(i)) && rate(100) > 0.0);
+    assert!((1..=100).all(|i| LrSchedule::Constant.rate(0.001, i, 100) == 0.001));
+    // Two runs of one seed step alike at the base rate, then apart: the losses of
+    // iterations 1 and 2 (before and after the first step) agree, later ones do not.
+    let dir = temp_dir("lr-schedule");
+    let session = synthetic_session(&dir.join("data"), 4, 30, RendererKind::Cpu, false);
+    let losses = |name: &str, schedule| {
+        let run = dir.join(name);
+        let c = config(ModelKind::Cnn, &session, 10).with_lr_schedule(schedule);
+        Trainer::create(&run, c, Device::flex())
+            .expect("trainer")
+            .run(|_| {})
+            .expect("training");
+        read_loss_log(&run.join("loss.csv")).expect("loss.csv")
+    };
+    let (constant, cosine) = (
+        losses("constant", LrSchedule::Constant),
+        losses("cosine", LrSchedule::Cosine),
+    );
+    assert_eq!(constant[..2], cosine[..2]);
+    assert_ne!(constant[2..], cosine[2..]);
+    // A train.json from before the schedule trained at a constant rate.
+    let path = dir.join("cosine/train.json");
+    let mut saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("train.json")).expect("json");
+    assert_eq!(saved["lr_schedule"], "cosine");
+    saved.as_object_mut().expect("fields").remove("lr_schedule");
+    std::fs::write(&path, saved.to_string()).expect("train.json");
+    let read = TrainConfig::read(&path).expect("an older train.json reads");
+    assert_eq!(read.lr_schedule, LrSchedule::Constant);
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
