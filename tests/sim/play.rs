@@ -5,6 +5,7 @@
 //! Needs `xvfb`, `xdotool` and ImageMagick's `import` (installed by .ci/run). Run alone:
 //! `cargo test --features play --test sim play -- --nocapture`.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -32,15 +33,6 @@ impl Drop for Killed {
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
-}
-
-/// A display number no X server holds.
-fn free_display() -> String {
-    let n = (40..100)
-        .map(|k| 40 + (k + std::process::id()) % 60)
-        .find(|n| !Path::new(&format!("/tmp/.X{n}-lock")).exists())
-        .expect("a free X display number");
-    format!(":{n}")
 }
 
 fn xdotool(display: &str, args: &[&str]) -> bool {
@@ -91,14 +83,17 @@ struct Window {
 
 impl Window {
     fn open(name: &str, args: &[&std::ffi::OsStr]) -> Self {
-        let display = free_display();
         let dir = std::env::temp_dir().join(format!("kestrel-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("temp dir");
-        let xvfb = Killed(
+        // Xvfb picks a free display and names it on its stdout: the tests of one process
+        // run in parallel, and two that chose a number at once shared one server, where one
+        // window took the other's keys.
+        let mut xvfb = Killed(
             Command::new("Xvfb")
                 .args([
-                    display.as_str(),
+                    "-displayfd",
+                    "1",
                     "-screen",
                     "0",
                     "1280x800x24",
@@ -109,10 +104,18 @@ impl Window {
                     // failed with XOpenDisplayFailed (about 3 runs in 11).
                     "-noreset",
                 ])
+                .stdout(Stdio::piped())
                 .stderr(Stdio::null())
                 .spawn()
                 .expect("Xvfb is installed"),
         );
+        let mut number = String::new();
+        let stdout = xvfb.0.stdout.take().expect("Xvfb's stdout is piped");
+        BufReader::new(stdout)
+            .read_line(&mut number)
+            .expect("Xvfb's stdout reads");
+        assert!(!number.trim().is_empty(), "Xvfb named no display");
+        let display = format!(":{}", number.trim());
         let log = dir.join("play.log");
         wait_for("Xvfb", Duration::from_secs(20), &log, || {
             xdotool(&display, &["getmouselocation"])
@@ -145,6 +148,21 @@ impl Window {
 
     fn press(&self, key: &str, hold: Duration) {
         press(&self.display, key, hold);
+    }
+
+    /// Holds `key` until `done` says what it does has happened, then lets go: on a loaded
+    /// machine a short tap can fall between two of play's frames and go unseen.
+    fn hold_until(&self, key: &str, what: &str, done: impl FnMut() -> bool) {
+        assert!(xdotool(&self.display, &["keydown", key]), "keydown {key}");
+        wait_for(what, Duration::from_secs(60), &self.log, done);
+        assert!(xdotool(&self.display, &["keyup", key]), "keyup {key}");
+    }
+
+    /// Starts recording to `data` with the record key.
+    fn start_recording(&self, data: &Path) {
+        self.hold_until("r", "recording to start", || {
+            data.join("manifest.json").exists()
+        });
     }
 
     /// Esc, and play's exit.
@@ -191,9 +209,7 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
         data.as_os_str(),
     ];
     let mut window = Window::open("play", &args);
-    let tap = Duration::from_millis(250);
-    window.press("r", tap);
-    std::thread::sleep(Duration::from_millis(300));
+    window.start_recording(&data);
     window.press("Left", Duration::from_millis(1500));
     std::thread::sleep(Duration::from_millis(1500));
     let shot = window.dir.join("screenshot.png");
@@ -251,8 +267,8 @@ fn play_with_a_student_hands_the_controls_to_a_held_key_and_back() {
         data.as_os_str(),
     ];
     let mut window = Window::open("play-student", &args);
-    window.press("r", Duration::from_millis(250));
-    std::thread::sleep(Duration::from_millis(1500));
+    window.start_recording(&data);
+    std::thread::sleep(Duration::from_millis(1200));
     window.press("Left", Duration::from_millis(1500));
     std::thread::sleep(Duration::from_millis(1500));
     window.quit();
