@@ -150,19 +150,18 @@ impl Window {
         press(&self.display, key, hold);
     }
 
-    /// Holds `key` until `done` says what it does has happened, then lets go: on a loaded
-    /// machine a short tap can fall between two of play's frames and go unseen.
-    fn hold_until(&self, key: &str, what: &str, done: impl FnMut() -> bool) {
-        assert!(xdotool(&self.display, &["keydown", key]), "keydown {key}");
-        wait_for(what, Duration::from_secs(60), &self.log, done);
-        assert!(xdotool(&self.display, &["keyup", key]), "keyup {key}");
-    }
-
-    /// Starts recording to `data` with the record key.
+    /// Starts recording to `data`: holds the record key until the session's manifest exists,
+    /// then lets go (on a loaded machine a short tap can fall between two of play's frames
+    /// and go unseen).
     fn start_recording(&self, data: &Path) {
-        self.hold_until("r", "recording to start", || {
-            data.join("manifest.json").exists()
-        });
+        assert!(xdotool(&self.display, &["keydown", "r"]), "keydown r");
+        wait_for(
+            "recording to start",
+            Duration::from_secs(60),
+            &self.log,
+            || data.join("manifest.json").exists(),
+        );
+        assert!(xdotool(&self.display, &["keyup", "r"]), "keyup r");
     }
 
     /// Esc, and play's exit.
