@@ -8,7 +8,7 @@ use anyhow::bail;
 use super::{Gating, Settings};
 use crate::cli::{SuiteArg, VALIDATION_SUITES};
 use crate::learn::args::NetworkArgs;
-use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset};
+use crate::learn::{LearnedPolicy, LrSchedule, ModelConfig, ModelKind, Preset};
 
 /// `dagger`'s flags: a new run's settings, or the run to resume and extend.
 #[derive(clap::Args, Debug, Clone)]
@@ -33,7 +33,7 @@ pub struct DaggerArgs {
     #[arg(long, conflicts_with_all = [
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
-        "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride",
+        "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride", "lr_schedule",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -97,6 +97,11 @@ pub struct DaggerArgs {
     /// person's reaction delay (see `train --label-lead`); 0 (default): as recorded.
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     pub label_lead: usize,
+    /// `constant` (default): every round trains at the preset's learning rate; `cosine`:
+    /// each round's rate is annealed from it towards 0 at its last iteration (see `train
+    /// --lr-schedule`), a warm-started round starting again from the full rate.
+    #[arg(long, value_enum, default_value_t = LrSchedule::Constant)]
+    pub lr_schedule: LrSchedule,
     /// Maps also flown after each round, for the report only (none by default): their
     /// columns in rounds.csv are marked `report_only_`, and no choice reads them. Test maps
     /// are flown once, after every choice (EVALUATION.md).
@@ -165,6 +170,7 @@ impl DaggerArgs {
             bc_model: self.bc_model.clone(),
             sequence: self.sequence,
             label_lead: self.label_lead,
+            lr_schedule: self.lr_schedule,
         };
         settings.check()?;
         Ok(settings)

@@ -32,7 +32,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::cli::{Flight, RunSettings, SuiteArg};
 use crate::dataset::Labelled;
-use crate::learn::{LearnedPolicy, ModelConfig, ModelKind, Preset, TrainConfig, Trainer};
+use crate::learn::{
+    LearnedPolicy, LrSchedule, ModelConfig, ModelKind, Preset, TrainConfig, Trainer,
+};
 use crate::policy::mixing::{Gate, Perturbations, Student};
 use crate::record::{RecordPlan, record_session};
 use crate::scene::Scene;
@@ -100,6 +102,10 @@ pub struct Settings {
     /// [`TrainConfig::label_lead`]; 0: as recorded).
     #[serde(default)]
     pub label_lead: usize,
+    /// How each round's learning rate moves over its iterations (a warm-started round
+    /// anneals again from the preset's rate; older runs: constant).
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
 }
 
 /// Who flies the later rounds' ticks: DAgger's β mixing, or a person watching the student.
@@ -554,6 +560,7 @@ fn round_config(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
     Ok(
         TrainConfig::new(model, settings.preset, sessions, iterations)
             .with_learning_rate(settings.preset.learning_rate())
+            .with_lr_schedule(settings.lr_schedule)
             .with_seed(settings.seed + round as u64)
             .with_init_from(init_from)
             .with_sequence(sequence)

@@ -70,10 +70,11 @@ impl Preset {
 }
 
 /// How the Adam learning rate moves over a run's iterations.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum LrSchedule {
     /// The same rate at every iteration, as the thesis trained. The default.
+    #[default]
     Constant,
     /// Cosine annealing (Loshchilov and Hutter 2017, without restarts): the rate at iteration
     /// i of N is lr · ½(1 + cos(π(i − 1)/N)), from lr at the first iteration towards 0 at

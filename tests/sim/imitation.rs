@@ -840,7 +840,11 @@ fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
 #[test]
 fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     let dir = temp_dir("dagger-from-bc");
-    let (run, data) = dagger_from_a_tiny_bc_run("dagger-bc", &dir, &["--minutes", "0.2"]);
+    let (run, data) = dagger_from_a_tiny_bc_run(
+        "dagger-bc",
+        &dir,
+        &["--minutes", "0.2", "--lr-schedule", "cosine"],
+    );
     assert!(
         !dir.join("round-0/data").exists(),
         "round 0 is not recorded again"
@@ -853,6 +857,10 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     assert_eq!(train.sessions, vec![data.clone(), dir.join("round-1/data")]);
     assert_eq!(train.init_from, Some(run.join("model.bpk")));
     assert_eq!(train.model.downsample, 8, "the BC run's network is kept");
+    // The round anneals its own iterations from the preset's rate.
+    assert_eq!(train.lr_schedule, kestrel::learn::LrSchedule::Cosine);
+    assert_eq!(train.learning_rate_at(1), train.learning_rate);
+    assert!(train.learning_rate_at(train.iterations) < train.learning_rate);
     let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
     assert_eq!(rounds.lines().count(), 3, "{rounds}");
     // Without --map, no test map flies.
@@ -934,8 +942,13 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
     );
     assert!(n.is_causal() && n.fc_input == kestrel::learn::FcInput::All);
     assert_eq!(
-        (settings.rounds, settings.validation, settings.label_lead),
-        (2, vec![], 0)
+        (
+            settings.rounds,
+            settings.validation,
+            settings.label_lead,
+            settings.lr_schedule
+        ),
+        (2, vec![], 0, kestrel::learn::LrSchedule::Constant)
     );
     // A run from before there were several validation suites flew one.
     let mut one_suite = old.clone();

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Does a cosine learning rate make a better 3D-CNN through the bundle's whole pipeline? The
+# bundle pipeline's 3D-CNN (bench/bundle.sh: the teacher's 120 simulated minutes, behaviour
+# cloning with the heading and a hidden layer of 256 for 4500 iterations, then two DAgger
+# rounds of 15 minutes and 500 iterations, the round chosen on the six validation suites)
+# with `--lr-schedule cosine` on `train` and on `dagger` (each round anneals its own
+# iterations), for each training seed. Its constant-rate arm is the same commands without the
+# flag (bench/frame_stride.sh's stride-1 runs and their DAgger rounds, BENCHMARKS.md).
+# Prints each seed's chosen round (plain view, as `dagger` flies the suites).
+#
+#   bench/lr_schedule.sh WORK [SEEDS]     (default "1 2 3")
+#
+# Run from the repository root after `cargo build --release`; resumable (finished steps are
+# kept; an interrupted DAgger run resumes).
+set -euo pipefail
+work="${1:?a work folder}"
+seeds="${2:-1 2 3}"
+bin="${CARGO_TARGET_DIR:-target}/release"
+# shellcheck source=bench/lib.sh
+source bench/lib.sh
+data="$work/data/teacher-120m"
+[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 120 \
+    --seed 1000 --out "$data"
+for seed in $seeds; do
+    bc="$work/runs/cosine-s$seed"
+    train "$bc" --model 3dcnn --hidden 256 --seed "$seed" --iterations 4500 \
+        --lr-schedule cosine --data "$data"
+    run="$work/dagger/cosine-s$seed"
+    if [ ! -f "$run/chosen.json" ]; then
+        if [ -f "$run/dagger.json" ]; then
+            "$bin/dagger" --resume --out "$run"
+        else
+            "$bin/dagger" --model 3dcnn --rounds 2 --minutes 15 --round-iterations 500 \
+                --seed "$((1000 * seed))" --lr-schedule cosine --bc-data "$data" \
+                --bc-model "$bc" --out "$run"
+        fi
+    fi
+    python3 -c 'import json, sys; c = json.load(open(sys.argv[1])); print(
+        f"seed {sys.argv[2]}: round {c[\"round\"]}, {100 * c[\"validation_success\"]:.1f} %")' \
+        "$run/chosen.json" "$seed"
+done
