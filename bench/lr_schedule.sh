@@ -35,7 +35,10 @@ for seed in $seeds; do
                 --bc-model "$bc" --out "$run"
         fi
     fi
-    python3 -c 'import json, sys; c = json.load(open(sys.argv[1])); print(
-        f"seed {sys.argv[2]}: round {c[\"round\"]}, {100 * c[\"validation_success\"]:.1f} %")' \
-        "$run/chosen.json" "$seed"
+    python3 - "$run/chosen.json" "$seed" <<'PY'
+import json, sys
+chosen = json.load(open(sys.argv[1]))
+print(f"seed {sys.argv[2]}: round {chosen['round']}, "
+      f"{100 * chosen['validation_success']:.1f} % mean validation success")
+PY
 done

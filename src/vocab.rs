@@ -227,6 +227,37 @@ pub fn code_version() -> String {
     format!("{} ({})", env!("CARGO_PKG_VERSION"), env!("KESTREL_COMMIT"))
 }
 
+/// The CPU this process runs on: its model name (from `/proc/cpuinfo`, "unknown" elsewhere)
+/// and its widest vector instructions that kestrel's kernels choose at run time
+/// (`avx512`, `avx2` or `none`). Training on the CPU sums some products in another order
+/// without AVX-512 (see `learn::kernels`), so the same settings, data and code train the
+/// same weights only on CPUs of the same instruction set.
+pub fn cpu_version() -> String {
+    let name = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find_map(|l| l.strip_prefix("model name")?.split_once(':'))
+                .map(|(_, name)| name.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown".to_owned());
+    format!("{name} ({})", vector_level())
+}
+
+/// The widest of the vector instruction sets kestrel's kernels dispatch on.
+fn vector_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return "avx2";
+        }
+    }
+    "none"
+}
+
 /// Frames per clip: the thesis's 15 (1 s at 15 Hz).
 pub const HISTORY_LEN: usize = 15;
 

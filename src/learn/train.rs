@@ -283,6 +283,10 @@ pub struct Evaluation {
     /// recorded.
     #[serde(default)]
     pub code: String,
+    /// The CPU that trained it ([`crate::vocab::cpu_version`]): without AVX-512 the same
+    /// code trains other weights. Empty in runs from before it was recorded.
+    #[serde(default)]
+    pub cpu: String,
 }
 
 impl Evaluation {
@@ -744,6 +748,7 @@ impl Trainer {
             samples_per_s,
             trained_on: format!("{:?}", self.device),
             code: crate::vocab::code_version(),
+            cpu: crate::vocab::cpu_version(),
         }
     }
 

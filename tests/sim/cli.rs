@@ -446,4 +446,7 @@ fn a_gpu_backend_this_build_lacks_is_a_clear_error_and_runs_record_their_backend
     // The code that trained it, as a trial records the code that flew it.
     let code = format!("\"code\": \"{}\"", kestrel::vocab::code_version());
     assert!(eval.contains(&code), "{eval}");
+    // And the CPU, whose instruction set decides the order of some of its sums.
+    let cpu = format!("\"cpu\": \"{}\"", kestrel::vocab::cpu_version());
+    assert!(eval.contains(&cpu) && !cpu.contains("unknown ("), "{eval}");
 }
