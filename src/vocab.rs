@@ -230,8 +230,8 @@ pub fn code_version() -> String {
 /// The CPU this process runs on: its model name (from `/proc/cpuinfo`, "unknown" elsewhere)
 /// and its widest vector instructions that kestrel's kernels choose at run time
 /// (`avx512`, `avx2` or `none`). Training on the CPU sums some products in another order
-/// without AVX-512 (see `learn::kernels`), so the same settings, data and code train the
-/// same weights only on CPUs of the same instruction set.
+/// without AVX-512 (see `learn::kernels`), so the same settings, data and code may train
+/// other weights on another machine.
 pub fn cpu_version() -> String {
     let name = std::fs::read_to_string("/proc/cpuinfo")
         .ok()

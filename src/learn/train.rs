@@ -283,8 +283,9 @@ pub struct Evaluation {
     /// recorded.
     #[serde(default)]
     pub code: String,
-    /// The CPU that trained it ([`crate::vocab::cpu_version`]): without AVX-512 the same
-    /// code trains other weights. Empty in runs from before it was recorded.
+    /// The CPU that trained it ([`crate::vocab::cpu_version`]): another machine may train
+    /// other weights from the same settings, data and code. Empty in runs from before it was
+    /// recorded.
     #[serde(default)]
     pub cpu: String,
 }
