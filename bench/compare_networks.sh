@@ -34,8 +34,7 @@ source bench/lib.sh
 minutes=60
 [ "$mode" = kestrel ] && minutes=120
 data="$work/data/teacher-${minutes}m"
-[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes "$minutes" \
-    --seed 1000 --out "$data"
+record_teacher "$data" "$minutes"
 policies=()
 for seed in $seeds; do
     for model in 3dcnn cnn dnn; do
@@ -59,12 +58,8 @@ for seed in $seeds; do
             bc="$work/$mode/$model-bc-s$seed"
             train "$bc" --model "$model" "${hidden[@]}" --seed "$seed" --iterations 4500 \
                 --data "$data"
-            if [ -f "$run/dagger.json" ]; then
-                "$bin/dagger" --resume --out "$run"
-            else
-                "$bin/dagger" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
-                    --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc" --out "$run"
-            fi
+            dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
+                --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
             chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$run/chosen.json")"
             policies+=(--policy "$model:$chosen@mirror")
             ;;

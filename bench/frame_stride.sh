@@ -19,8 +19,7 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
 data="$work/data/teacher-120m"
-[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 120 \
-    --seed 1000 --out "$data"
+record_teacher "$data" 120
 for stride in $strides; do
     for seed in $seeds; do
         train "$work/runs/stride$stride-s$seed" --model 3dcnn --hidden 256 --seed "$seed" \

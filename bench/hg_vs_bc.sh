@@ -38,13 +38,9 @@ for seed in $seeds; do
     bc15="$work/bc15-s$seed"
     hg="$work/hg-s$seed"
     train "$bc15" --model cnn --hidden 256 --seed "$seed" --label-lead "$lead" --data "$demos15"
-    if [ -f "$hg/dagger.json" ]; then
-        "$bin/dagger" --resume --out "$hg"
-    else
-        "$bin/dagger" --model cnn --bc-data "$demos15" --bc-model "$bc15" --gate human \
-            --takeover "$takeover" --teacher "$pilot" --rounds 2 --minutes 10 \
-            --round-iterations 500 --seed 3000 --label-lead "$lead" --out "$hg"
-    fi
+    dagger "$hg" --model cnn --bc-data "$demos15" --bc-model "$bc15" --gate human \
+        --takeover "$takeover" --teacher "$pilot" --rounds 2 --minutes 10 \
+        --round-iterations 500 --seed 3000 --label-lead "$lead"
     minutes="$(python3 bench/hg_vs_bc.py minutes "$hg")"
     demos="$work/data/person$person-s$seed-${minutes}m"
     record_person "$demos" "$minutes"

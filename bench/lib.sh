@@ -14,6 +14,25 @@ train() {
     fi
 }
 
+# Runs (or finishes) the DAgger run $1 with the flags after it; a finished run's resume
+# finds every round done.
+dagger() {
+    local run="$1"
+    shift
+    if [ -f "$run/dagger.json" ]; then
+        "$bin/dagger" --resume --out "$run"
+    else
+        "$bin/dagger" "$@" --out "$run"
+    fi
+}
+
+# Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle
+# pipeline's session), unless recorded.
+record_teacher() {
+    [ -f "$1/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes "$2" \
+        --seed 1000 --out "$1"
+}
+
 # Records $2 simulated minutes of the person `$pilot` to $1 as a person would fly them (no
 # recovery perturbations; layouts from seed 2000, the same for every study), unless recorded.
 record_person() {

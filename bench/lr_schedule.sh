@@ -20,23 +20,16 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
 data="$work/data/teacher-120m"
-[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes 120 \
-    --seed 1000 --out "$data"
+record_teacher "$data" 120
 for schedule in $schedules; do
     for seed in $seeds; do
         bc="$work/runs/$schedule-s$seed"
         train "$bc" --model 3dcnn --hidden 256 --seed "$seed" --iterations 4500 \
             --lr-schedule "$schedule" --data "$data"
         run="$work/dagger/$schedule-s$seed"
-        if [ ! -f "$run/chosen.json" ]; then
-            if [ -f "$run/dagger.json" ]; then
-                "$bin/dagger" --resume --out "$run"
-            else
-                "$bin/dagger" --model 3dcnn --rounds 2 --minutes 15 --round-iterations 500 \
-                    --seed "$((1000 * seed))" --lr-schedule "$schedule" --bc-data "$data" \
-                    --bc-model "$bc" --out "$run"
-            fi
-        fi
+        dagger "$run" --model 3dcnn --rounds 2 --minutes 15 --round-iterations 500 \
+            --seed "$((1000 * seed))" --lr-schedule "$schedule" --bc-data "$data" \
+            --bc-model "$bc"
         python3 - "$run/chosen.json" "$schedule" "$seed" <<'PY'
 import json, sys
 chosen = json.load(open(sys.argv[1]))
