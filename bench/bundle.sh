@@ -6,8 +6,9 @@
 #
 # 1. Trains every network for every training seed in SEEDS (default "1"): kestrel's pipeline
 #    of bench/compare_networks.sh (one teacher session of 120 simulated minutes, behaviour
-#    cloning, two DAgger rounds of 15 minutes, each round's student flown on the validation
-#    suites, `chosen.json` naming the round with the best mean success over them).
+#    cloning, four DAgger rounds of 15 minutes, rounds 3-4 on scenes/train_fences.ron, each
+#    round's student flown on the validation suites, `chosen.json` naming the round with
+#    the best mean success over them).
 # 2. For each network, the seed whose chosen round has the best mean validation success
 #    (then the farthest mean point) becomes the candidate, WORK/candidates/NET
 #    (bench/bundle.py pick; checkpoints left out).
@@ -22,8 +23,9 @@
 #
 # Resumable: finished steps are kept. Run from the repository root after
 # `cargo build --release`. About 45 minutes per seed on the project's 2-core machine with
-# 1500 iterations of behaviour cloning; 4500 add about 10 minutes for the 3D-CNN (860-900 s
-# against 270-290 s); the CNN's and the DNN's longer runs are not timed yet.
+# 1500 iterations of behaviour cloning and two DAgger rounds; 4500 iterations add about 10
+# minutes for the 3D-CNN (860-900 s against 270-290 s), rounds 3-4 about 6 minutes per
+# network (the 3D-CNN's); the CNN's and the DNN's longer runs are not timed yet.
 set -euo pipefail
 work="${1:?a work folder}"
 seeds="${2:-1}"

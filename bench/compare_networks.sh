@@ -15,8 +15,10 @@
 #          cloning for 4500 iterations (3x the preset's; BENCHMARKS.md, "Longer behaviour
 #          cloning for the 3D-CNN") on a teacher session of 120 simulated minutes (seed
 #          1000: the 60-minute session's episodes and as many more; BENCHMARKS.md, "Two
-#          hours of the teacher") and DAgger rounds 1-2 of 15 minutes, the round kept the
-#          one `dagger` chooses on the validation suites (chosen.json), mirror view.
+#          hours of the teacher") and DAgger rounds of 15 minutes, rounds 1-2 on train.ron's
+#          layouts and 3-4 on train_fences.ron's (BENCHMARKS.md, "Two more DAgger rounds"),
+#          the round kept the one `dagger` chooses on the validation suites (chosen.json),
+#          mirror view.
 #
 # SEEDS (default "1 2 3") are the training seeds (kestrel: also DAgger's layout seeds,
 # 1000·SEED); TRIALS (default 10) the trials per test map. Everything else is equal across
@@ -60,6 +62,7 @@ for seed in $seeds; do
                 --data "$data"
             dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
                 --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
+            extend_dagger "$run" 4 scenes/train_fences.ron
             chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$run/chosen.json")"
             policies+=(--policy "$model:$chosen@mirror")
             ;;

@@ -26,6 +26,18 @@ dagger() {
     fi
 }
 
+# Extends the DAgger run $1 to $2 rounds, the added rounds on layouts of scene $3, or
+# finishes an extension that was interrupted (dagger.json then holds $2 rounds already).
+extend_dagger() {
+    local run="$1" rounds="$2" scene="$3" have
+    have="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["rounds"])' "$run/dagger.json")"
+    if [ "$have" -lt "$rounds" ]; then
+        "$bin/dagger" --resume --out "$run" --rounds "$rounds" --scene "$scene"
+    else
+        "$bin/dagger" --resume --out "$run"
+    fi
+}
+
 # Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle
 # pipeline's session), unless recorded.
 record_teacher() {

@@ -507,6 +507,43 @@ mod tests {
     }
 
     #[test]
+    fn train_fences_layouts_hold_more_fences_than_train_layouts_and_mix_the_other_families() {
+        let fences = |file| {
+            checked_layouts(file, 0..200)
+                .iter()
+                .map(|(_, s)| of_kind(s, Kind::Fence).count())
+                .collect::<Vec<_>>()
+        };
+        let (heavy, train) = (
+            fences("scenes/train_fences.ron"),
+            fences("scenes/train.ron"),
+        );
+        let with = |counts: &[usize]| counts.iter().filter(|&&c| c > 0).count();
+        let total = |counts: &[usize]| counts.iter().sum::<usize>();
+        // Fences are placed where they fit, so a few layouts end up without one.
+        assert!(
+            with(&heavy) >= 160 && with(&heavy) > with(&train) + 40,
+            "layouts with a fence: {} of 200 (train.ron: {})",
+            with(&heavy),
+            with(&train)
+        );
+        assert!(
+            2 * total(&heavy) >= 3 * total(&train) && heavy.iter().all(|&c| c <= 3),
+            "fences: {} (train.ron: {}), {heavy:?}",
+            total(&heavy),
+            total(&train)
+        );
+        let layouts = checked_layouts("scenes/train_fences.ron", 0..200);
+        for kind in [Kind::Barrier, Kind::Pocket] {
+            let with = layouts
+                .iter()
+                .filter(|(_, s)| of_kind(s, kind).next().is_some())
+                .count();
+            assert!((40..=190).contains(&with), "{kind:?} in {with} of 200");
+        }
+    }
+
+    #[test]
     fn a_layout_with_every_family_generates_in_well_under_50_ms() {
         let train = Scene::load("scenes/train.ron").expect("shipped scenes load");
         let started = std::time::Instant::now();

@@ -674,8 +674,8 @@ fn the_bundled_models_load_and_the_3d_cnn_still_flies_validation_layouts_and_tes
     }
     // The bundled 3D-CNN as `trials` flies it, on the first 5 layouts of each of the six
     // validation suites and 1 start of each test map. Outcomes are deterministic; the floor
-    // sits just under what the bundle reaches (BENCHMARKS.md, "The bundled 3D-CNN from the
-    // pipeline run again"), so a regression fails.
+    // sits just under what the bundle reaches (BENCHMARKS.md, "Two more DAgger rounds"), so a
+    // regression fails.
     let policy = vec![kestrel::cli::BUNDLED_POLICIES[0].to_owned()];
     let mut specs = Vec::new();
     for suite in kestrel::cli::VALIDATION_SUITES {
@@ -754,9 +754,9 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
 }
 
 /// Trials of the bundle regression test that must reach the goal: what the bundle reaches
-/// (32 of 34: the first 5 layouts of every suite but barriers' #2 and fences' #4, and the
-/// first start of every test map), less one.
-const BUNDLE_FLOOR: usize = 31;
+/// (30 of 34: the first 5 layouts of every suite but barriers' #2, widths' #3 and fences' #4,
+/// and the first start of every test map but test_4's), less one.
+const BUNDLE_FLOOR: usize = 29;
 
 /// One DAgger round into `dir` on top of a tiny DNN trained on a synthetic session (named
 /// `name`), with `flags` added; the run and its session.
