@@ -13,9 +13,12 @@
 #    (then the farthest mean point) becomes the candidate, WORK/candidates/NET
 #    (bench/bundle.py pick; checkpoints left out).
 # 3. The bundle in assets/models and the candidates fly the validation suites with the
-#    mirror view, as the bundle flies (WORK/bundle-validation). A candidate replaces its
-#    network's bundle only if its mean success over the suites is higher (bench/bundle.py
-#    decide, WORK/candidates/decision.json).
+#    mirror view, as the bundle flies (WORK/bundle-validation), on their second draw: the
+#    suites' generators from seed 5 000 500 000 (WORK/validation-draw2, names draw2_*), which
+#    no round choice or pick reads, so a candidate that was the best of many rounds on the
+#    first 100 layouts is not favoured by that choice. A candidate replaces its network's
+#    bundle only if its mean success over the suites is higher (bench/bundle.py decide,
+#    WORK/candidates/decision.json).
 # 4. After every choice: the bundle, the teacher and the expert flown on the test maps (50
 #    trials each) and on fresh layouts of every validation suite that no file holds (the
 #    suites' generators with seeds from 7 000 000 000, written to WORK/fresh), which no step
@@ -35,15 +38,12 @@ source bench/lib.sh
 REPORT=0 bench/compare_networks.sh kestrel "$work" "$seeds"
 # shellcheck disable=SC2086 # the seeds are separate arguments
 python3 bench/bundle.py pick "$work/kestrel" "$work/candidates" $seeds
-validation=()
-for scene in scenes/validation*.ron; do
-    validation+=(--suite "$scene")
-done
+fresh_suites "$work/validation-draw2" 5000500000 draw2
 both=()
 for model in 3dcnn cnn dnn; do
     both+=(--policy "$model:assets/models/$model@mirror" --policy "$model:$work/candidates/$model@mirror")
 done
-fly "$work/bundle-validation" "${both[@]}" "${validation[@]}"
+fly "$work/bundle-validation" "${both[@]}" "${suites[@]}"
 [ -f "$work/candidates/decision.json" ] ||
     python3 bench/bundle.py decide "$work/bundle-validation" "$work/candidates" assets/models
 bundle=()

@@ -64,15 +64,15 @@ fly() {
 }
 
 # Writes to folder $1 a copy of every validation suite's generator whose layouts start at seed
-# $2 instead of 5·10⁹, named fresh_*: layouts that no file holds and no choice has read. Sets
-# `suites` to their --suite flags.
+# $2 instead of 5·10⁹, named $3_* (default fresh_*): layouts that no file holds and no choice
+# has read. Sets `suites` to their --suite flags.
 fresh_suites() {
-    local dir="$1" seed="$2" scene fresh
+    local dir="$1" seed="$2" name="${3:-fresh}" scene fresh
     mkdir -p "$dir"
     suites=()
     for scene in scenes/validation*.ron; do
         fresh="$dir/$(basename "$scene")"
-        sed -E -e "s/seed: 5000000000,/seed: $seed,/" -e 's/name: "validation/name: "fresh/' \
+        sed -E -e "s/seed: 5000000000,/seed: $seed,/" -e "s/name: \"validation/name: \"$name/" \
             "$scene" >"$fresh"
         grep -q "seed: $seed," "$fresh" || { echo "$scene: no seed 5000000000 to move" >&2; exit 1; }
         suites+=(--suite "$fresh")
