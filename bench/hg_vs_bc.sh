@@ -7,7 +7,7 @@
 # For each training seed S in SEEDS (default "1 2 3"), with person PERSON (`human-sim:seed=`,
 # default 1), the CNN (hidden layer of 256, the heading), plain view, and every training's
 # labels led by LEAD frames (`--label-lead`, default 0: the commands as recorded), and the
-# person taking over below TAKEOVER metres of clearance (`dagger --takeover`, default 0.75):
+# person taking over below TAKEOVER metres of clearance (`dagger --takeover`, default 0.5):
 # 1. BC-15: 15 simulated minutes of the person's demonstrations (no recovery perturbations:
 #    a person gives none; layouts from seed 2000, the same for every S), 1500 iterations.
 # 2. HG-DAgger from BC-15: two rounds of 10 minutes, the person as the gate, 500 iterations
@@ -26,7 +26,7 @@ work="${work%/}" # the policy specs hg_vs_bc.py looks up are built from it
 seeds="${2:-1 2 3}"
 person="${3:-1}"
 lead="${4:-0}"
-takeover="${5:-0.75}"
+takeover="${5:-0.5}"
 bin="${CARGO_TARGET_DIR:-target}/release"
 pilot="human-sim:seed=$person"
 # shellcheck source=bench/lib.sh

@@ -50,7 +50,7 @@ pub struct DaggerArgs {
     #[arg(long, value_enum, default_value_t = Gating::Dagger)]
     pub gate: Gating,
     /// The teacher takes over when the drone's body clearance is below this, metres
-    /// [default: 0.15 with `--gate dagger`, 0.75 with `--gate human`].
+    /// [default: 0.15 with `--gate dagger`, 0.5 with `--gate human`].
     #[arg(long)]
     pub takeover: Option<f32>,
     /// Recovery perturbations per simulated second in round 0 (later rounds have none: the

@@ -123,11 +123,13 @@ pub enum Gating {
 
 impl Gating {
     /// The default takeover clearance, metres: DAgger's teacher reacts at once, a person a
-    /// reaction delay later, when the drone has flown some 0.45 m more at 1.5 m/s.
+    /// reaction delay later, when the drone has flown some 0.45 m more at 1.5 m/s. A person's
+    /// 0.5 m was chosen on the validation suites over 0.75 m: level there over six training
+    /// seeds, at 12 % fewer of the person's minutes (BENCHMARKS.md, "The takeover clearance").
     pub fn default_takeover(self) -> f32 {
         match self {
             Gating::Dagger => 0.15,
-            Gating::Human => 0.75,
+            Gating::Human => 0.5,
         }
     }
 }

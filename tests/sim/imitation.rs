@@ -797,7 +797,7 @@ fn human_gated_dagger_with_a_simulated_person_labels_only_its_takeovers() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("dagger.json")).expect("json"))
             .expect("json");
     assert_eq!(settings["gate"], "human");
-    assert_eq!(settings["takeover"], 0.75, "a person's takeover clearance");
+    assert_eq!(settings["takeover"], 0.5, "a person's takeover clearance");
     let round = Dataset::open(&dir.join("round-1/data")).expect("round 1's data");
     assert_eq!(round.manifest.labelled, Labelled::Takeovers);
     let (mut taken, mut takeovers) = (0, 0);
