@@ -10,9 +10,9 @@ write. RUNS holds `NET-sSEED/chosen.json` (bench/compare_networks.sh kestrel).
 
 `decide`: FLIGHT is one `trials` run of the bundle (`NET:BUNDLE/NET@mirror`) and the
 candidates (`NET:CANDIDATES/NET@mirror`) on the validation suites (bench/bundle.sh flies
-their second draw, layouts 5 000 500 000 + i, which `pick`'s rounds were not chosen on). A candidate replaces
-BUNDLE/NET only if its mean success over the suites is higher (then, on a tie, its mean
-farthest point); otherwise the bundle stays. The decision is written to
+their second draw, layouts 5 000 500 000 + i, which `pick`'s rounds were not chosen on). A
+candidate replaces BUNDLE/NET only if its mean success over the suites is higher (then, on a
+tie, its mean farthest point); otherwise the bundle stays. The decision is written to
 CANDIDATES/decision.json. Reads only the validation flight.
 """
 

@@ -63,7 +63,7 @@ for seed in $seeds; do
             dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
                 --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
             extend_dagger "$run" 4 scenes/train_fences.ron
-            chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$run/chosen.json")"
+            chosen="$(json_field "$run/chosen.json" model)"
             policies+=(--policy "$model:$chosen@mirror")
             ;;
         *)

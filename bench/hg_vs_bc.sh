@@ -47,7 +47,7 @@ for seed in $seeds; do
     bc="$work/bc-s$seed"
     train "$bc" --model cnn --hidden 256 --seed "$seed" --label-lead "$lead" --data "$demos" \
         --iterations 2500
-    chosen="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["model"])' "$hg/chosen.json")"
+    chosen="$(json_field "$hg/chosen.json" model)"
     finals+=(--policy "cnn:$chosen" --policy "cnn:$bc")
 done
 fresh_suites "$work/fresh" 8000000000

@@ -26,15 +26,19 @@ dagger() {
     fi
 }
 
+# Prints field $2 of the JSON object in file $1.
+json_field() {
+    python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"
+}
+
 # Extends the DAgger run $1 to $2 rounds, the added rounds on layouts of scene $3, or
 # finishes an extension that was interrupted (dagger.json then holds $2 rounds already).
 extend_dagger() {
-    local run="$1" rounds="$2" scene="$3" have
-    have="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["rounds"])' "$run/dagger.json")"
-    if [ "$have" -lt "$rounds" ]; then
+    local run="$1" rounds="$2" scene="$3"
+    if [ "$(json_field "$run/dagger.json" rounds)" -lt "$rounds" ]; then
         "$bin/dagger" --resume --out "$run" --rounds "$rounds" --scene "$scene"
     else
-        "$bin/dagger" --resume --out "$run"
+        dagger "$run"
     fi
 }
 
