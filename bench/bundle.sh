@@ -25,10 +25,10 @@
 #    above has seen.
 #
 # Resumable: finished steps are kept. Run from the repository root after
-# `cargo build --release`. About 45 minutes per seed on the project's 2-core machine with
-# 1500 iterations of behaviour cloning and two DAgger rounds; 4500 iterations add about 10
-# minutes for the 3D-CNN (860-900 s against 270-290 s), rounds 3-4 about 6 minutes per
-# network (the 3D-CNN's); the CNN's and the DNN's longer runs are not timed yet.
+# `cargo build --release`. About 49 minutes with the default single seed on the project's
+# 2-core machine (BENCHMARKS.md, "The bundle's pipeline with four rounds, all three
+# networks"): the teacher's session 2 min, the 3D-CNN's training 28 min, the CNN's 6.5, the
+# DNN's 4.5, the flights 7; each further seed about 40 minutes more.
 set -euo pipefail
 work="${1:?a work folder}"
 seeds="${2:-1}"
