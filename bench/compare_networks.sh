@@ -55,14 +55,7 @@ for seed in $seeds; do
             policies+=(--policy "$model:$run")
             ;;
         kestrel)
-            hidden=(--hidden 256)
-            [ "$model" = dnn ] && hidden=()
-            bc="$work/$mode/$model-bc-s$seed"
-            train "$bc" --model "$model" "${hidden[@]}" --seed "$seed" --iterations 4500 \
-                --data "$data"
-            dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
-                --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
-            extend_dagger "$run" 4 scenes/train_fences.ron
+            pipeline_train "$model" "$seed" "$data" "$work/$mode/$model-bc-s$seed" "$run"
             chosen="$(json_field "$run/chosen.json" model)"
             policies+=(--policy "$model:$chosen@mirror")
             ;;

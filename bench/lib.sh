@@ -42,6 +42,21 @@ extend_dagger() {
     fi
 }
 
+# The bundle pipeline's training of network $1 (bench/compare_networks.sh kestrel) with
+# training seed $2 on the teacher's session $3: behaviour cloning $4 for 4500 iterations
+# (a hidden layer of 256 but for the DNN, which has its own; the flags after $5 added), then
+# the DAgger run $5 from it, rounds 1-2 on train.ron and 3-4 on train_fences.ron.
+pipeline_train() {
+    local model="$1" seed="$2" data="$3" bc="$4" run="$5" hidden=(--hidden 256)
+    shift 5
+    [ "$model" = dnn ] && hidden=()
+    train "$bc" --model "$model" "${hidden[@]}" "$@" --seed "$seed" --iterations 4500 \
+        --data "$data"
+    dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
+        --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
+    extend_dagger "$run" 4 scenes/train_fences.ron
+}
+
 # Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle
 # pipeline's session), unless recorded.
 record_teacher() {

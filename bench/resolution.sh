@@ -21,17 +21,11 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 source bench/lib.sh
 data="$work/data/teacher-120m"
 record_teacher "$data" 120
-hidden=(--hidden 256)
-[ "$model" = dnn ] && hidden=()
 policies=()
 for seed in $seeds; do
     for d in $downsamples; do
         run="$work/resolution/$model-d$d-s$seed"
-        train "$run-bc" --model "$model" "${hidden[@]}" --downsample "$d" --seed "$seed" \
-            --iterations 4500 --data "$data"
-        dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
-            --seed $((1000 * seed)) --bc-data "$data" --bc-model "$run-bc"
-        extend_dagger "$run" 4 scenes/train_fences.ron
+        pipeline_train "$model" "$seed" "$data" "$run-bc" "$run" --downsample "$d"
         policies+=(--policy "$model:$(json_field "$run/chosen.json" model)")
     done
 done
