@@ -34,6 +34,7 @@ pub struct DaggerArgs {
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
         "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride", "lr_schedule",
+        "keyframe_weight",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -102,6 +103,11 @@ pub struct DaggerArgs {
     /// --lr-schedule`), a warm-started round starting again from the full rate.
     #[arg(long, value_enum, default_value_t = LrSchedule::Constant)]
     pub lr_schedule: LrSchedule,
+    /// Every round's loss weight of a key clip, one whose command changed in the 3 frames
+    /// before it (see `train --keyframe-weight`); 1 (default): all clips alike. Round 0 is
+    /// trained with it too, unless it is `--bc-model`'s.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    pub keyframe_weight: f32,
     /// Maps also flown after each round, for the report only (none by default): their
     /// columns in rounds.csv are marked `report_only_`, and no choice reads them. Test maps
     /// are flown once, after every choice (EVALUATION.md).
@@ -171,6 +177,7 @@ impl DaggerArgs {
             sequence: self.sequence,
             label_lead: self.label_lead,
             lr_schedule: self.lr_schedule,
+            keyframe_weight: self.keyframe_weight,
         };
         settings.check()?;
         Ok(settings)

@@ -106,6 +106,15 @@ pub struct Settings {
     /// anneals again from the preset's rate; older runs: constant).
     #[serde(default)]
     pub lr_schedule: LrSchedule,
+    /// Every round's loss weight of a key clip (see [`TrainConfig::keyframe_weight`]; older
+    /// runs: 1).
+    #[serde(default = "one")]
+    pub keyframe_weight: f32,
+}
+
+/// `keyframe_weight` of the runs written before it.
+fn one() -> f32 {
+    1.0
 }
 
 /// Who flies the later rounds' ticks: DAgger's β mixing, or a person watching the student.
@@ -230,6 +239,12 @@ impl Settings {
         }
         if self.minutes <= 0.0 {
             bail!("--minutes {}: expected a positive number", self.minutes);
+        }
+        if !(self.keyframe_weight.is_finite() && self.keyframe_weight > 0.0) {
+            bail!(
+                "--keyframe-weight {}: expected a positive number",
+                self.keyframe_weight
+            );
         }
         Scene::load(&self.scene)?;
         for suite in &self.validation {
@@ -566,7 +581,8 @@ fn round_config(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
             .with_seed(settings.seed + round as u64)
             .with_init_from(init_from)
             .with_sequence(sequence)
-            .with_label_lead(settings.label_lead),
+            .with_label_lead(settings.label_lead)
+            .with_keyframe_weight(settings.keyframe_weight),
     )
 }
 

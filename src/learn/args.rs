@@ -155,6 +155,10 @@ pub struct TrainingArgs {
     /// not trained on. 0 (default): the commands as recorded.
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     pub label_lead: usize,
+    /// Loss weight of a key clip, one whose command changed in the 3 frames (0.2 s) before
+    /// it, against 1 for the others: against copying the last command. 1 (default): all alike.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    pub keyframe_weight: f32,
 }
 
 impl TrainingArgs {
@@ -180,7 +184,8 @@ impl TrainingArgs {
         .with_mirror(!self.no_mirror)
         .with_eval_clips(self.eval_clips)
         .with_sequence(self.sequence)
-        .with_label_lead(self.label_lead);
+        .with_label_lead(self.label_lead)
+        .with_keyframe_weight(self.keyframe_weight);
         Ok(config)
     }
 }

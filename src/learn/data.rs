@@ -419,6 +419,10 @@ pub fn clip_frames(end: usize, frames_used: usize) -> impl Iterator<Item = usize
     ClipShape::consecutive(frames_used).indices(end)
 }
 
+/// Frames back (at 15 Hz, 0.2 s: about the drone's 0.15 s response) within which a change
+/// of the command makes a clip a key clip ([`ClipDataset::is_key`]).
+pub const KEYFRAME_SPAN: usize = 3;
+
 /// One training example.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clip {
@@ -458,6 +462,24 @@ impl ClipDataset {
             counts[self.recordings.episodes[e as usize].labels[f as usize] as usize] += 1;
         }
         counts
+    }
+
+    /// Whether the clip ending at frame `end` of episode `episode` is a key clip: its label
+    /// differs from one of the [`KEYFRAME_SPAN`] labels before it in the episode, so the
+    /// command has just changed there (Wen et al., ICML 2021).
+    pub fn is_key(&self, episode: usize, end: usize) -> bool {
+        let labels = &self.recordings.episodes[episode].labels;
+        (end.saturating_sub(KEYFRAME_SPAN)..end).any(|f| labels[f] != labels[end])
+    }
+
+    /// The share of the clips that are key clips ([`Self::is_key`]), 0 when there are none.
+    pub fn key_share(&self) -> f64 {
+        let keys = self
+            .items
+            .iter()
+            .filter(|&&(e, f)| self.is_key(e as usize, f as usize))
+            .count();
+        keys as f64 / self.items.len().max(1) as f64
     }
 
     /// The clip at `index`; panics past the end (burn's contract).

@@ -176,6 +176,12 @@ pub struct TrainConfig {
     /// default) trains on the commands as recorded.
     #[config(default = 0)]
     pub label_lead: usize,
+    /// Loss weight of a key clip, one whose command changed within the
+    /// [`KEYFRAME_SPAN`] frames before it (Wen et al., ICML 2021, against a network copying
+    /// its own last command from the frames' motion), against 1 for every other clip; the
+    /// weighted mean is taken over the batch. 1 (the default) weighs every clip alike.
+    #[config(default = 1.0)]
+    pub keyframe_weight: f32,
 }
 
 impl TrainConfig {
@@ -187,7 +193,7 @@ impl TrainConfig {
 
     /// Reads a `train.json`, giving the fields that older files lack the values those runs
     /// used (see [`ModelConfig::read`]; `sequence: 0`, `label_lead: 0`, `lr_schedule:
-    /// constant`).
+    /// constant`, `keyframe_weight: 1`).
     pub fn read(path: &Path) -> Result<Self, String> {
         let text = fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -195,6 +201,9 @@ impl TrainConfig {
         if let Some(fields) = value.as_object_mut() {
             fields.entry("sequence").or_insert(serde_json::json!(0));
             fields.entry("label_lead").or_insert(serde_json::json!(0));
+            fields
+                .entry("keyframe_weight")
+                .or_insert(serde_json::json!(1.0));
             fields
                 .entry("lr_schedule")
                 .or_insert(serde_json::json!("constant"));
@@ -513,6 +522,19 @@ impl Trainer {
                 config.model.frame_stride
             )));
         }
+        if !(config.keyframe_weight.is_finite() && config.keyframe_weight > 0.0) {
+            return Err(TrainError::Settings(format!(
+                "--keyframe-weight {}: a key clip's loss weight must be a positive number",
+                config.keyframe_weight
+            )));
+        }
+        if config.sequence > 0 && config.keyframe_weight != 1.0 {
+            return Err(TrainError::Settings(
+                "--keyframe-weight weighs single clips; sequence training (--sequence) \
+                 weighs by class instead"
+                    .into(),
+            ));
+        }
         if config.sequence > 0 && config.split != SplitMode::Episode {
             return Err(TrainError::Settings(
                 "sequence training (--sequence) needs --split episode: a window would cross \
@@ -575,6 +597,15 @@ impl Trainer {
             LrSchedule::Constant => "",
             LrSchedule::Cosine => ", cosine to 0",
         };
+        let key = if c.keyframe_weight == 1.0 {
+            String::new()
+        } else {
+            format!(
+                ", key clips ({:.1}% of the training clips) weighted ×{}",
+                100.0 * self.train.key_share(),
+                c.keyframe_weight
+            )
+        };
         let apart = match c.model.frame_stride {
             1 => String::new(),
             n => format!(" {n} apart"),
@@ -582,7 +613,7 @@ impl Trainer {
         format!(
             "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}{schedule}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
-             training class balance: {classes}{drawn}{lead}",
+             training class balance: {classes}{drawn}{lead}{key}",
             c.model.kind.as_str(),
             self.device,
             c.model.width(),
@@ -667,7 +698,7 @@ impl Trainer {
             loss_fn: CrossEntropyLossConfig::new()
                 .with_weights(weights)
                 .init(&device),
-            sequence_weights: class_weights(counts),
+            class_weights: class_weights(counts),
             samples: 0,
             device,
         };
@@ -799,14 +830,24 @@ struct Session<'a> {
     sampler: Sampler<'a>,
     batcher: ClipBatcher,
     loss_fn: burn::nn::loss::CrossEntropyLoss,
-    /// Sequence training's class weights.
-    sequence_weights: Vec<f32>,
+    /// Inverse-frequency class weights: sequence training's, and `class_weights`' where key
+    /// clips are weighted too.
+    class_weights: Vec<f32>,
     /// Clips trained on in this process.
     samples: usize,
     device: Device,
 }
 
 impl Session<'_> {
+    /// The loss weight of class `class` (1 without `class_weights`).
+    fn class_weight(&self, class: usize) -> f32 {
+        if self.trainer.config.class_weights {
+            self.class_weights[class]
+        } else {
+            1.0
+        }
+    }
+
     /// The iteration after the last checkpoint.
     fn first_iteration(&self) -> usize {
         self.state.map_or(0, |s| s.iteration) + 1
@@ -820,11 +861,17 @@ impl Session<'_> {
                 &model,
                 &windows,
                 self.batcher,
-                &self.sequence_weights,
+                &self.class_weights,
                 &self.device,
             ),
             Batch::Clips(clips) => {
                 let count = clips.len();
+                let key_weights = (self.trainer.config.keyframe_weight != 1.0).then(|| {
+                    clips
+                        .iter()
+                        .map(|c| self.sampler.key_weight(c))
+                        .collect::<Vec<f32>>()
+                });
                 let batch = self.batcher.batch(clips, &self.device);
                 let logits = model.logits(batch.frames, batch.compass_features);
                 let correct = logits
@@ -835,7 +882,18 @@ impl Session<'_> {
                     .int()
                     .sum()
                     .into_scalar::<i64>();
-                let loss = self.loss_fn.forward(logits, batch.targets);
+                let loss = match key_weights {
+                    None => self.loss_fn.forward(logits, batch.targets),
+                    Some(key) => {
+                        let targets: Vec<i64> = batch.targets.to_data().iter::<i64>().collect();
+                        let weight: Vec<f32> = targets
+                            .iter()
+                            .zip(key)
+                            .map(|(&t, k)| k * self.class_weight(t as usize))
+                            .collect();
+                        weighted_cross_entropy(logits, batch.targets, weight, &self.device)
+                    }
+                };
                 (loss, correct as usize, count)
             }
         };
@@ -938,6 +996,15 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// A drawn clip's loss weight: `keyframe_weight` for a key clip, else 1.
+    fn key_weight(&self, clip: &Clip) -> f32 {
+        if self.data.is_key(clip.episode, clip.end) {
+            self.config.keyframe_weight
+        } else {
+            1.0
+        }
+    }
+
     /// The seeded generator of iteration `iteration`.
     fn rng(&self, iteration: usize) -> ChaCha8Rng {
         let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
@@ -1018,8 +1085,7 @@ fn sequence_loss(
         .iter()
         .map(|l| l.map_or(0.0, |c| weights[c]))
         .collect();
-    let targets = Tensor::<1, Int>::from_data(TensorData::new(targets.clone(), [n]), device);
-    let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
+    let targets = Tensor::<1, Int>::from_data(TensorData::new(targets, [n]), device);
     let compasses: Vec<Compass> = windows
         .iter()
         .flat_map(|w| w.compasses.iter().copied())
@@ -1035,10 +1101,23 @@ fn sequence_loss(
         .filter(|(l, p)| l.is_some_and(|c| c as i64 == **p))
         .count();
     let count = labels.iter().filter(|l| l.is_some()).count();
+    let loss = weighted_cross_entropy(logits, targets, weight, device);
+    (loss, correct, count)
+}
+
+/// The cross-entropy of `logits` against `targets`, each clip's term weighted by `weight`,
+/// divided by the weights' sum.
+fn weighted_cross_entropy(
+    logits: Tensor<2>,
+    targets: Tensor<1, Int>,
+    weight: Vec<f32>,
+    device: &Device,
+) -> Tensor<1> {
+    let n = weight.len();
+    let weight = Tensor::<1>::from_data(TensorData::new(weight, [n]), device);
     let log_p = burn::tensor::activation::log_softmax(logits, 1);
     let picked: Tensor<1> = log_p.gather(1, targets.unsqueeze_dim(1)).squeeze_dim(1);
-    let loss = -(picked * weight.clone()).sum() / weight.sum();
-    (loss, correct, count)
+    -(picked * weight.clone()).sum() / weight.sum()
 }
 
 /// Inverse-frequency weights, normalised so a balanced set gets 1 for every class.

@@ -37,6 +37,17 @@ fn gray_ramp_session_flown(
     labelled: Labelled,
     flown_by: impl Fn(usize) -> FlownBy,
 ) -> PathBuf {
+    gray_ramp_session_commanded(dir, frames, labelled, flown_by, |i| Command::ALL[i % 3])
+}
+
+/// [`gray_ramp_session_flown`] with frame i labelled `command(i)`.
+fn gray_ramp_session_commanded(
+    dir: &Path,
+    frames: usize,
+    labelled: Labelled,
+    flown_by: impl Fn(usize) -> FlownBy,
+    command: impl Fn(usize) -> Command,
+) -> PathBuf {
     let manifest = Manifest {
         labelled,
         ..Manifest::new(RendererKind::Cpu, Path::new("x.ron"), "x", "synthetic")
@@ -47,8 +58,8 @@ fn gray_ramp_session_flown(
         let label = Label {
             index: i as u64,
             t: (i + 1) as f64 / 15.0,
-            label: Command::ALL[i % 3],
-            executed: Command::ALL[i % 3],
+            label: command(i),
+            executed: command(i),
             x: 0.0,
             z: 0.0,
             heading: i as f32 / 100.0,
@@ -223,6 +234,32 @@ fn a_human_gated_session_trains_only_on_takeovers_with_the_rest_as_their_context
         |frames: std::ops::Range<usize>| frames.map(|e| (e, (e + 4) % 3)).collect::<Vec<_>>();
     assert_eq!(led(&session), lead(16..26));
     assert_eq!(led(&every), lead(0..36));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn key_clips_are_those_whose_command_changed_in_the_3_frames_before() {
+    // Straight for frames 0..10, left for 10..20, straight again for 20..40.
+    let dir = temp_dir("key-clips");
+    let command = |i: usize| {
+        if (10..20).contains(&i) {
+            Command::Left
+        } else {
+            Command::Straight
+        }
+    };
+    let session =
+        gray_ramp_session_commanded(&dir, 40, Labelled::Every, |_| FlownBy::Pilot, command);
+    let recordings = Recordings::load(std::slice::from_ref(&session), 8).expect("load");
+    let (all, _) = recordings.split_frames(1.0, ClipShape::consecutive(15), 0);
+    let mut keys: Vec<usize> = (0..all.len())
+        .map(|i| all.clip(i))
+        .filter(|c| all.is_key(c.episode, c.end))
+        .map(|c| c.end)
+        .collect();
+    keys.sort_unstable();
+    assert_eq!(keys, vec![10, 11, 12, 20, 21, 22]);
+    assert_eq!(all.key_share(), 6.0 / 40.0);
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -843,7 +880,14 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     let (run, data) = dagger_from_a_tiny_bc_run(
         "dagger-bc",
         &dir,
-        &["--minutes", "0.2", "--lr-schedule", "cosine"],
+        &[
+            "--minutes",
+            "0.2",
+            "--lr-schedule",
+            "cosine",
+            "--keyframe-weight",
+            "2",
+        ],
     );
     assert!(
         !dir.join("round-0/data").exists(),
@@ -861,6 +905,7 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
     assert_eq!(train.lr_schedule, kestrel::learn::LrSchedule::Cosine);
     assert_eq!(train.learning_rate_at(1), train.learning_rate);
     assert!(train.learning_rate_at(train.iterations) < train.learning_rate);
+    assert_eq!(train.keyframe_weight, 2.0, "every round weighs key clips");
     let rounds = std::fs::read_to_string(dir.join("rounds.csv")).expect("rounds.csv");
     assert_eq!(rounds.lines().count(), 3, "{rounds}");
     // Without --map, no test map flies.
@@ -946,9 +991,10 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
             settings.rounds,
             settings.validation,
             settings.label_lead,
-            settings.lr_schedule
+            settings.lr_schedule,
+            settings.keyframe_weight
         ),
-        (2, vec![], 0, kestrel::learn::LrSchedule::Constant)
+        (2, vec![], 0, kestrel::learn::LrSchedule::Constant, 1.0)
     );
     // A run from before there were several validation suites flew one.
     let mut one_suite = old.clone();

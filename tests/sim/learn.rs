@@ -408,6 +408,53 @@ fn a_cosine_schedule_anneals_the_rate_and_older_runs_read_as_constant() {
 }
 
 #[test]
+fn weighting_key_clips_changes_the_loss_and_older_runs_read_as_unweighted() {
+    // The synthetic session holds each command for 4 frames, so about 3 clips in 4 are key
+    // clips. One seed: the same batches, and the same network before the first step.
+    let dir = temp_dir("keyframe-weight");
+    let session = synthetic_session(&dir.join("data"), 4, 30, RendererKind::Cpu, false);
+    let losses = |name: &str, weight: Option<f32>| {
+        let run = dir.join(name);
+        let mut c = config(ModelKind::Cnn, &session, 3);
+        if let Some(w) = weight {
+            c = c.with_keyframe_weight(w);
+        }
+        Trainer::create(&run, c, Device::flex())
+            .expect("trainer")
+            .run(|_| {})
+            .expect("training");
+        read_loss_log(&run.join("loss.csv")).expect("loss.csv")
+    };
+    let (default, one, three) = (
+        losses("default", None),
+        losses("one", Some(1.0)),
+        losses("three", Some(3.0)),
+    );
+    assert_eq!(default, one, "a weight of 1 trains as before, bit for bit");
+    assert_ne!(
+        default[0].loss, three[0].loss,
+        "the first batch's mean is reweighted"
+    );
+    assert_eq!(
+        default[0].accuracy, three[0].accuracy,
+        "the same batch, the same network"
+    );
+    // A train.json from before the weight trained every clip alike.
+    let path = dir.join("three/train.json");
+    let mut saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("train.json")).expect("json");
+    assert_eq!(saved["keyframe_weight"], 3.0);
+    saved
+        .as_object_mut()
+        .expect("fields")
+        .remove("keyframe_weight");
+    std::fs::write(&path, saved.to_string()).expect("train.json");
+    let read = TrainConfig::read(&path).expect("an older train.json reads");
+    assert_eq!(read.keyframe_weight, 1.0);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn a_seeded_network_is_the_same_while_other_threads_draw_weights() {
     let model = ModelConfig::new(ModelKind::Cnn3d, 15, WIDTH, HEIGHT, RendererKind::Cpu)
         .with_downsample(8)
@@ -617,6 +664,24 @@ fn the_train_command_names_a_missing_dataset_or_a_bad_flag_and_writes_nothing() 
     let stderr = train(&["--model", "cnn", "--frame-stride", "2"]);
     assert!(
         stderr.contains("--frame-stride 2") && stderr.contains("the cnn reads the newest frame"),
+        "{stderr}"
+    );
+    // A key clip's weight is positive, and sequence training weighs by class instead.
+    let stderr = train(&["--model", "cnn", "--keyframe-weight", "0"]);
+    assert!(
+        stderr.contains("--keyframe-weight 0") && stderr.contains("positive"),
+        "{stderr}"
+    );
+    let stderr = train(&[
+        "--model",
+        "3dcnn",
+        "--keyframe-weight",
+        "2",
+        "--sequence",
+        "4",
+    ]);
+    assert!(
+        stderr.contains("--keyframe-weight") && stderr.contains("--sequence"),
         "{stderr}"
     );
 }
