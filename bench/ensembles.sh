@@ -31,7 +31,7 @@ for arm in rounds/fences keyframe/w$weight; do
         policies+=(--policy "3dcnn:$dir")
     done
 done
-fresh_suites "$work/draw3" 5000600000 draw3
+third_draw "$work"
 fly "$work/ensembles/draw3" "${policies[@]}" "${suites[@]}"
 python3 - "$work" "$weight" <<'PY'
 import json, statistics, sys

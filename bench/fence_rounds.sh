@@ -70,6 +70,6 @@ PY
     done
 done
 if [ "$rounds" -gt 4 ]; then
-    fresh_suites "$work/draw3" 5000600000 draw3
+    third_draw "$work"
     fly "$work/rounds/draw3-$rounds" "${chosen[@]}" --policy expert "${suites[@]}"
 fi

@@ -26,25 +26,24 @@ data="$work/data/teacher-120m"
 chosen=()
 for seed in $seeds; do
     run="$work/keyframe/w$weight-s$seed"
-    dagger "$run" --model 3dcnn --rounds 2 --minutes 15 --round-iterations 500 \
-        --seed "$((1000 * seed))" --bc-data "$data" --bc-model "$work/runs/constant-s$seed" \
+    pipeline_dagger 3dcnn "$seed" "$data" "$work/runs/constant-s$seed" "$run" \
         --keyframe-weight "$weight"
-    extend_dagger "$run" 4 scenes/train_fences.ron
     chosen+=(--policy "3dcnn:$(json_field "$run/chosen.json" model)")
 done
 for seed in $seeds; do
     chosen+=(--policy "3dcnn:$(json_field "$work/rounds/fences-s$seed/chosen.json" model)")
 done
-fresh_suites "$work/draw3" 5000600000 draw3
+third_draw "$work"
 fly "$work/keyframe/draw3-w$weight" "${chosen[@]}" "${suites[@]}"
 # Per seed, each arm's chosen round on the third draw (success %, per suite and the mean),
 # then the weighted minus the unweighted arm with the 95 % t interval of the mean over seeds.
 python3 - "$work/keyframe/draw3-w$weight" "$weight" "$seeds" "${chosen[@]}" <<'PY'
 import statistics, sys
+from pathlib import Path
 sys.path.insert(0, "bench")
 from seeds import outcomes, print_differences
 flight, weight, seeds, specs = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[5::2]
-trials = outcomes(__import__("pathlib").Path(flight))
+trials = outcomes(Path(flight))
 suites = sorted(trials[specs[0]])
 rates = {s: [statistics.mean(trials[s][m]) for m in suites] for s in specs}
 print("| arm | seed | " + " | ".join(suites) + " | mean |")

@@ -52,9 +52,25 @@ pipeline_train() {
     [ "$model" = dnn ] && hidden=()
     train "$bc" --model "$model" "${hidden[@]}" "$@" --seed "$seed" --iterations 4500 \
         --data "$data"
+    pipeline_dagger "$model" "$seed" "$data" "$bc" "$run"
+}
+
+# The bundle pipeline's DAgger run $5 of network $1 from the behaviour cloning $4 on the
+# teacher's session $3, training seed $2 (the flags after $5 added): rounds 1-2 on
+# train.ron, 3-4 on train_fences.ron.
+pipeline_dagger() {
+    local model="$1" seed="$2" data="$3" bc="$4" run="$5"
+    shift 5
     dagger "$run" --model "$model" --rounds 2 --minutes 15 --round-iterations 500 \
-        --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc"
+        --seed $((1000 * seed)) --bc-data "$data" --bc-model "$bc" "$@"
     extend_dagger "$run" 4 scenes/train_fences.ron
+}
+
+# Writes the third draw of the validation suites (generators from seed 5 000 600 000, named
+# draw3_*) to WORK $1/draw3: where pipeline variants are compared (EVALUATION.md). Sets
+# `suites`.
+third_draw() {
+    fresh_suites "$1/draw3" 5000600000 draw3
 }
 
 # Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle

@@ -29,5 +29,5 @@ for seed in $seeds; do
         policies+=(--policy "$model:$(json_field "$run/chosen.json" model)")
     done
 done
-fresh_suites "$work/draw3" 5000600000 draw3
+third_draw "$work"
 fly "$work/resolution/draw3-$model" "${policies[@]}" --policy expert "${suites[@]}"

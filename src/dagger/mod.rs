@@ -240,12 +240,8 @@ impl Settings {
         if self.minutes <= 0.0 {
             bail!("--minutes {}: expected a positive number", self.minutes);
         }
-        if !(self.keyframe_weight.is_finite() && self.keyframe_weight > 0.0) {
-            bail!(
-                "--keyframe-weight {}: expected a positive number",
-                self.keyframe_weight
-            );
-        }
+        crate::learn::train::check_keyframe_weight(self.keyframe_weight)
+            .map_err(anyhow::Error::msg)?;
         Scene::load(&self.scene)?;
         for suite in &self.validation {
             let validation = Scene::load(&suite.scene)?;

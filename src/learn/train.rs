@@ -215,6 +215,18 @@ impl TrainConfig {
     }
 }
 
+/// Refuses a key clip's loss weight ([`TrainConfig::keyframe_weight`]) that is not a
+/// positive number, naming the flag.
+pub fn check_keyframe_weight(weight: f32) -> Result<(), String> {
+    if weight.is_finite() && weight > 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "--keyframe-weight {weight}: a key clip's loss weight must be a positive number"
+        ))
+    }
+}
+
 /// Why training could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -522,12 +534,7 @@ impl Trainer {
                 config.model.frame_stride
             )));
         }
-        if !(config.keyframe_weight.is_finite() && config.keyframe_weight > 0.0) {
-            return Err(TrainError::Settings(format!(
-                "--keyframe-weight {}: a key clip's loss weight must be a positive number",
-                config.keyframe_weight
-            )));
-        }
+        check_keyframe_weight(config.keyframe_weight).map_err(TrainError::Settings)?;
         if config.sequence > 0 && config.keyframe_weight != 1.0 {
             return Err(TrainError::Settings(
                 "--keyframe-weight weighs single clips; sequence training (--sequence) \
@@ -866,10 +873,10 @@ impl Session<'_> {
             ),
             Batch::Clips(clips) => {
                 let count = clips.len();
-                let key_weights = (self.trainer.config.keyframe_weight != 1.0).then(|| {
+                let weights = (self.trainer.config.keyframe_weight != 1.0).then(|| {
                     clips
                         .iter()
-                        .map(|c| self.sampler.key_weight(c))
+                        .map(|c| self.sampler.key_weight(c) * self.class_weight(c.label))
                         .collect::<Vec<f32>>()
                 });
                 let batch = self.batcher.batch(clips, &self.device);
@@ -882,16 +889,10 @@ impl Session<'_> {
                     .int()
                     .sum()
                     .into_scalar::<i64>();
-                let loss = match key_weights {
+                let loss = match weights {
                     None => self.loss_fn.forward(logits, batch.targets),
-                    Some(key) => {
-                        let targets: Vec<i64> = batch.targets.to_data().iter::<i64>().collect();
-                        let weight: Vec<f32> = targets
-                            .iter()
-                            .zip(key)
-                            .map(|(&t, k)| k * self.class_weight(t as usize))
-                            .collect();
-                        weighted_cross_entropy(logits, batch.targets, weight, &self.device)
+                    Some(weights) => {
+                        weighted_cross_entropy(logits, batch.targets, weights, &self.device)
                     }
                 };
                 (loss, correct as usize, count)
