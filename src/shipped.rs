@@ -2,7 +2,9 @@
 //! working directory: by a `cargo install`ed `trials`, by a user's own crate and by the
 //! Python package. Embedded rather than looked up beside the installed crate because
 //! `cargo install` (from a path or from git) keeps only the binaries; the 68 KB of scenes and
-//! 5 MB of weights are a small part of a headless `trials` of 32 MB.
+//! 6.4 MB of weights (the 3D-CNN's two networks, the CNN's and the DNN's) are a small part of
+//! a headless `trials` of 35 MB. A shipped ensemble is its `ensemble.json` and its members'
+//! networks, each also found by its own repository path (`assets/models/3dcnn/seed-1`).
 //!
 //! A shipped file is found by its path in the repository (`scenes/test_1.ron`,
 //! `assets/models/3dcnn`) or by its bare name (`test_1`, `3dcnn`), but only where no such file
@@ -19,15 +21,27 @@ pub struct ShippedScene {
     pub text: &'static str,
 }
 
-/// A shipped model: its run folder in the repository and the two files flight reads.
+/// A shipped network: its run folder in the repository and the two files flight reads.
 #[derive(Debug, Clone, Copy)]
-pub struct ShippedModel {
-    /// Run folder in the repository, e.g. `assets/models/3dcnn`.
+pub struct ShippedNetwork {
+    /// Run folder in the repository, e.g. `assets/models/cnn`.
     pub dir: &'static str,
     /// The run's `config.json`.
     pub config: &'static str,
     /// The run's `model.bpk`.
     pub weights: &'static [u8],
+}
+
+/// A shipped model: one network, or an ensemble of networks in folders below its own.
+#[derive(Debug, Clone, Copy)]
+pub struct ShippedModel {
+    /// Model folder in the repository, e.g. `assets/models/3dcnn`.
+    pub dir: &'static str,
+    /// An ensemble's `ensemble.json`, its members folders relative to [`Self::dir`]; none
+    /// for one network.
+    pub ensemble: Option<&'static str>,
+    /// Its networks: the one network, of folder [`Self::dir`], or the ensemble's members.
+    pub networks: &'static [ShippedNetwork],
 }
 
 macro_rules! scenes {
@@ -39,13 +53,30 @@ macro_rules! scenes {
     };
 }
 
-macro_rules! models {
-    ($($name:literal),* $(,)?) => {
-        [$(ShippedModel {
+macro_rules! network {
+    ($($dir:literal),+) => {
+        ShippedNetwork {
+            dir: concat!("assets/models/", $($dir),+),
+            config: include_str!(concat!("../assets/models/", $($dir),+, "/config.json")),
+            weights: include_bytes!(concat!("../assets/models/", $($dir),+, "/model.bpk")),
+        }
+    };
+}
+
+macro_rules! model {
+    ($name:literal) => {
+        ShippedModel {
             dir: concat!("assets/models/", $name),
-            config: include_str!(concat!("../assets/models/", $name, "/config.json")),
-            weights: include_bytes!(concat!("../assets/models/", $name, "/model.bpk")),
-        }),*]
+            ensemble: None,
+            networks: &[network!($name)],
+        }
+    };
+    ($name:literal, ensemble [$($member:literal),+ $(,)?]) => {
+        ShippedModel {
+            dir: concat!("assets/models/", $name),
+            ensemble: Some(include_str!(concat!("../assets/models/", $name, "/ensemble.json"))),
+            networks: &[$(network!($name, "/", $member)),+],
+        }
     };
 }
 
@@ -66,8 +97,13 @@ pub const SCENES: [ShippedScene; 12] = scenes![
     "validation_clusters",
 ];
 
-/// The bundled models of `assets/models`.
-pub const MODELS: [ShippedModel; 3] = models!["3dcnn", "cnn", "dnn"];
+/// The bundled models of `assets/models`: the 3D-CNN an ensemble of two training seeds
+/// (`assets/models/README.md`).
+pub const MODELS: [ShippedModel; 3] = [
+    model!("3dcnn", ensemble["seed-1", "seed-2"]),
+    model!("cnn"),
+    model!("dnn"),
+];
 
 /// The bare name of a shipped file: its file name without `.ron`.
 fn bare(file: &str) -> &str {
@@ -99,6 +135,21 @@ pub fn model(arg: &Path) -> Option<ShippedModel> {
         return None;
     }
     MODELS.into_iter().find(|m| names(arg, m.dir))
+}
+
+/// The shipped network of run folder `dir` (its repository path: a model's, or an ensemble
+/// member's), unless a folder of that path exists.
+pub fn network(dir: &Path) -> Option<ShippedNetwork> {
+    if dir.exists() {
+        return None;
+    }
+    let dir = dir.to_str()?;
+    let dir = dir.strip_prefix("./").unwrap_or(dir);
+    MODELS
+        .iter()
+        .flat_map(|m| m.networks)
+        .find(|n| n.dir == dir)
+        .copied()
 }
 
 /// The shipped `assets/bindings.ron` (the play mode's keys and gamepad buttons), if `arg`

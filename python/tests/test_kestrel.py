@@ -222,11 +222,15 @@ def test_shipped_maps_and_models_resolve_by_name_from_any_folder(tmp_path, monke
     named = kestrel.DroneEnv("test_1", renderer="cpu")
     by_path = kestrel.DroneEnv(TEST_1, renderer="cpu")
     net = kestrel.policy("cnn:assets/models/cnn")
+    # The bundled 3D-CNN is an ensemble: its ensemble.json and members come from the package.
+    ensemble = kestrel.policy("3dcnn:3dcnn")
+    on_disk = kestrel.policy(f"3dcnn:{ROOT / 'assets' / 'models' / '3dcnn'}")
     for env in (named, by_path):
         env.reset(seed=2)
     for _ in range(20):
         actions = [net.act(env) for env in (named, by_path)]
         assert actions[0] == actions[1]
+        assert ensemble.act(named) == on_disk.act(by_path)
         steps = [env.step(actions[0]) for env in (named, by_path)]
         np.testing.assert_array_equal(steps[0][0]["frame"], steps[1][0]["frame"])
     with pytest.raises(FileNotFoundError, match="test_1, test_2"):

@@ -220,9 +220,19 @@ impl LearnedPolicy {
 
     fn read(dir: &Path, kind: Option<ModelKind>) -> Result<Self, RunError> {
         let device = crate::learn::backend::device();
+        // A shipped model's repository path, read from its files where they exist (at the
+        // repository's root) and from the binary elsewhere.
+        let dir = crate::shipped::model(dir).map_or(dir, |m| Path::new(m.dir));
+        let shipped = crate::shipped::model(dir);
         let ensemble = dir.join("ensemble.json");
-        let (config, nets) = if ensemble.exists() {
-            read_ensemble(&ensemble, kind, &device)?
+        let ensemble = match shipped {
+            Some(m) => m.ensemble.map(|text| (ensemble, Ok(text.to_owned()))),
+            None => ensemble
+                .exists()
+                .then(|| (ensemble.clone(), std::fs::read_to_string(&ensemble))),
+        };
+        let (config, nets) = if let Some((path, text)) = ensemble {
+            read_ensemble(&path, text, kind, &device)?
         } else {
             let (config, net) = read_network(dir, kind, &device)?;
             (config, vec![net])
@@ -548,7 +558,6 @@ fn read_network(
         }
     };
     if let Some(kind) = kind.filter(|&k| k != config.kind) {
-        let dir = crate::shipped::model(dir).map_or(dir, |m| Path::new(m.dir));
         return Err(RunError::Kind {
             path: dir.join("config.json"),
             wanted: kind.as_str(),
@@ -561,8 +570,7 @@ fn read_network(
 
 /// [`read_network`]'s reading of the files, whatever network they hold.
 fn read_network_files(dir: &Path, device: &Device) -> Result<(ModelConfig, Net), RunError> {
-    let shipped = crate::shipped::model(dir);
-    let dir = shipped.map_or(dir, |m| Path::new(m.dir));
+    let shipped = crate::shipped::network(dir);
     let path = dir.join("config.json");
     if shipped.is_none() && !dir.is_dir() {
         return Err(RunError::File {
@@ -593,10 +601,12 @@ fn read_network_files(dir: &Path, device: &Device) -> Result<(ModelConfig, Net),
     Ok((config, net))
 }
 
-/// Reads the members an `ensemble.json` names: run folders relative to it, each of `kind`
-/// when given and all of the first one's config.
+/// Reads the members the `ensemble.json` at `path` (of text `text`, read from it or shipped)
+/// names: run folders relative to it, each of `kind` when given and all of the first one's
+/// config.
 fn read_ensemble(
     path: &Path,
+    text: std::io::Result<String>,
     kind: Option<ModelKind>,
     device: &Device,
 ) -> Result<(ModelConfig, Vec<Net>), RunError> {
@@ -604,7 +614,7 @@ fn read_ensemble(
         path: path.to_owned(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+    let text = text.map_err(|e| file(e.to_string()))?;
     let list: EnsembleFile = serde_json::from_str(&text).map_err(|e| file(e.to_string()))?;
     let dir = path.parent().expect("a file in a folder");
     let mut config: Option<ModelConfig> = None;

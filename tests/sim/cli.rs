@@ -367,13 +367,16 @@ fn a_copied_binary_run_from_elsewhere_prints_the_readmes_tables() {
     // Shipped maps and models by name; an unknown name lists the shipped ones.
     let out = Command::new(&trials)
         .args(["--headless", "--map", "test_2", "--trials", "1"])
-        .args(["--policy", "cnn:cnn@mirror", "--out", "named"])
+        .args(["--policy", "cnn:cnn@mirror", "--policy", "3dcnn:3dcnn"])
+        .args(["--out", "named"])
         .current_dir(&work)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     assert!(stdout.contains("| cnn | 100% (1/1)"), "{stdout}");
+    // The bundled 3D-CNN, an ensemble, with its members' networks from the binary too.
+    assert!(stdout.contains("| 3dcnn | 100% (1/1)"), "{stdout}");
     for (flags, names) in [
         (["--map", "test_9"], "test_1, test_2"),
         (["--policy", "cnn:mine"], "assets/models/3dcnn"),

@@ -80,8 +80,10 @@ fn the_bundled_networks_saliency_changes_when_their_layers_are_re_initialised_fr
                 None,
                 &device,
             );
-            // The policy explains its own network alike.
-            assert_eq!(policy.explain(clip, compass, None), base);
+            // The policy explains its own networks alike (an ensemble's, the bundled
+            // 3D-CNN's, together); the cascade below takes its first.
+            let own = explain(&nets, View::Plain, config, clip, compass, None, &device);
+            assert_eq!(policy.explain(clip, compass, None), own);
             for (layers, s) in similarity.iter_mut().enumerate() {
                 let net = trained.clone().with_top_layers_of(fresh.clone(), layers);
                 let command = Some(base.command);

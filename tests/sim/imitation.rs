@@ -708,6 +708,28 @@ fn the_bundled_models_load_and_the_3d_cnn_still_flies_validation_layouts_and_tes
         let run = root.join("assets/models").join(kind.as_str());
         let policy = LearnedPolicy::load(&run, kind).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(policy.config().kind, kind);
+        // What a binary run from elsewhere embeds: the same networks as the folder holds.
+        let shipped = kestrel::shipped::MODELS
+            .into_iter()
+            .find(|m| root.join(m.dir) == run)
+            .expect("every bundled model is shipped");
+        assert_eq!(policy.members(), shipped.networks.len(), "{}", shipped.dir);
+        let members: Vec<PathBuf> = match shipped.ensemble {
+            Some(text) => {
+                let file: serde_json::Value = serde_json::from_str(text).expect("ensemble.json");
+                let names = file["members"].as_array().expect("members");
+                names
+                    .iter()
+                    .map(|n| run.join(n.as_str().expect("a folder")))
+                    .collect()
+            }
+            None => vec![run.clone()],
+        };
+        let embedded: Vec<PathBuf> = shipped.networks.iter().map(|n| root.join(n.dir)).collect();
+        assert_eq!(
+            members, embedded,
+            "the shipped networks are the members, in order"
+        );
     }
     // The bundled 3D-CNN as `trials` flies it, on the first 5 layouts of each of the six
     // validation suites and 1 start of each test map. Outcomes are deterministic; the floor
@@ -790,10 +812,10 @@ fn fly_with_camera(specs: &[kestrel::trials::TrialSpec]) -> Vec<kestrel::trials:
         .collect()
 }
 
-/// Trials of the bundle regression test that must reach the goal: what the bundle reaches
-/// (30 of 34: the first 5 layouts of every suite but barriers' #2, widths' #3 and fences' #4,
-/// and the first start of every test map but test_4's), less one.
-const BUNDLE_FLOOR: usize = 29;
+/// Trials of the bundle regression test that must reach the goal: what the bundle (the
+/// ensemble of two seeds) reaches (32 of 34: the first 5 layouts of every suite but fences'
+/// #0 and #4, and the first start of every test map), less one.
+const BUNDLE_FLOOR: usize = 31;
 
 /// One DAgger round into `dir` on top of a tiny DNN trained on a synthetic session (named
 /// `name`), with `flags` added; the run and its session.
