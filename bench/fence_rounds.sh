@@ -29,15 +29,6 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 # shellcheck source=bench/lib.sh
 source bench/lib.sh
 
-# Copies run folder $1 to $2 unless $2 holds a run.
-copy_run() {
-    if [ ! -f "$2/dagger.json" ]; then
-        mkdir -p "$(dirname "$2")"
-        rm -rf "$2.tmp"
-        cp -a "$1" "$2.tmp" && mv "$2.tmp" "$2"
-    fi
-}
-
 chosen=()
 for arm in $arms; do
     scene=scenes/train.ron

@@ -30,32 +30,5 @@ for seed in $seeds; do
         --keyframe-weight "$weight"
     chosen+=(--policy "3dcnn:$(json_field "$run/chosen.json" model)")
 done
-for seed in $seeds; do
-    chosen+=(--policy "3dcnn:$(json_field "$work/rounds/fences-s$seed/chosen.json" model)")
-done
-third_draw "$work"
-fly "$work/keyframe/draw3-w$weight" "${chosen[@]}" "${suites[@]}"
-# Per seed, each arm's chosen round on the third draw (success %, per suite and the mean),
-# then the weighted minus the unweighted arm with the 95 % t interval of the mean over seeds.
-python3 - "$work/keyframe/draw3-w$weight" "$weight" "$seeds" "${chosen[@]}" <<'PY'
-import statistics, sys
-from pathlib import Path
-sys.path.insert(0, "bench")
-from seeds import outcomes, print_differences
-flight, weight, seeds, specs = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[5::2]
-trials = outcomes(Path(flight))
-suites = sorted(trials[specs[0]])
-rates = {s: [statistics.mean(trials[s][m]) for m in suites] for s in specs}
-print("| arm | seed | " + " | ".join(suites) + " | mean |")
-print("|---|---:|" + "---:|" * (len(suites) + 1))
-n = len(seeds)
-for arm, group in ((f"weight {weight}", specs[:n]), ("weight 1", specs[n:])):
-    for seed, spec in zip(seeds, group):
-        r = rates[spec]
-        print(f"| {arm} | {seed} | " + " | ".join(f"{100 * x:.0f}" for x in r)
-              + f" | {100 * statistics.mean(r):.1f} |")
-diff = [[statistics.mean(rates[a]) - statistics.mean(rates[b])]
-        + [x - y for x, y in zip(rates[a], rates[b])] for a, b in zip(specs[:n], specs[n:])]
-print_differences(f"weight {weight} minus weight 1 (mean, then " + ", ".join(suites) + "):",
-                  seeds, diff)
-PY
+against_pipeline "$work" "$work/keyframe/draw3-w$weight" "weight $weight" "weight 1" "$seeds" \
+    "${chosen[@]}"

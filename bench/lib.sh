@@ -31,12 +31,23 @@ json_field() {
     python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"
 }
 
-# Extends the DAgger run $1 to $2 rounds, the added rounds on layouts of scene $3, or
-# finishes an extension that was interrupted (dagger.json then holds $2 rounds already).
+# Copies run folder $1 to $2 unless $2 holds a DAgger run.
+copy_run() {
+    if [ ! -f "$2/dagger.json" ]; then
+        mkdir -p "$(dirname "$2")"
+        rm -rf "$2.tmp"
+        cp -a "$1" "$2.tmp" && mv "$2.tmp" "$2"
+    fi
+}
+
+# Extends the DAgger run $1 to $2 rounds, the added rounds on layouts of scene $3 (the flags
+# after $3 added), or finishes an extension that was interrupted (dagger.json then holds $2
+# rounds already).
 extend_dagger() {
     local run="$1" rounds="$2" scene="$3"
+    shift 3
     if [ "$(json_field "$run/dagger.json" rounds)" -lt "$rounds" ]; then
-        "$bin/dagger" --resume --out "$run" --rounds "$rounds" --scene "$scene"
+        "$bin/dagger" --resume --out "$run" --rounds "$rounds" --scene "$scene" "$@"
     else
         dagger "$run"
     fi
@@ -71,6 +82,22 @@ pipeline_dagger() {
 # `suites`.
 third_draw() {
     fresh_suites "$1/draw3" 5000600000 draw3
+}
+
+# Flies the students after $5 (`--policy SPEC` pairs, one per training seed of $5, arm $3)
+# beside the pipeline's chosen rounds of the same seeds (WORK $1/rounds/fences-sS,
+# bench/fence_rounds.sh; arm $4) on the third draw, into the `trials` run $2; prints per
+# seed both arms and their difference (bench/seeds.py).
+against_pipeline() {
+    local work="$1" flight="$2" arm="$3" base="$4" seeds="$5" seed
+    shift 5
+    local students=("$@")
+    for seed in $seeds; do
+        students+=(--policy "3dcnn:$(json_field "$work/rounds/fences-s$seed/chosen.json" model)")
+    done
+    third_draw "$work"
+    fly "$flight" "${students[@]}" "${suites[@]}"
+    python3 bench/seeds.py "$flight" "$arm" "$base" "$seeds" "${students[@]}"
 }
 
 # Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle

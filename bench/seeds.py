@@ -34,3 +34,33 @@ def print_differences(title: str, seeds: list, diff: list) -> None:
         half = [t * statistics.stdev(c) / len(c) ** 0.5 for c in cols]
         print("  95 % interval of the mean over seeds: " + ", ".join(
             f"[{100 * (m - h):+.1f}, {100 * (m + h):+.1f}]" for m, h in zip(means, half)))
+
+
+def print_arms(flight: Path, arms: tuple, seeds: list, specs: list) -> None:
+    """Per seed, each of two arms' students in the `trials` run `flight` (specs: arm A's by
+    seed, then arm B's): success per suite and the mean, %, and the round flown; then A
+    minus B with the 95 % t interval of the mean over seeds."""
+    trials = outcomes(flight)
+    suites = sorted(trials[specs[0]])
+    rates = {s: [statistics.mean(trials[s][m]) for m in suites] for s in specs}
+    print("| arm | seed | round | " + " | ".join(suites) + " | mean |")
+    print("|---|---:|---|" + "---:|" * (len(suites) + 1))
+    n = len(seeds)
+    for arm, group in ((arms[0], specs[:n]), (arms[1], specs[n:])):
+        for seed, spec in zip(seeds, group):
+            r = rates[spec]
+            print(f"| {arm} | {seed} | {Path(spec.split(':', 1)[1]).parent.name} | "
+                  + " | ".join(f"{100 * x:.0f}" for x in r)
+                  + f" | {100 * statistics.mean(r):.1f} |")
+    diff = [[statistics.mean(rates[a]) - statistics.mean(rates[b])]
+            + [x - y for x, y in zip(rates[a], rates[b])]
+            for a, b in zip(specs[:n], specs[n:])]
+    print_differences(f"{arms[0]} minus {arms[1]} (mean, then " + ", ".join(suites) + "):",
+                      seeds, diff)
+
+
+if __name__ == "__main__":
+    # python3 bench/seeds.py FLIGHT "ARM A" "ARM B" "SEEDS" --policy SPEC ... (A's, then B's)
+    import sys
+    flight, arm_a, arm_b, seed_list = sys.argv[1:5]
+    print_arms(Path(flight), (arm_a, arm_b), seed_list.split(), sys.argv[6::2])

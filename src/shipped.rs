@@ -37,7 +37,7 @@ pub struct ShippedNetwork {
 pub struct ShippedModel {
     /// Model folder in the repository, e.g. `assets/models/3dcnn`.
     pub dir: &'static str,
-    /// An ensemble's `ensemble.json`, its members folders relative to [`Self::dir`]; none
+    /// An ensemble's `ensemble.json`, its members' folders relative to [`Self::dir`]; none
     /// for one network.
     pub ensemble: Option<&'static str>,
     /// Its networks: the one network, of folder [`Self::dir`], or the ensemble's members.
