@@ -1,12 +1,15 @@
 """The bundle rules of bench/bundle.sh. Standard library only.
 
-    python3 bench/bundle.py pick RUNS CANDIDATES SEED...
+    python3 bench/bundle.py pick RUNS CANDIDATES SEED... [--ensemble NET,...]
     python3 bench/bundle.py decide FLIGHT CANDIDATES BUNDLE
 
 `pick`: for each network, the training seed whose DAgger run chose the round with the best
 mean success over the validation suites (then the farthest mean point) is copied, without
-its checkpoints, to CANDIDATES/NET. Reads only `chosen.json`, which only validation flights
-write. RUNS holds `NET-sSEED/chosen.json` (bench/compare_networks.sh kestrel).
+its checkpoints, to CANDIDATES/NET. A network named by `--ensemble` gets, instead, every
+seed's chosen round as an ensemble: CANDIDATES/NET/seed-S for each seed, in the order
+given, and an `ensemble.json` naming them (so SEEDS fixes its members before any flight).
+Reads only `chosen.json`, which only validation flights write. RUNS holds
+`NET-sSEED/chosen.json` (bench/compare_networks.sh kestrel).
 
 `decide`: FLIGHT is one `trials` run of the bundle (`NET:BUNDLE/NET@mirror`) and the
 candidates (`NET:CANDIDATES/NET@mirror`) on the validation suites (bench/bundle.sh flies
@@ -26,24 +29,39 @@ from pathlib import Path
 NETWORKS = ("3dcnn", "cnn", "dnn")
 
 
-def pick(runs: Path, candidates: Path, seeds: list) -> None:
+def copy_model(seed: str, chosen: dict, target: Path) -> None:
+    """Copies the chosen round's model to `target`, without its checkpoints, with its
+    `chosen.json` (the seed added)."""
+    model = Path(chosen["model"])
+    shutil.rmtree(target, ignore_errors=True)
+    shutil.copytree(model, target, ignore=shutil.ignore_patterns("checkpoint"))
+    (target / "chosen.json").write_text(json.dumps(
+        {"seed": int(seed), **chosen, "model": str(model)}, indent=2) + "\n")
+
+
+def pick(runs: Path, candidates: Path, seeds: list, ensembles: set) -> None:
     for network in NETWORKS:
-        best = None
+        best, rounds = None, []
         for seed in seeds:
             chosen = json.loads((runs / f"{network}-s{seed}" / "chosen.json").read_text())
             score = (chosen["validation_success"], chosen["validation_mean_farthest_m"])
             print(f"{network} seed {seed}: round {chosen['round']}, "
                   f"{100 * score[0]:.1f} % mean validation success, {score[1]:.2f} m")
+            rounds.append((seed, chosen))
             if best is None or score > best[0]:
                 best = (score, seed, chosen)
-        _, seed, chosen = best
-        model = Path(chosen["model"])
         target = candidates / network
-        shutil.rmtree(target, ignore_errors=True)
-        shutil.copytree(model, target, ignore=shutil.ignore_patterns("checkpoint"))
-        (target / "chosen.json").write_text(json.dumps(
-            {"seed": int(seed), **chosen, "model": str(model)}, indent=2) + "\n")
-        print(f"candidate {network}: seed {seed}, round {chosen['round']} ({model})")
+        if network in ensembles:
+            shutil.rmtree(target, ignore_errors=True)
+            for seed, chosen in rounds:
+                copy_model(seed, chosen, target / f"seed-{seed}")
+            members = [f"seed-{seed}" for seed, _ in rounds]
+            (target / "ensemble.json").write_text(json.dumps({"members": members}) + "\n")
+            print(f"candidate {network}: the ensemble of seeds {', '.join(seeds)}")
+        else:
+            _, seed, chosen = best
+            copy_model(seed, chosen, target)
+            print(f"candidate {network}: seed {seed}, round {chosen['round']} ({chosen['model']})")
 
 
 def suite_scores(flight: Path) -> dict:
@@ -82,7 +100,14 @@ def decide(flight: Path, candidates: Path, bundle: Path) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "pick":
-        pick(Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4:])
+        args, ensembles = sys.argv[4:], set()
+        if "--ensemble" in args:
+            i = args.index("--ensemble")
+            ensembles = set(args[i + 1].split(",")) if i + 1 < len(args) else set()
+            if not ensembles <= set(NETWORKS):
+                sys.exit(f"--ensemble: networks are {', '.join(NETWORKS)}")
+            args = args[:i] + args[i + 2:]
+        pick(Path(sys.argv[2]), Path(sys.argv[3]), args, ensembles)
     elif len(sys.argv) == 5 and sys.argv[1] == "decide":
         decide(Path(sys.argv[2]), Path(sys.argv[3]), Path(sys.argv[4]))
     else:
