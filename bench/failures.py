@@ -1,6 +1,7 @@
 """How the learned students of a `trials` run fail on one suite: heading at the end, turns
-held into the collision, where along the corridor, and how many students fail each layout.
-Standard library only.
+held into the collision, where along the corridor, what they hit (from the layout each
+suite trial's JSON holds), how many students fail each layout, and how every pilot (the
+expert too) approaches the fences it goes through. Standard library only.
 
     python3 bench/failures.py FLIGHT [SUITE] [GROUP...]
 
@@ -32,7 +33,99 @@ def failure(trial: dict) -> dict:
         "turning": last["command"] != "Straight",
         "held_s": held / 15,
         "x": last["x"],
+        "hit": what_it_hit(trial) if trial["outcome"] == "collision" else trial["outcome"],
     }
+
+
+FENCE_PARTS = 4  # a fence is a row of at least this many parts at one x (scene/structures.rs)
+RADIUS = 0.2  # the drone's body radius on the suites, m
+
+
+def surface_distance(obstacle: dict, x: float, z: float) -> float:
+    """Distance from (x, z) to an obstacle's footprint, m (negative inside a box)."""
+    kind, o = next(iter(obstacle.items()))
+    dx, dz = x - o["x"], z - o["z"]
+    if kind == "Cylinder":
+        return math.hypot(dx, dz) - o["radius"]
+    yaw = math.radians(o["yaw_deg"])
+    u = dx * math.cos(yaw) - dz * math.sin(yaw)
+    w = dx * math.sin(yaw) + dz * math.cos(yaw)
+    ou, ow = abs(u) - o["size_x"] / 2, abs(w) - o["size_z"] / 2
+    return math.hypot(max(ou, 0), max(ow, 0)) if max(ou, ow) > 0 else max(ou, ow)
+
+
+def extent(obstacle: dict, axis: str) -> tuple:
+    """The obstacle's (low, high) along "x" or "z", m."""
+    kind, o = next(iter(obstacle.items()))
+    if kind == "Cylinder":
+        half = o["radius"]
+    else:
+        yaw = math.radians(o["yaw_deg"])
+        along, across = (o["size_x"], o["size_z"]) if axis == "x" else (o["size_z"], o["size_x"])
+        half = 0.5 * (abs(along * math.cos(yaw)) + abs(across * math.sin(yaw)))
+    return o[axis] - half, o[axis] + half
+
+
+def fences(layout: dict) -> list:
+    """Each fence's x and its way through (z low, z high): the widest free span across it."""
+    rows = defaultdict(list)
+    for o in layout["obstacles"]:
+        rows[round(next(iter(o.values()))["x"], 4)].append(o)
+    half = layout["width"] / 2
+    out = []
+    for x, parts in rows.items():
+        if len(parts) < FENCE_PARTS:
+            continue
+        edges = sorted(extent(p, "z") for p in parts)
+        spans = [(-half, edges[0][0])] + [(a[1], b[0]) for a, b in zip(edges, edges[1:])]
+        spans.append((edges[-1][1], half))
+        out.append({"x": x, "parts": parts, "way": max(spans, key=lambda s: s[1] - s[0])})
+    return sorted(out, key=lambda f: f["x"])
+
+
+def what_it_hit(trial: dict) -> str:
+    """Where a collision happened: at the edge of a fence's way, elsewhere on a fence, at a
+    side wall (before a fence whose way lies across the corridor from it, or otherwise), or
+    at another obstacle."""
+    layout = trial.get("layout")
+    if not layout:
+        return "no layout in the trial"
+    p = trial["trajectory"][-1]
+    x, z = p["x"], p["z"]
+    wall = layout["width"] / 2 - abs(z)
+    near = min(layout["obstacles"], key=lambda o: surface_distance(o, x, z), default=None)
+    rows = fences(layout)
+    if near is None or wall < surface_distance(near, x, z):
+        ahead = [f for f in rows if f["x"] > x - 0.5]
+        if ahead and (sum(ahead[0]["way"]) / 2) * z < 0:
+            return "side wall, the next fence's way across the corridor"
+        return "side wall, otherwise"
+    for f in rows:
+        if any(part is near for part in f["parts"]):
+            low, high = extent(near, "z")
+            flank = min(abs(high - f["way"][0]), abs(low - f["way"][1])) < 1e-4
+            return "fence, an edge of its way" if flank else "fence, away from its way"
+    return "another obstacle"
+
+
+APPROACH_M = 0.3  # the approach heading is read this far before a fence's face, m
+
+
+def approaches(trial: dict) -> list:
+    """|heading| (degrees) APPROACH_M before the face of each fence the flight went through."""
+    path, out = trial["trajectory"], []
+    for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
+        face = min(extent(p, "x")[0] for p in f["parts"]) - APPROACH_M
+        through = any(p["x"] > f["x"] + 0.5 for p in path)
+        for a, b in zip(path, path[1:]):
+            if through and a["x"] < face <= b["x"]:
+                out.append(abs(math.degrees(b["heading"])))
+                break
+    return out
+
+
+def hits(failures: list) -> str:
+    return ", ".join(f"{k} {n}" for k, n in Counter(f["hit"] for f in failures).most_common())
 
 
 def counts(failures: list) -> str:
@@ -49,20 +142,29 @@ def main() -> None:
     groups = sys.argv[3:]
     failures, outcomes = [], Counter()
     failed_by = defaultdict(set)
+    approach = defaultdict(list)
     for file in sorted((flight / "trials").glob(f"*__{suite}__*.json")):
         trial = json.loads(file.read_text())
+        approach[trial["policy"]] += approaches(trial)
         if trial["policy"] == "expert" or trial["outcome"] == "success":
             continue
         outcomes[trial["outcome"]] += 1
         failures.append((trial["policy"], failure(trial)))
         failed_by[trial["layout_seed"]].add(trial["policy"])
+    for policy, degrees in sorted(approach.items()):
+        if degrees:
+            print(f"{policy}: {len(degrees)} fences gone through, |heading| {APPROACH_M} m before "
+                  f"the face median {statistics.median(degrees):.0f}°, above 30° "
+                  f"{sum(d > 30 for d in degrees) / len(degrees):.0%}")
     if not failures:
         print(f"{flight}: no failures on {suite}")
         return
     every = [f for _, f in failures]
     print(f"{suite}: " + counts(every) + "; " + ", ".join(f"{k} {n}" for k, n in outcomes.items()))
+    print("what they hit: " + hits(every))
     for group in groups:
-        print(f"  {group}: " + counts([f for p, f in failures if group in p]))
+        mine = [f for p, f in failures if group in p]
+        print(f"  {group}: " + counts(mine) + "; what they hit: " + hits(mine))
     xs = [f["x"] for f in every]
     print(f"x at the end: {min(xs):.1f} to {max(xs):.1f} m, median {statistics.median(xs):.1f} m")
     per_layout = Counter(len(p) for p in failed_by.values())

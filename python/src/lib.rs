@@ -509,6 +509,7 @@ fn summary(results: Vec<(String, String, String, f32)>) -> PyResult<String> {
                 time_s: 0.0,
                 min_clearance: 0.0,
                 layout_seed: None,
+                layout: None,
                 trajectory: Vec::new(),
             })
         })

@@ -92,7 +92,7 @@ impl Default for TeacherConfig {
 
 impl TeacherConfig {
     /// The keys [`Self::parse`] reads.
-    pub const SETTINGS: [&str; 8] = [
+    pub const SETTINGS: [&str; 9] = [
         "range",
         "memory",
         "engage",
@@ -100,13 +100,15 @@ impl TeacherConfig {
         "inertia",
         "horizon",
         "clearance",
+        "standoff",
         "plan",
     ];
 
     /// The defaults with `key=value` overrides, comma-separated: `range` (m), `memory` (s, or
     /// `inf` for the whole episode), `engage` and `release` (degrees), `plan` (1 or 0) and
-    /// `inertia` (metres per radian), `horizon` (the rollouts' length, m) and `clearance` (the
-    /// plan's, m), as in `--policy teacher:range=3,memory=1,plan=0`.
+    /// `inertia` (metres per radian), `horizon` (the rollouts' length, m), `clearance` (the
+    /// plan's, m) and `standoff` (the plan's clearance cost, m), as in `--policy
+    /// teacher:range=3,memory=1,plan=0`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let mut config = Self::default();
         for pair in text.split(',').filter(|p| !p.is_empty()) {
@@ -128,11 +130,12 @@ impl TeacherConfig {
                 "horizon" if number > 0.0 => config.horizon = number,
                 "horizon" => return Err(format!("`{pair}`: the horizon is a length > 0")),
                 "clearance" => config.plan_clearance = number,
+                "standoff" => config.clearance_cost = number,
                 "plan" if number == 0.0 || number == 1.0 => config.plan = number == 1.0,
                 "plan" => return Err(format!("`{pair}`: plan is 1 (on) or 0 (off)")),
                 _ => {
                     return Err(format!(
-                        "unknown teacher setting `{key}`: use range, memory, engage, release, plan, inertia, horizon or clearance"
+                        "unknown teacher setting `{key}`: use range, memory, engage, release, plan, inertia, horizon, clearance or standoff"
                     ));
                 }
             }
@@ -501,8 +504,11 @@ mod tests {
                 .contains("speed")
         );
         assert!(TeacherConfig::parse("range=-1").unwrap_err().contains("-1"));
-        let c = TeacherConfig::parse("horizon=2.5,clearance=0.3").unwrap();
-        assert_eq!((c.horizon, c.plan_clearance), (2.5, 0.3));
+        let c = TeacherConfig::parse("horizon=2.5,clearance=0.3,standoff=0.6").unwrap();
+        assert_eq!(
+            (c.horizon, c.plan_clearance, c.clearance_cost),
+            (2.5, 0.3, 0.6)
+        );
         assert!(
             TeacherConfig::parse("horizon=0")
                 .unwrap_err()

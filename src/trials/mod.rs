@@ -26,7 +26,7 @@ use crate::components::drone::Drone;
 use crate::components::episode::{Episode, EpisodeSeed, TrajectoryPoint};
 use crate::components::policy::{Pilot, PolicyError, PolicyRegistry};
 use crate::policy::explained::{ExplainLog, Explained, write_explanations};
-use crate::scene::Scene;
+use crate::scene::{Obstacle, Scene};
 use crate::vocab::{Outcome, RendererKind};
 
 /// Physics steps run per `App::update` in headless trials: one simulated second at 60 Hz.
@@ -152,8 +152,23 @@ pub struct TrialResult {
     /// results written before suites).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub layout_seed: Option<u64>,
+    /// The generated layout flown, on a suite's trials, so that a flight can be drawn and
+    /// its collisions placed without the generator; absent on a map's (its scene file holds
+    /// it) and in results written before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<Layout>,
     /// Pose and command at every decision tick, then at the end.
     pub trajectory: Vec<TrajectoryPoint>,
+}
+
+/// A generated layout as flown: the corridor's width (drawn per layout by a `width_range`)
+/// and every obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layout {
+    /// Distance between the side walls, metres.
+    pub width: f32,
+    /// The hand-placed obstacles, then the generated ones.
+    pub obstacles: Vec<Obstacle>,
 }
 
 /// Why a trial produced no result.
@@ -236,6 +251,10 @@ pub fn run_trial(
         time_s: episode.time_s,
         min_clearance: episode.min_clearance,
         layout_seed: spec.layout_seed,
+        layout: spec.layout_seed.map(|_| Layout {
+            width: spec.scene.width,
+            obstacles: spec.scene.layout.clone(),
+        }),
         trajectory: episode.trajectory,
     })
 }

@@ -236,6 +236,14 @@ fn a_suite_flies_one_trial_per_generated_layout_and_reports_success_over_layouts
     for r in &results {
         assert_eq!(r.map, "validation");
         assert_eq!(r.layout_seed, Some(first + r.trial as u64), "{r:?}");
+        let flown = validation.with_generator_seed(first + r.trial as u64);
+        let layout = r.layout.as_ref().expect("a suite's trial holds its layout");
+        assert_eq!(
+            (layout.width, &layout.obstacles),
+            (flown.width, &flown.layout),
+            "the trial holds the layout it flew"
+        );
+        assert!(!layout.obstacles.is_empty());
         assert_eq!(
             r.seed,
             first + r.trial as u64,
@@ -286,6 +294,14 @@ fn a_suite_flies_one_trial_per_generated_layout_and_reports_success_over_layouts
             .expect("trials runs"),
     );
     assert!(trial.exists(), "the resumed run flies the missing layout");
+    for r in kestrel::trials::read_results(&both).expect("results") {
+        assert_eq!(
+            r.layout.is_some(),
+            r.map == "validation",
+            "a suite's trials hold their layout, a map's do not: {}",
+            r.map
+        );
+    }
     // A scene without a generator, or no layouts, is refused naming the file or the flag.
     for (suite, named) in [
         ("scenes/test_1.ron", "no generator"),
