@@ -38,7 +38,6 @@ def failure(trial: dict) -> dict:
 
 
 FENCE_PARTS = 4  # a fence is a row of at least this many parts at one x (scene/structures.rs)
-RADIUS = 0.2  # the drone's body radius on the suites, m
 
 
 def surface_distance(obstacle: dict, x: float, z: float) -> float:
@@ -115,10 +114,11 @@ def approaches(trial: dict) -> list:
     """|heading| (degrees) APPROACH_M before the face of each fence the flight went through."""
     path, out = trial["trajectory"], []
     for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
+        if not any(p["x"] > f["x"] + 0.5 for p in path):
+            continue
         face = min(extent(p, "x")[0] for p in f["parts"]) - APPROACH_M
-        through = any(p["x"] > f["x"] + 0.5 for p in path)
         for a, b in zip(path, path[1:]):
-            if through and a["x"] < face <= b["x"]:
+            if a["x"] < face <= b["x"]:
                 out.append(abs(math.degrees(b["heading"])))
                 break
     return out

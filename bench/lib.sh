@@ -100,11 +100,12 @@ against_pipeline() {
     python3 bench/seeds.py "$flight" "$arm" "$base" "$seeds" "${students[@]}"
 }
 
-# Records $2 simulated minutes of the teacher to $1 (layouts from seed 1000, the bundle
-# pipeline's session), unless recorded.
+# Records $2 simulated minutes of the teacher (or of the pilot spec $3, e.g.
+# `teacher:engage=18`) to $1 (layouts from seed 1000, the bundle pipeline's session), unless
+# recorded.
 record_teacher() {
-    [ -f "$1/manifest.json" ] || "$bin/record" --headless --policy teacher --minutes "$2" \
-        --seed 1000 --out "$1"
+    [ -f "$1/manifest.json" ] || "$bin/record" --headless --policy "${3:-teacher}" \
+        --minutes "$2" --seed 1000 --out "$1"
 }
 
 # Records $2 simulated minutes of the person `$pilot` to $1 as a person would fly them (no

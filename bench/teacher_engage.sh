@@ -23,8 +23,7 @@ bin="${CARGO_TARGET_DIR:-target}/release"
 source bench/lib.sh
 teacher="teacher:engage=$engage"
 data="$work/engage/data/teacher-e$engage-120m"
-[ -f "$data/manifest.json" ] || "$bin/record" --headless --policy "$teacher" --minutes 120 \
-    --seed 1000 --out "$data"
+record_teacher "$data" 120 "$teacher"
 for seed in $seeds; do
     (
         bc="$work/engage/runs/e$engage-s$seed"

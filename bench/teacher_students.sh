@@ -25,10 +25,8 @@ name() { sed -e 's/[:,]/-/g' -e 's/=//g' <<<"$1"; }
 students=()
 for spec in "${specs[@]}"; do
     data="$work/data-$(name "$spec")"
-    if [ ! -f "$data/manifest.json" ]; then
-        "$bin/record" --headless --policy "$spec" --minutes 60 --seed 1000 --out "$data" \
-            >"$data.log"
-    fi
+    # Its report is kept beside it (read below), so a recorded session is not asked again.
+    [ -f "$data/manifest.json" ] || record_teacher "$data" 60 "$spec" >"$data.log"
     python3 - "$spec" "$data.log" <<'PY'
 import re, sys
 text = open(sys.argv[2]).read()
