@@ -1,7 +1,9 @@
 """How the learned students of a `trials` run fail on one suite: heading at the end, turns
 held into the collision, where along the corridor, what they hit (from the layout each
-suite trial's JSON holds), how many students fail each layout, and how every pilot (the
-expert too) approaches the fences it goes through. Standard library only.
+suite trial's JSON holds), how many students fail each layout, how every pilot (the expert
+too) approaches the fences it goes through and how near it passes the edges of their ways,
+and whether it heads to the side of each fence's way 3 m and 1 m before it. Standard library
+only.
 
     python3 bench/failures.py FLIGHT [SUITE] [GROUP...]
 
@@ -124,6 +126,46 @@ def approaches(trial: dict) -> list:
     return out
 
 
+RADIUS_M = 0.2  # the validation suites' drone
+
+
+def way_clearances(trial: dict) -> list:
+    """For each fence the flight went through, the least clearance from the drone's body to
+    the edges of the fence's way while between its faces, m."""
+    path, out = trial["trajectory"], []
+    for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
+        low, high = f["way"]
+        lo = min(extent(p, "x")[0] for p in f["parts"])
+        hi = max(extent(p, "x")[1] for p in f["parts"])
+        inside = [p["z"] for p in path if lo <= p["x"] <= hi]
+        if inside and any(p["x"] > hi for p in path):
+            out.append(min(min(z - low, high - z) for z in inside) - RADIUS_M)
+    return out
+
+
+SIDE_M = (3.0, 1.0)  # the side taken is read this far before a fence's face, m
+SIDE_DEG = 15.0  # ... at fences whose way's centre lies at least this far off straight ahead
+
+
+def sides(trial: dict) -> dict:
+    """Per distance of SIDE_M, for each fence the flight came that near whose way's centre
+    lies SIDE_DEG or more off the line straight down the corridor: whether the drone heads
+    to the way's side of that line."""
+    path, out = trial["trajectory"], {d: [] for d in SIDE_M}
+    for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
+        face = min(extent(p, "x")[0] for p in f["parts"])
+        way = sum(f["way"]) / 2
+        for before in SIDE_M:
+            for a, b in zip(path, path[1:]):
+                if a["x"] < face - before <= b["x"]:
+                    # A positive heading turns towards -z (the trajectories' convention).
+                    bearing = math.degrees(math.atan2(b["z"] - way, face - b["x"]))
+                    if abs(bearing) >= SIDE_DEG:
+                        out[before].append(bearing * b["heading"] > 0)
+                    break
+    return out
+
+
 def hits(failures: list) -> str:
     return ", ".join(f"{k} {n}" for k, n in Counter(f["hit"] for f in failures).most_common())
 
@@ -143,9 +185,14 @@ def main() -> None:
     failures, outcomes = [], Counter()
     failed_by = defaultdict(set)
     approach = defaultdict(list)
+    side = defaultdict(lambda: defaultdict(list))
+    margin = defaultdict(list)
     for file in sorted((flight / "trials").glob(f"*__{suite}__*.json")):
         trial = json.loads(file.read_text())
         approach[trial["policy"]] += approaches(trial)
+        margin[trial["policy"]] += way_clearances(trial)
+        for before, toward in sides(trial).items():
+            side[trial["policy"]][before] += toward
         if trial["policy"] == "expert" or trial["outcome"] == "success":
             continue
         outcomes[trial["outcome"]] += 1
@@ -156,6 +203,16 @@ def main() -> None:
             print(f"{policy}: {len(degrees)} fences gone through, |heading| {APPROACH_M} m before "
                   f"the face median {statistics.median(degrees):.0f}°, above 30° "
                   f"{sum(d > 30 for d in degrees) / len(degrees):.0%}")
+    for policy, clear in sorted(margin.items()):
+        if clear:
+            print(f"{policy}: clearance in a fence's way median {statistics.median(clear):.2f} m, "
+                  f"under 0.1 m in {sum(c < 0.1 for c in clear) / len(clear):.0%} of "
+                  f"{len(clear)} ways")
+    for policy, by_distance in sorted(side.items()):
+        print(f"{policy}: heads to the side of a fence's way (way {SIDE_DEG:.0f}° or more off "
+              "straight ahead) " + ", ".join(
+                  f"{sum(v) / len(v):.0%} of {len(v)} at {d:g} m" for d, v in by_distance.items()
+                  if v) + " before the face")
     if not failures:
         print(f"{flight}: no failures on {suite}")
         return
