@@ -100,6 +100,16 @@ against_pipeline() {
     python3 bench/seeds.py "$flight" "$arm" "$base" "$seeds" "${students[@]}"
 }
 
+# Sets `chosen` to the `--policy` flags of the chosen rounds (chosen.json) of the 3D-CNN's
+# DAgger runs $1-sS, one per training seed S of $2.
+chosen_rounds() {
+    local seed
+    chosen=()
+    for seed in $2; do
+        chosen+=(--policy "3dcnn:$(json_field "$1-s$seed/chosen.json" model)")
+    done
+}
+
 # Records $2 simulated minutes of the teacher (or of the pilot spec $3, e.g.
 # `teacher:engage=18`) to $1 (layouts from seed 1000, the bundle pipeline's session), unless
 # recorded.

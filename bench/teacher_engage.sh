@@ -34,9 +34,6 @@ for seed in $seeds; do
     ) > "$work/engage/e$engage-s$seed.log" 2>&1 &
 done
 wait
-chosen=()
-for seed in $seeds; do
-    chosen+=(--policy "3dcnn:$(json_field "$work/engage/rounds/e$engage-s$seed/chosen.json" model)")
-done
+chosen_rounds "$work/engage/rounds/e$engage" "$seeds"
 against_pipeline "$work" "$work/engage/draw3-e$engage" "engage $engage" "engage 12" "$seeds" \
     "${chosen[@]}"

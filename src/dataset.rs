@@ -20,12 +20,14 @@ pub const FRAME_BYTES: usize = WIDTH * HEIGHT;
 /// Frames between two flushes: one simulated second at 15 Hz.
 const FLUSH_EVERY: u64 = 15;
 /// Version of the on-disk format, in the manifest. Version 2 added `labels.csv`'s
-/// `flown_by` column; version 1 sessions stay readable.
-pub const FORMAT_VERSION: u32 = 2;
+/// `flown_by` column, version 3 its `aim`; older sessions stay readable.
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The header of `labels.csv`.
-pub const LABELS_HEADER: &str = "index,t,label,executed,x,z,heading,flown_by";
-/// The header of version-1 `labels.csv` files, without `flown_by`.
+pub const LABELS_HEADER: &str = "index,t,label,executed,x,z,heading,flown_by,aim";
+/// The header of version-2 `labels.csv` files, without `aim`.
+pub const LABELS_HEADER_V2: &str = "index,t,label,executed,x,z,heading,flown_by";
+/// The header of version-1 `labels.csv` files, without `flown_by` and `aim`.
 pub const LABELS_HEADER_V1: &str = "index,t,label,executed,x,z,heading";
 
 /// Who chose the command flown on a frame.
@@ -81,6 +83,10 @@ pub struct Label {
     pub heading: f32,
     /// Who chose `executed`; `None` in version-1 files, which did not record it.
     pub flown_by: Option<FlownBy>,
+    /// Where the pilot steered at this frame, relative to the drone's heading, radians
+    /// (positive is left; the pilot policy's `aim`); `None` for a pilot
+    /// that does not say (the expert, a person) and in files before version 3.
+    pub aim: Option<f32>,
 }
 
 /// The command's name in files.
@@ -369,7 +375,7 @@ impl EpisodeWriter {
         let labels_path = self.dir.join("labels.csv");
         writeln!(
             self.labels,
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{}",
             label.index,
             label.t,
             command_name(label.label),
@@ -377,7 +383,8 @@ impl EpisodeWriter {
             label.x,
             label.z,
             label.heading,
-            label.flown_by.unwrap_or(FlownBy::Pilot).as_str()
+            label.flown_by.unwrap_or(FlownBy::Pilot).as_str(),
+            label.aim.map_or_else(String::new, |a| a.to_string())
         )
         .map_err(io(&labels_path))?;
         self.written += 1;
@@ -638,11 +645,12 @@ fn whole_frames(frames_path: &Path, labels: usize, finished: bool) -> Result<usi
     Ok(whole)
 }
 
-/// The fields per row that a `labels.csv` header announces: 8 (today's), 7 (version 1's,
-/// without `flown_by`), or `None` for another header.
+/// The fields per row that a `labels.csv` header announces: 9 (today's), 8 (version 2's,
+/// without `aim`), 7 (version 1's, without `flown_by` either), or `None` for another header.
 fn label_columns(header: Option<&str>) -> Option<usize> {
     match header.map(str::trim_end) {
-        Some(LABELS_HEADER) => Some(8),
+        Some(LABELS_HEADER) => Some(9),
+        Some(LABELS_HEADER_V2) => Some(8),
         Some(LABELS_HEADER_V1) => Some(7),
         _ => None,
     }
@@ -695,6 +703,13 @@ fn parse_label(
                 })?,
         ),
     };
+    let aim = match fields.get(8) {
+        None | Some(&"") => None,
+        Some(_) => match number(8, "aim")? {
+            a if a.is_finite() => Some(a as f32),
+            a => return Err(bad(format!("aim: {a} is not a finite angle"))),
+        },
+    };
     Ok(Label {
         index,
         t,
@@ -704,6 +719,7 @@ fn parse_label(
         z: z as f32,
         heading: heading as f32,
         flown_by,
+        aim,
     })
 }
 
@@ -750,7 +766,9 @@ fn parse_labels(text: &str, path: &Path, in_flight: bool) -> Result<Vec<Label>, 
     let columns = label_columns(lines.next().map(|(_, header)| header)).ok_or_else(|| {
         bad(
             1,
-            format!("expected the header `{LABELS_HEADER}` (or version 1's `{LABELS_HEADER_V1}`)"),
+            format!(
+                "expected the header `{LABELS_HEADER}` (or version 2's `{LABELS_HEADER_V2}`, or version 1's `{LABELS_HEADER_V1}`)"
+            ),
         )
     })?;
     let mut labels = Vec::new();

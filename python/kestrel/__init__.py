@@ -390,6 +390,7 @@ class Recording:
     x: np.ndarray  #: (N,) float32 metres along the map
     z: np.ndarray  #: (N,) float32 metres across the map
     heading: np.ndarray  #: (N,) float32 radians
+    aim: np.ndarray  #: (N,) float32 radians, where the pilot steered relative to the heading (the teacher's plan); NaN where it gave none or in sessions before format 3
     flown_by: list  #: per frame: "pilot", "perturbation", "student", "takeover" or None
     takeover: np.ndarray  #: (N,) bool: the pilot had taken over from a student (False in old sessions)
     trainable: np.ndarray  #: (N,) bool: ``labels`` is the pilot's; False for the frames a person only watched (human-gated sessions)
@@ -439,6 +440,7 @@ def read_dataset(path: PathLike) -> Recording:
         x=cat("x", np.float32),
         z=cat("z", np.float32),
         heading=cat("heading", np.float32),
+        aim=cat("aim", np.float32),
         flown_by=[f for e in eps for f in e["flown_by"]],
         takeover=np.array([f == "takeover" for e in eps for f in e["flown_by"]], dtype=bool),
         trainable=cat("trainable", bool),

@@ -560,6 +560,7 @@ fn read_dataset<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>
         ep.set_item("x", column(&|l| l.x as f64))?;
         ep.set_item("z", column(&|l| l.z as f64))?;
         ep.set_item("heading", column(&|l| l.heading as f64))?;
+        ep.set_item("aim", column(&|l| l.aim.map_or(f64::NAN, f64::from)))?;
         ep.set_item(
             "flown_by",
             e.labels

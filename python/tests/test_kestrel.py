@@ -265,6 +265,7 @@ def test_the_dataset_reader_gives_the_recorded_frames_and_labels(tmp_path):
     assert [kestrel.ACTIONS[i] for i in data.labels[:n0]] == [r[label] for r in body]
     assert set(np.unique(data.labels)) <= {0, 1, 2} and data.pilot == "expert"
     assert data.trainable.all() and not data.takeover.any(), "the expert labels every frame"
+    assert data.aim.shape == data.labels.shape and np.isnan(data.aim).all(), "it plans no aim"
 
     # A complete episode whose frames file was cut is reported, naming the file, and the
     # other episodes stay readable; a bad manifest is an error naming it.

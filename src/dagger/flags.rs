@@ -34,7 +34,7 @@ pub struct DaggerArgs {
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
         "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride", "lr_schedule",
-        "keyframe_weight",
+        "keyframe_weight", "aim_weight",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].
@@ -108,6 +108,11 @@ pub struct DaggerArgs {
     /// trained with it too, unless it is `--bc-model`'s.
     #[arg(long, value_name = "W", default_value_t = 1.0)]
     pub keyframe_weight: f32,
+    /// Every round also learns the teacher's aim, weighted W (see `train --aim-weight`); a
+    /// round 0 trained here gets the aim's unit, and a --bc-model must have one. 0 (default):
+    /// the commands alone.
+    #[arg(long, value_name = "W", default_value_t = 0.0)]
+    pub aim_weight: f32,
     /// Maps also flown after each round, for the report only (none by default): their
     /// columns in rounds.csv are marked `report_only_`, and no choice reads them. Test maps
     /// are flown once, after every choice (EVALUATION.md).
@@ -178,6 +183,7 @@ impl DaggerArgs {
             label_lead: self.label_lead,
             lr_schedule: self.lr_schedule,
             keyframe_weight: self.keyframe_weight,
+            aim_weight: self.aim_weight,
         };
         settings.check()?;
         Ok(settings)
@@ -188,7 +194,8 @@ impl DaggerArgs {
 /// only its kind).
 fn round0_network(args: &DaggerArgs, kind: ModelKind) -> anyhow::Result<ModelConfig> {
     let Some(model) = &args.bc_model else {
-        return args.network.config(args.preset);
+        let network = args.network.config(args.preset)?;
+        return crate::learn::args::learning_the_aim(network, args.aim_weight);
     };
     if args.network.shapes_network() {
         bail!(
@@ -203,6 +210,14 @@ fn round0_network(args: &DaggerArgs, kind: ModelKind) -> anyhow::Result<ModelCon
              one of its members",
             model.display(),
             policy.members()
+        );
+    }
+    if args.aim_weight > 0.0 && !policy.config().learns_aim {
+        bail!(
+            "--bc-model {}: --aim-weight {} trains the aim's unit, which that network lacks \
+             (train it with --aim-weight)",
+            model.display(),
+            args.aim_weight
         );
     }
     Ok(policy.config().clone())

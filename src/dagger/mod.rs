@@ -110,6 +110,10 @@ pub struct Settings {
     /// runs: 1).
     #[serde(default = "one")]
     pub keyframe_weight: f32,
+    /// Every round's loss weight of the teacher's aim (see [`TrainConfig::aim_weight`]; older
+    /// runs: 0).
+    #[serde(default)]
+    pub aim_weight: f32,
 }
 
 /// `keyframe_weight` of the runs written before it.
@@ -242,6 +246,7 @@ impl Settings {
         }
         crate::learn::train::check_keyframe_weight(self.keyframe_weight)
             .map_err(anyhow::Error::msg)?;
+        crate::learn::train::check_aim_weight(self.aim_weight).map_err(anyhow::Error::msg)?;
         Scene::load(&self.scene)?;
         for suite in &self.validation {
             let validation = Scene::load(&suite.scene)?;
@@ -578,7 +583,8 @@ fn round_config(settings: &Settings, out: &Path, round: usize) -> anyhow::Result
             .with_init_from(init_from)
             .with_sequence(sequence)
             .with_label_lead(settings.label_lead)
-            .with_keyframe_weight(settings.keyframe_weight),
+            .with_keyframe_weight(settings.keyframe_weight)
+            .with_aim_weight(settings.aim_weight),
     )
 }
 

@@ -159,6 +159,11 @@ pub struct TrainingArgs {
     /// it, against 1 for the others: against copying the last command. 1 (default): all alike.
     #[arg(long, value_name = "W", default_value_t = 1.0)]
     pub keyframe_weight: f32,
+    /// Also learn the pilot's aim (where the teacher steers, `labels.csv`'s `aim`) through
+    /// one more unit of the hidden layer, its squared error weighted W beside the
+    /// cross-entropy; flight ignores the unit. Needs --hidden. 0 (default): commands alone.
+    #[arg(long, value_name = "W", default_value_t = 0.0)]
+    pub aim_weight: f32,
 }
 
 impl TrainingArgs {
@@ -168,6 +173,8 @@ impl TrainingArgs {
             bail!("--data DIR is required: a session recorded with `record --headless`");
         }
         let preset = self.preset;
+        crate::learn::train::check_aim_weight(self.aim_weight).map_err(anyhow::Error::msg)?;
+        let model = learning_the_aim(model, self.aim_weight)?;
         let config = TrainConfig::new(
             model,
             preset,
@@ -185,7 +192,23 @@ impl TrainingArgs {
         .with_eval_clips(self.eval_clips)
         .with_sequence(self.sequence)
         .with_label_lead(self.label_lead)
-        .with_keyframe_weight(self.keyframe_weight);
+        .with_keyframe_weight(self.keyframe_weight)
+        .with_aim_weight(self.aim_weight);
         Ok(config)
     }
+}
+
+/// `model` with the aim's unit when `aim_weight` (`--aim-weight`) is above 0; an error
+/// naming the flag for a network without a hidden layer to read the aim from.
+pub fn learning_the_aim(model: ModelConfig, aim_weight: f32) -> anyhow::Result<ModelConfig> {
+    if aim_weight <= 0.0 {
+        return Ok(model);
+    }
+    if model.hidden == 0 {
+        bail!(
+            "--aim-weight {aim_weight}: the aim is learnt from the hidden layer; add --hidden N \
+             (the 3D-CNN or the CNN)"
+        );
+    }
+    Ok(model.with_learns_aim(true))
 }

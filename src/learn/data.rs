@@ -33,6 +33,9 @@ pub struct EpisodeFrames {
     pub labels: Vec<u8>,
     /// The drone's heading at each frame, radians (0 faces the goal, positive is left).
     pub headings: Vec<f32>,
+    /// The pilot's aim at each frame ([`dataset::Label::aim`]), radians; `None` where it
+    /// gave none.
+    pub aims: Vec<Option<f32>>,
     /// Whether each frame's label may be trained on: all of them, except in a human-gated
     /// session ([`dataset::Labelled::Takeovers`]), where only the frames the pilot flew after
     /// taking over are; the rest are context for the clips that end at those.
@@ -120,6 +123,7 @@ fn episode_frames(
             .map(|l| l.label.index() as u8)
             .collect(),
         headings: episode.labels.iter().map(|l| l.heading).collect(),
+        aims: episode.labels.iter().map(|l| l.aim).collect(),
         targets: episode
             .labels
             .iter()
@@ -196,9 +200,9 @@ impl Recordings {
         }
     }
 
-    /// Labels every frame with the command recorded `frames` frames later in its episode
-    /// (and trains on it only if that later frame is a label); an episode's last `frames`
-    /// frames have no later command and are not trained on. 0 changes nothing.
+    /// Labels every frame with the command (and the aim) recorded `frames` frames later in
+    /// its episode (and trains on it only if that later frame is a label); an episode's last
+    /// `frames` frames have no later command and are not trained on. 0 changes nothing.
     pub fn lead_labels(&mut self, frames: usize) {
         if frames == 0 {
             return;
@@ -209,6 +213,7 @@ impl Recordings {
                 match t + frames {
                     later if later < n => {
                         episode.labels[t] = episode.labels[later];
+                        episode.aims[t] = episode.aims[later];
                         episode.targets[t] = episode.targets[later];
                     }
                     _ => episode.targets[t] = false,
@@ -432,6 +437,8 @@ pub struct Clip {
     pub label: usize,
     /// The drone's compass at the labelled frame.
     pub compass: Compass,
+    /// The pilot's aim at the labelled frame, radians, if it gave one.
+    pub aim: Option<f32>,
     /// Index of the episode in [`Recordings::episodes`].
     pub episode: usize,
     /// Frame index of the labelled (newest) frame in its episode.
@@ -472,6 +479,18 @@ impl ClipDataset {
         (end.saturating_sub(KEYFRAME_SPAN)..end).any(|f| labels[f] != labels[end])
     }
 
+    /// The share of the clips whose labelled frame holds the pilot's aim, 0 when there are
+    /// none.
+    pub fn aim_share(&self) -> f64 {
+        let recordings = &self.recordings;
+        let aimed = self
+            .items
+            .iter()
+            .filter(|&&(e, f)| recordings.episodes[e as usize].aims[f as usize].is_some())
+            .count();
+        aimed as f64 / self.items.len().max(1) as f64
+    }
+
     /// The share of the clips that are key clips ([`Self::is_key`]), 0 when there are none.
     pub fn key_share(&self) -> f64 {
         let keys = self
@@ -495,6 +514,7 @@ impl ClipDataset {
             frames,
             label: episode.labels[end as usize] as usize,
             compass: episode.compass(end as usize),
+            aim: episode.aims[end as usize],
             episode: e as usize,
             end: end as usize,
         }
@@ -615,7 +635,7 @@ pub fn mirror_label(label: usize) -> usize {
 
 impl Clip {
     /// The clip seen in a mirror: every frame flipped left to right, left and right labels
-    /// swapped, the heading and the yaw rate negated. The scenes' geometry and the camera
+    /// swapped, the heading, the yaw rate and the aim negated. The scenes' geometry and the camera
     /// are symmetric across the heading, so a mirrored clip is a clip the pilot could have
     /// flown.
     pub fn mirrored(&self, width: usize) -> Clip {
@@ -623,6 +643,7 @@ impl Clip {
             frames: mirror_frames(&self.frames, width),
             label: mirror_label(self.label),
             compass: self.compass.mirrored(),
+            aim: self.aim.map(|a| -a),
             episode: self.episode,
             end: self.end,
         }
@@ -648,7 +669,14 @@ pub struct ClipBatch {
     pub targets: Tensor<1, Int>,
     /// `[batch, heading features]`: [`heading_features`] of each clip's compass.
     pub compass_features: Tensor<2>,
+    /// `[batch]` each clip's aim over [`AIM_SCALE`] (0 where it has none), and `[batch]`
+    /// 1 where it has one, else 0.
+    pub aims: (Tensor<1>, Tensor<1>),
 }
+
+/// The aim a network learns is the pilot's over this, radians: half the camera's 90° field
+/// of view, so that an aim at the image's edge is ±1.
+pub const AIM_SCALE: f32 = std::f32::consts::FRAC_PI_4;
 
 /// Stacks clips into a [`ClipBatch`].
 #[derive(Debug, Clone, Copy)]
@@ -705,10 +733,23 @@ impl Batcher<Clip, ClipBatch> for ClipBatcher {
             .collect();
         let labels: Vec<i64> = items.iter().map(|c| c.label as i64).collect();
         let compasses: Vec<Compass> = items.iter().map(|c| c.compass).collect();
+        let n = items.len();
+        let aims: Vec<f32> = items
+            .iter()
+            .map(|c| c.aim.unwrap_or(0.0) / AIM_SCALE)
+            .collect();
+        let has: Vec<f32> = items
+            .iter()
+            .map(|c| f32::from(u8::from(c.aim.is_some())))
+            .collect();
         ClipBatch {
             frames: self.frames(&pixels, device),
-            targets: Tensor::from_data(TensorData::new(labels, [items.len()]), device),
+            targets: Tensor::from_data(TensorData::new(labels, [n]), device),
             compass_features: self.compass_features(&compasses, device),
+            aims: (
+                Tensor::from_data(TensorData::new(aims, [n]), device),
+                Tensor::from_data(TensorData::new(has, [n]), device),
+            ),
         }
     }
 }

@@ -766,6 +766,7 @@ mod tests {
             frames: Vec::new(),
             labels: vec![1; headings.len()],
             headings: headings.clone(),
+            aims: vec![None; headings.len()],
             targets: vec![true; headings.len()],
             key: String::new(),
             origin: String::new(),

@@ -156,6 +156,11 @@ pub struct ModelConfig {
     /// about 2 s at 15 Hz, for the same network and cost). See [`ClipShape`].
     #[config(default = 1)]
     pub frame_stride: usize,
+    /// Whether the network also learns the pilot's aim ([`crate::dataset::Label::aim`]) from
+    /// its hidden layer, through one more unit that training reads and flight ignores
+    /// (`train --aim-weight`); needs a hidden layer.
+    #[config(default = false)]
+    pub learns_aim: bool,
 }
 
 impl ModelConfig {
@@ -226,7 +231,8 @@ impl ModelConfig {
     /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
     /// more than 64 frames, a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames, or
     /// a hidden layer on the DNN or wider than 1024 units, the yaw rate without the
-    /// heading, or a frame stride other than 1 to [`MAX_FRAME_STRIDE`] (1 unless a 3D-CNN).
+    /// heading, a frame stride other than 1 to [`MAX_FRAME_STRIDE`] (1 unless a 3D-CNN), or
+    /// the aim learnt without a hidden layer.
     pub fn check(&self) -> Result<(), String> {
         if ![1, 2, 4, 8].contains(&self.downsample) {
             return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
@@ -270,6 +276,11 @@ impl ModelConfig {
                 "frame_stride: 1 to {MAX_FRAME_STRIDE}, not {}",
                 self.frame_stride
             ));
+        }
+        if self.learns_aim && self.hidden == 0 {
+            return Err(
+                "learns_aim: the aim is read from the hidden layer; it needs hidden above 0".into(),
+            );
         }
         if self.frame_stride > 1 && self.kind != ModelKind::Cnn3d {
             return Err(format!(
@@ -318,6 +329,11 @@ impl ModelConfig {
         (self.hidden > 0).then(|| LinearConfig::new(self.hidden, 3).init(device))
     }
 
+    /// The aim's unit after the hidden layer, where the network learns the aim.
+    fn aim_layer(&self, device: &Device) -> Option<Linear> {
+        (self.learns_aim && self.hidden > 0).then(|| LinearConfig::new(self.hidden, 1).init(device))
+    }
+
     fn causal_cnn3d(&self, device: &Device) -> CausalCnn3d {
         let (w, h, width) = (self.width(), self.height(), self.trunk_width());
         let conv = |i, o, dilation| {
@@ -335,6 +351,7 @@ impl ModelConfig {
             fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
+            aim: self.aim_layer(device),
             relu: Relu::new(),
         }
     }
@@ -359,6 +376,7 @@ impl ModelConfig {
             fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
+            aim: self.aim_layer(device),
             relu: Relu::new(),
         }
     }
@@ -379,6 +397,7 @@ impl ModelConfig {
             fc: LinearConfig::new(16 * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
+            aim: self.aim_layer(device),
             relu: Relu::new(),
         }
     }
@@ -397,7 +416,8 @@ impl ModelConfig {
 /// | `hidden` | absent: 0 | `--hidden` |
 /// | `reads_yaw_rate` | named `yaw_rate`; absent: `false` | `--yaw-rate` |
 /// | `frame_stride` | absent: 1 (consecutive frames) | `--frame-stride` |
-pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 7] = [
+/// | `learns_aim` | absent: `false` | `--aim-weight` |
+pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 8] = [
     ("downsample", None, "1"),
     ("fc_input", None, "\"latest\""),
     ("temporal", None, "\"same\""),
@@ -405,6 +425,7 @@ pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 7] = [
     ("hidden", None, "0"),
     ("reads_yaw_rate", Some("yaw_rate"), "false"),
     ("frame_stride", None, "1"),
+    ("learns_aim", None, "false"),
 ];
 
 /// Brings a model config written by an older kestrel up to today's fields, by
@@ -505,6 +526,29 @@ impl Net {
     /// evaluation and flight all call.
     pub fn logits(&self, frames: Tensor<4>, features: Tensor<2>) -> Tensor<2> {
         self.head(self.trunk(frames), features)
+    }
+
+    /// [`Self::logits`], and where the network learns the aim ([`ModelConfig::learns_aim`])
+    /// its estimate of the pilot's aim over [`AIM_SCALE`](super::data::AIM_SCALE), `[batch]`,
+    /// from the same hidden layer. What training calls; flight asks the logits alone.
+    pub fn logits_and_aim(
+        &self,
+        frames: Tensor<4>,
+        features: Tensor<2>,
+    ) -> (Tensor<2>, Option<Tensor<1>>) {
+        let (head, aim) = match self {
+            Net::Cnn3d(m) => (Head::new(&m.heading, &m.out), &m.aim),
+            Net::CausalCnn3d(m) => (Head::new(&m.heading, &m.out), &m.aim),
+            Net::Cnn(m) => (Head::new(&m.heading, &m.out), &m.aim),
+            Net::Dnn(m) => (Head::new(&m.heading, &None), &None),
+        };
+        let hidden = head.hidden(self.trunk(frames), features);
+        let aim = aim.as_ref().map(|fc| {
+            let out = kernels::linear(fc, hidden.clone());
+            let batch = out.dims()[0];
+            out.reshape([batch])
+        });
+        (head.output(hidden), aim)
     }
 
     /// Logits (`[..., 3]`) from a trunk output (`[..., 3]` or `[..., hidden]`) and the
@@ -627,13 +671,27 @@ impl<'a> Head<'a> {
 
     /// The logits from a trunk output and the heading's features.
     fn logits<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
+        self.output(self.hidden(trunk, features))
+    }
+
+    /// The hidden layer's activations (after its ReLU) where the network has one, else the
+    /// logits: the trunk output plus the heading's term.
+    fn hidden<const D: usize>(&self, trunk: Tensor<D>, features: Tensor<D>) -> Tensor<D> {
         let x = match self.heading {
             Some(fc) => trunk + kernels::linear(fc, features),
             None => trunk,
         };
         match self.out {
-            Some(out) => kernels::linear(out, burn::tensor::activation::relu(x)),
+            Some(_) => burn::tensor::activation::relu(x),
             None => x,
+        }
+    }
+
+    /// The logits from [`Self::hidden`]'s output.
+    fn output<const D: usize>(&self, hidden: Tensor<D>) -> Tensor<D> {
+        match self.out {
+            Some(out) => kernels::linear(out, hidden),
+            None => hidden,
         }
     }
 }
@@ -706,6 +764,7 @@ pub struct Cnn3d {
     fc: Linear,
     heading: Option<Linear>,
     out: Option<Linear>,
+    aim: Option<Linear>,
     relu: Relu,
 }
 
@@ -752,6 +811,7 @@ pub struct CausalCnn3d {
     fc: Linear,
     heading: Option<Linear>,
     out: Option<Linear>,
+    aim: Option<Linear>,
     relu: Relu,
 }
 
@@ -877,6 +937,7 @@ pub struct Cnn {
     fc: Linear,
     heading: Option<Linear>,
     out: Option<Linear>,
+    aim: Option<Linear>,
     relu: Relu,
 }
 

@@ -182,6 +182,13 @@ pub struct TrainConfig {
     /// weighted mean is taken over the batch. 1 (the default) weighs every clip alike.
     #[config(default = 1.0)]
     pub keyframe_weight: f32,
+    /// Loss weight of the pilot's aim ([`crate::dataset::Label::aim`]), which a network that
+    /// learns it ([`ModelConfig::learns_aim`]) estimates beside the command: the squared
+    /// error of aim / [`AIM_SCALE`](super::data::AIM_SCALE) over the batch's clips that have one, added to the
+    /// cross-entropy. It tells the network where the pilot steers on frames where the
+    /// command does not yet say. 0 (the default) trains on the commands alone.
+    #[config(default = 0.0)]
+    pub aim_weight: f32,
 }
 
 impl TrainConfig {
@@ -193,7 +200,7 @@ impl TrainConfig {
 
     /// Reads a `train.json`, giving the fields that older files lack the values those runs
     /// used (see [`ModelConfig::read`]; `sequence: 0`, `label_lead: 0`, `lr_schedule:
-    /// constant`, `keyframe_weight: 1`).
+    /// constant`, `keyframe_weight: 1`, `aim_weight: 0`).
     pub fn read(path: &Path) -> Result<Self, String> {
         let text = fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut value: serde_json::Value =
@@ -204,6 +211,7 @@ impl TrainConfig {
             fields
                 .entry("keyframe_weight")
                 .or_insert(serde_json::json!(1.0));
+            fields.entry("aim_weight").or_insert(serde_json::json!(0.0));
             fields
                 .entry("lr_schedule")
                 .or_insert(serde_json::json!("constant"));
@@ -223,6 +231,18 @@ pub fn check_keyframe_weight(weight: f32) -> Result<(), String> {
     } else {
         Err(format!(
             "--keyframe-weight {weight}: a key clip's loss weight must be a positive number"
+        ))
+    }
+}
+
+/// Refuses an aim's loss weight ([`TrainConfig::aim_weight`]) that is negative or not a
+/// number, naming the flag.
+pub fn check_aim_weight(weight: f32) -> Result<(), String> {
+    if weight.is_finite() && weight >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "--aim-weight {weight}: the aim's loss weight must be a number of at least 0"
         ))
     }
 }
@@ -542,6 +562,19 @@ impl Trainer {
                     .into(),
             ));
         }
+        check_aim_weight(config.aim_weight).map_err(TrainError::Settings)?;
+        if config.aim_weight > 0.0 && !config.model.learns_aim {
+            return Err(TrainError::Settings(
+                "--aim-weight: this network has no aim to learn (it was built without one: \
+                 train it with --aim-weight from the start)"
+                    .into(),
+            ));
+        }
+        if config.aim_weight > 0.0 && config.sequence > 0 {
+            return Err(TrainError::Settings(
+                "--aim-weight trains on single clips; drop --sequence".into(),
+            ));
+        }
         if config.sequence > 0 && config.split != SplitMode::Episode {
             return Err(TrainError::Settings(
                 "sequence training (--sequence) needs --split episode: a window would cross \
@@ -562,6 +595,15 @@ impl Trainer {
             return Err(TrainError::Data(DataError::Unusable {
                 path: config.sessions[0].clone(),
                 message: "no training clips".into(),
+            }));
+        }
+        if config.aim_weight > 0.0 && train.aim_share() == 0.0 {
+            return Err(TrainError::Data(DataError::Unusable {
+                path: config.sessions[0].clone(),
+                message: "--aim-weight: no training frame holds the pilot's aim (labels.csv's \
+                          `aim`, recorded since format version 3 for pilots that plan one, \
+                          such as the teacher)"
+                    .into(),
             }));
         }
         Ok(Self {
@@ -613,6 +655,15 @@ impl Trainer {
                 c.keyframe_weight
             )
         };
+        let aim = if c.aim_weight > 0.0 {
+            format!(
+                ", the pilot's aim learnt too (weight {}; {:.1}% of the training clips have one)",
+                c.aim_weight,
+                100.0 * self.train.aim_share()
+            )
+        } else {
+            String::new()
+        };
         let apart = match c.model.frame_stride {
             1 => String::new(),
             n => format!(" {n} apart"),
@@ -620,7 +671,7 @@ impl Trainer {
         format!(
             "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}{schedule}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
-             training class balance: {classes}{drawn}{lead}{key}",
+             training class balance: {classes}{drawn}{lead}{key}{aim}",
             c.model.kind.as_str(),
             self.device,
             c.model.width(),
@@ -880,7 +931,15 @@ impl Session<'_> {
                         .collect::<Vec<f32>>()
                 });
                 let batch = self.batcher.batch(clips, &self.device);
-                let logits = model.logits(batch.frames, batch.compass_features);
+                let weight = self.trainer.config.aim_weight;
+                let (logits, aim) = if weight > 0.0 {
+                    let (logits, estimate) =
+                        model.logits_and_aim(batch.frames, batch.compass_features);
+                    let estimate = estimate.expect("checked: the network learns the aim");
+                    (logits, Some(aim_loss(estimate, batch.aims) * weight))
+                } else {
+                    (model.logits(batch.frames, batch.compass_features), None)
+                };
                 let correct = logits
                     .clone()
                     .argmax(1)
@@ -894,6 +953,10 @@ impl Session<'_> {
                     Some(weights) => {
                         weighted_cross_entropy(logits, batch.targets, weights, &self.device)
                     }
+                };
+                let loss = match aim {
+                    Some(aim) => loss + aim,
+                    None => loss,
                 };
                 (loss, correct as usize, count)
             }
@@ -1054,6 +1117,14 @@ impl<'a> Sampler<'a> {
             })
             .collect()
     }
+}
+
+/// The mean squared error of the aim's `estimate` against the pilot's (`aims`: the scaled
+/// aims and 1 where a clip has one, else 0, as [`super::data::ClipBatch::aims`]) over the clips that
+/// have one; `[1]`.
+fn aim_loss(estimate: Tensor<1>, (aims, has): (Tensor<1>, Tensor<1>)) -> Tensor<1> {
+    let count = has.clone().sum().clamp_min(1.0);
+    ((estimate - aims).powf_scalar(2.0) * has).sum() / count
 }
 
 /// The class-weighted cross-entropy of a causal network over `windows` (clips before an

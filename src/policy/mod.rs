@@ -129,6 +129,15 @@ pub trait Policy: Send + Sync {
         None
     }
 
+    /// Where the last decision steered, relative to the drone's heading at it, radians
+    /// (positive is left): for the teacher, the heading its plan chose, which moves before
+    /// its command does. Recorded beside the command (`labels.csv`'s `aim`) for students
+    /// that learn it too (`train --aim-weight`). `None` (the default) for a policy that
+    /// plans no such target.
+    fn aim(&self) -> Option<f32> {
+        None
+    }
+
     /// Asks why the decision just taken on `observation` was `command`: for a learned
     /// policy, its probabilities and the saliency of that command over its input
     /// ([`explained::Explanation`]). With `if_last`, only if the decision turns out to be

@@ -103,6 +103,7 @@ impl Policy for Recorder {
             z: obs.pose.z,
             heading: obs.pose.heading,
             flown_by: Some(flown_by),
+            aim: self.pilot.aim(),
         };
         if let Err(e) = writer.append(&frame.pixels, &row) {
             tape.error = Some(e);

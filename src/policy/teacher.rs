@@ -247,6 +247,8 @@ pub struct Teacher {
     map: SeenMap,
     turning: Option<Command>,
     last_target: Option<f32>,
+    /// The last decision's target relative to the heading then, radians.
+    last_aim: Option<f32>,
 }
 
 impl Teacher {
@@ -383,6 +385,7 @@ impl Policy for Teacher {
         self.sense(obs);
         let (target, hold_blocked) = self.plan(obs);
         self.last_target = Some(target);
+        self.last_aim = Some(target - obs.pose.heading);
         let c = &self.config;
         let error = target - (obs.pose.heading + obs.yaw_rate * obs.response_s);
         let command = match self.turning {
@@ -400,6 +403,10 @@ impl Policy for Teacher {
         };
         self.turning = (command != Command::Straight).then_some(command);
         command
+    }
+
+    fn aim(&self) -> Option<f32> {
+        self.last_aim
     }
 }
 

@@ -17,11 +17,15 @@ fn record() -> Process {
 }
 
 fn record_minutes(dir: &Path, minutes: &str, rate: &str) {
+    record_pilot(dir, "expert", minutes, rate);
+}
+
+fn record_pilot(dir: &Path, pilot: &str, minutes: &str, rate: &str) {
     let out = record()
         .args([
             "--headless",
             "--policy",
-            "expert",
+            pilot,
             "--minutes",
             minutes,
             "--perturb-rate",
@@ -70,6 +74,10 @@ fn expert_recording_writes_complete_consistent_episodes() {
                 e.name
             );
         }
+        assert!(
+            e.labels.iter().all(|l| l.aim.is_none()),
+            "the expert plans no aim to record"
+        );
         frames += e.labels.len();
     }
     assert_eq!(frames as u64, m.frames_written);
@@ -117,6 +125,76 @@ fn without_perturbations_every_frame_flies_its_label() {
             .iter()
             .flat_map(|e| &e.labels)
             .all(|l| l.label == l.executed)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_teacher_records_its_aim_which_leads_its_turns_and_older_sessions_read_without_one() {
+    let dir = temp_dir("data-aim");
+    record_pilot(&dir, "teacher", "0.5", "0");
+    let data = Dataset::open(&dir).expect("readable");
+    let labels: Vec<_> = data.episodes.iter().flat_map(|e| &e.labels).collect();
+    let aims: Vec<f32> = labels
+        .iter()
+        .map(|l| l.aim.expect("an aim on every frame"))
+        .collect();
+    // The teacher steers within its camera's 90° field of view.
+    assert!(aims.iter().all(|a| a.abs() <= 0.8), "{aims:?}");
+    // A turn starts once the aim lies past the engage angle on its side (12°, less the
+    // drone's own turn under way), so every turn starts towards where it aims.
+    let starts: Vec<(Command, f32)> = data
+        .episodes
+        .iter()
+        .flat_map(|e| e.labels.windows(2))
+        .filter(|w| w[0].label == Command::Straight && w[1].label != Command::Straight)
+        .map(|w| (w[1].label, w[1].aim.expect("aim")))
+        .collect();
+    assert!(starts.len() >= 3, "{} turns", starts.len());
+    for (command, aim) in &starts {
+        assert!(
+            aim * command.yaw_sign() > 0.0,
+            "{command:?} started with the aim at {aim}"
+        );
+    }
+    // And the aim says where the teacher steers before its command does: straight frames
+    // whose aim lies off the heading.
+    assert!(
+        labels
+            .iter()
+            .any(|l| l.label == Command::Straight && l.aim.is_some_and(|a| a.abs() > 0.1)),
+        "the aim leads the turns"
+    );
+    // A version-2 session (no `aim` column) reads with no aim and everything else alike.
+    let first = dir.join("episodes").join(&data.episodes[0].name);
+    let csv = std::fs::read_to_string(first.join("labels.csv")).expect("labels");
+    let v2: String = csv
+        .lines()
+        .map(|l| format!("{}\n", &l[..l.rfind(',').expect("a last column")]))
+        .collect();
+    std::fs::write(first.join("labels.csv"), &v2).expect("write");
+    let old = Dataset::open(&dir).expect("readable");
+    let (before, after) = (&data.episodes[0].labels, &old.episodes[0].labels);
+    assert!(after.iter().all(|l| l.aim.is_none()));
+    assert_eq!(
+        before
+            .iter()
+            .map(|l| (l.index, l.label, l.executed, l.flown_by))
+            .collect::<Vec<_>>(),
+        after
+            .iter()
+            .map(|l| (l.index, l.label, l.executed, l.flown_by))
+            .collect::<Vec<_>>()
+    );
+    // An aim that is not a number is named with its file and line.
+    let bad = csv.replacen(&format!(",{}\n", aims[0]), ",north\n", 1);
+    assert_ne!(bad, csv, "the first row's aim was replaced");
+    std::fs::write(first.join("labels.csv"), bad).expect("write");
+    let broken = Dataset::open(&dir).expect("the manifest is fine");
+    let message = broken.problems[0].to_string();
+    assert!(
+        message.contains("labels.csv:2:") && message.contains("aim: `north`"),
+        "{message}"
     );
     std::fs::remove_dir_all(&dir).ok();
 }

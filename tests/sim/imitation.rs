@@ -64,6 +64,7 @@ fn gray_ramp_session_commanded(
             z: 0.0,
             heading: i as f32 / 100.0,
             flown_by: Some(flown_by(i)),
+            aim: None,
         };
         episode
             .append(&vec![10 + i as u8; WIDTH * HEIGHT], &label)
@@ -448,11 +449,17 @@ fn a_mirrored_left_clip_is_labelled_right_and_mirroring_twice_is_the_identity() 
             heading: 0.3,
             yaw_rate: 0.5,
         },
+        aim: Some(0.2),
         episode: 3,
         end: 9,
     };
     let mirrored = clip.mirrored(w);
     assert_eq!(mirrored.label, 2, "left becomes right");
+    assert_eq!(
+        mirrored.aim,
+        Some(-0.2),
+        "an aim left of the heading becomes one right of it"
+    );
     assert_eq!(
         mirrored.compass,
         Compass {
@@ -980,6 +987,8 @@ fn dagger_can_start_from_an_existing_behaviour_cloning_run() {
         (ModelKind::Dnn, 8)
     );
     refuses(&["--hidden", "16"], &run, "only --model");
+    // Rounds that learn the teacher's aim need a round 0 with the aim's unit.
+    refuses(&["--aim-weight", "1"], &run, "lacks");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -84,6 +84,8 @@ fn seeded_session(
                 // Away from the goal and back, a different way in each episode.
                 heading: 0.4 * (i as f32 * 0.2 + e as f32).sin(),
                 flown_by: None,
+                // The way the command turns, as a teacher's aim would lead it.
+                aim: Some(0.3 * command.yaw_sign()),
             };
             episode.append(&pixels, &label).expect("append");
         }
@@ -451,6 +453,103 @@ fn weighting_key_clips_changes_the_loss_and_older_runs_read_as_unweighted() {
     std::fs::write(&path, saved.to_string()).expect("train.json");
     let read = TrainConfig::read(&path).expect("an older train.json reads");
     assert_eq!(read.keyframe_weight, 1.0);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_network_learning_the_aim_estimates_it_and_decides_as_one_that_does_not() {
+    // The synthetic pilot aims 0.3 rad to the side it turns to, which its frames show.
+    let dir = temp_dir("aim");
+    let session = synthetic_session(&dir.join("data"), 4, 40, RendererKind::Cpu, false);
+    let train = |name: &str, aim: bool| {
+        let run = dir.join(name);
+        let mut c = config(ModelKind::Cnn, &session, 60);
+        c.model = c.model.with_hidden(16).with_learns_aim(aim);
+        if aim {
+            c = c.with_aim_weight(1.0);
+        }
+        let trained = Trainer::create(&run, c, Device::flex())
+            .expect("trainer")
+            .train(|_| {})
+            .expect("training");
+        (
+            trained.net,
+            read_loss_log(&run.join("loss.csv")).expect("loss.csv"),
+        )
+    };
+    let (plain, plain_loss) = train("plain", false);
+    let (aiming, aim_loss) = train("aim", true);
+    // The aim's unit draws its weights after every other layer's: the same network and the
+    // same first batch, whose loss adds the aim's error.
+    assert_eq!(plain_loss[0].accuracy, aim_loss[0].accuracy);
+    assert!(
+        aim_loss[0].loss > plain_loss[0].loss,
+        "the aim's error is in the loss"
+    );
+    let saved = ModelConfig::read(&dir.join("aim/config.json")).expect("config.json");
+    assert!(saved.learns_aim);
+    let device = Device::flex();
+    let recordings = Recordings::load(&[session], saved.downsample).expect("load");
+    let (clips, _) = recordings.split_frames(1.0, saved.clip_shape(), 0);
+    let items: Vec<_> = (0..clips.len()).map(|i| clips.clip(i)).collect();
+    let commands: Vec<usize> = items.iter().map(|c| c.label).collect();
+    let batch = ClipBatcher::new(&saved).batch(items, &device);
+    let (logits, estimate) =
+        aiming.logits_and_aim(batch.frames.clone(), batch.compass_features.clone());
+    assert_eq!(
+        logits.into_data(),
+        aiming
+            .logits(batch.frames.clone(), batch.compass_features.clone())
+            .into_data(),
+        "the logits are what flight computes"
+    );
+    let estimate: Vec<f32> = estimate
+        .expect("it learns the aim")
+        .into_data()
+        .try_to_vec()
+        .expect("f32");
+    let mean = |class: usize| {
+        let of: Vec<f32> = (0..estimate.len())
+            .filter(|&i| commands[i] == class)
+            .map(|i| estimate[i])
+            .collect();
+        of.iter().sum::<f32>() / of.len() as f32
+    };
+    // 0.3 rad over the scale of 45° is ±0.38, and 0 flying straight.
+    assert!(
+        mean(0) > 0.2 && mean(2) < -0.2 && mean(0) > mean(1) && mean(1) > mean(2),
+        "estimates by command: left {}, straight {}, right {}",
+        mean(0),
+        mean(1),
+        mean(2)
+    );
+    let (_, none) = plain.logits_and_aim(batch.frames, batch.compass_features);
+    assert!(
+        none.is_none(),
+        "a network without the unit estimates nothing"
+    );
+    // Bad settings are refused, naming what to change.
+    let err = |c: TrainConfig| match Trainer::create(&dir.join("bad"), c, Device::flex()) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted"),
+    };
+    let no_unit = config(ModelKind::Cnn, &dir.join("data"), 5).with_aim_weight(1.0);
+    assert!(err(no_unit).contains("no aim to learn"));
+    let mut no_hidden = config(ModelKind::Cnn, &dir.join("data"), 5);
+    no_hidden.model = no_hidden.model.with_learns_aim(true);
+    assert!(err(no_hidden).contains("needs hidden above 0"));
+    // A train.json from before the aim trained on the commands alone.
+    let path = dir.join("aim/train.json");
+    let mut saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("train.json")).expect("json");
+    saved.as_object_mut().expect("fields").remove("aim_weight");
+    saved["model"]
+        .as_object_mut()
+        .expect("model")
+        .remove("learns_aim");
+    std::fs::write(&path, saved.to_string()).expect("train.json");
+    let read = TrainConfig::read(&path).expect("an older train.json reads");
+    assert_eq!((read.aim_weight, read.model.learns_aim), (0.0, false));
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -68,6 +68,7 @@ fn training_rate(row: Row, config: &ModelConfig, steps: usize, device: &Device) 
             .collect(),
         label: i % 3,
         compass: 0.0.into(),
+        aim: None,
         episode: 0,
         end: i,
     };
