@@ -10,7 +10,7 @@
 # its batches. Each run's round is chosen on the six validation suites (chosen.json); then
 # the chosen rounds fly, plain view, beside the pipeline's (WORK/rounds/fences-sS,
 # bench/fence_rounds.sh) on the third draw of the validation suites (WORK/draw3), which no
-# round choice and no bundle decision reads: WORK/aim/draw3-wW.
+# round choice and no bundle decision reads: WORK/aim/draw3-wW-sSEEDS (e.g. draw3-w1-s12).
 #
 #   bench/aim.sh WORK [SEEDS] [W]     (defaults "1 2" and 1)
 #
@@ -37,5 +37,5 @@ for seed in $seeds; do
 done
 wait
 chosen_rounds "$work/aim/rounds/w$weight" "$seeds"
-against_pipeline "$work" "$work/aim/draw3-w$weight" "aim $weight" "commands alone" "$seeds" \
+against_pipeline "$work" "$work/aim/draw3-w$weight-s${seeds// /}" "aim $weight" "commands alone" "$seeds" \
     "${chosen[@]}"

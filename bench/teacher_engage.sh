@@ -7,7 +7,8 @@
 # Each run's round is chosen on the six validation suites (chosen.json); then the chosen
 # rounds fly, plain view, beside the pipeline's (WORK/rounds/fences-sS, bench/fence_rounds.sh)
 # on the third draw of the validation suites (generators from seed 5 000 600 000,
-# WORK/draw3), which no round choice and no bundle decision reads: WORK/engage/draw3-eE.
+# WORK/draw3), which no round choice and no bundle decision reads: WORK/engage/draw3-eE-sSEEDS
+# (e.g. draw3-e18-s12).
 #
 #   bench/teacher_engage.sh WORK [SEEDS] [E]     (defaults "1 2" and 18)
 #
@@ -35,5 +36,5 @@ for seed in $seeds; do
 done
 wait
 chosen_rounds "$work/engage/rounds/e$engage" "$seeds"
-against_pipeline "$work" "$work/engage/draw3-e$engage" "engage $engage" "engage 12" "$seeds" \
+against_pipeline "$work" "$work/engage/draw3-e$engage-s${seeds// /}" "engage $engage" "engage 12" "$seeds" \
     "${chosen[@]}"
