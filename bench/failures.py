@@ -68,7 +68,8 @@ def extent(obstacle: dict, axis: str) -> tuple:
 
 
 def fences(layout: dict) -> list:
-    """Each fence's x and its way through (z low, z high): the widest free span across it."""
+    """Each fence's x, its faces (the x where its parts begin and end) and its way through
+    (z low, z high): the widest free span across it."""
     rows = defaultdict(list)
     for o in layout["obstacles"]:
         rows[round(next(iter(o.values()))["x"], 4)].append(o)
@@ -80,7 +81,9 @@ def fences(layout: dict) -> list:
         edges = sorted(extent(p, "z") for p in parts)
         spans = [(-half, edges[0][0])] + [(a[1], b[0]) for a, b in zip(edges, edges[1:])]
         spans.append((edges[-1][1], half))
-        out.append({"x": x, "parts": parts, "way": max(spans, key=lambda s: s[1] - s[0])})
+        out.append({"x": x, "parts": parts, "way": max(spans, key=lambda s: s[1] - s[0]),
+                    "face": min(extent(p, "x")[0] for p in parts),
+                    "back": max(extent(p, "x")[1] for p in parts)})
     return sorted(out, key=lambda f: f["x"])
 
 
@@ -118,7 +121,7 @@ def approaches(trial: dict) -> list:
     for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
         if not any(p["x"] > f["x"] + 0.5 for p in path):
             continue
-        face = min(extent(p, "x")[0] for p in f["parts"]) - APPROACH_M
+        face = f["face"] - APPROACH_M
         for a, b in zip(path, path[1:]):
             if a["x"] < face <= b["x"]:
                 out.append(abs(math.degrees(b["heading"])))
@@ -135,10 +138,8 @@ def way_clearances(trial: dict) -> list:
     path, out = trial["trajectory"], []
     for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
         low, high = f["way"]
-        lo = min(extent(p, "x")[0] for p in f["parts"])
-        hi = max(extent(p, "x")[1] for p in f["parts"])
-        inside = [p["z"] for p in path if lo <= p["x"] <= hi]
-        if inside and any(p["x"] > hi for p in path):
+        inside = [p["z"] for p in path if f["face"] <= p["x"] <= f["back"]]
+        if inside and any(p["x"] > f["back"] for p in path):
             out.append(min(min(z - low, high - z) for z in inside) - RADIUS_M)
     return out
 
@@ -153,8 +154,7 @@ def sides(trial: dict) -> dict:
     to the way's side of that line."""
     path, out = trial["trajectory"], {d: [] for d in SIDE_M}
     for f in fences(trial.get("layout") or {"obstacles": [], "width": 0}):
-        face = min(extent(p, "x")[0] for p in f["parts"])
-        way = sum(f["way"]) / 2
+        face, way = f["face"], sum(f["way"]) / 2
         for before in SIDE_M:
             for a, b in zip(path, path[1:]):
                 if a["x"] < face - before <= b["x"]:

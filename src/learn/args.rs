@@ -173,7 +173,6 @@ impl TrainingArgs {
             bail!("--data DIR is required: a session recorded with `record --headless`");
         }
         let preset = self.preset;
-        crate::learn::train::check_aim_weight(self.aim_weight).map_err(anyhow::Error::msg)?;
         let model = learning_the_aim(model, self.aim_weight)?;
         let config = TrainConfig::new(
             model,

@@ -482,23 +482,23 @@ impl ClipDataset {
     /// The share of the clips whose labelled frame holds the pilot's aim, 0 when there are
     /// none.
     pub fn aim_share(&self) -> f64 {
-        let recordings = &self.recordings;
-        let aimed = self
-            .items
-            .iter()
-            .filter(|&&(e, f)| recordings.episodes[e as usize].aims[f as usize].is_some())
-            .count();
-        aimed as f64 / self.items.len().max(1) as f64
+        self.share(|e, f| self.recordings.episodes[e].aims[f].is_some())
     }
 
     /// The share of the clips that are key clips ([`Self::is_key`]), 0 when there are none.
     pub fn key_share(&self) -> f64 {
-        let keys = self
+        self.share(|e, f| self.is_key(e, f))
+    }
+
+    /// The share of the clips whose (episode, labelled frame) satisfies `holds`, 0 when
+    /// there are none.
+    fn share(&self, holds: impl Fn(usize, usize) -> bool) -> f64 {
+        let count = self
             .items
             .iter()
-            .filter(|&&(e, f)| self.is_key(e as usize, f as usize))
+            .filter(|&&(e, f)| holds(e as usize, f as usize))
             .count();
-        keys as f64 / self.items.len().max(1) as f64
+        count as f64 / self.items.len().max(1) as f64
     }
 
     /// The clip at `index`; panics past the end (burn's contract).
@@ -635,9 +635,9 @@ pub fn mirror_label(label: usize) -> usize {
 
 impl Clip {
     /// The clip seen in a mirror: every frame flipped left to right, left and right labels
-    /// swapped, the heading, the yaw rate and the aim negated. The scenes' geometry and the camera
-    /// are symmetric across the heading, so a mirrored clip is a clip the pilot could have
-    /// flown.
+    /// swapped, the heading, the yaw rate and the aim negated. The scenes' geometry and the
+    /// camera are symmetric across the heading, so a mirrored clip is a clip the pilot could
+    /// have flown.
     pub fn mirrored(&self, width: usize) -> Clip {
         Clip {
             frames: mirror_frames(&self.frames, width),

@@ -184,8 +184,8 @@ pub struct TrainConfig {
     pub keyframe_weight: f32,
     /// Loss weight of the pilot's aim ([`crate::dataset::Label::aim`]), which a network that
     /// learns it ([`ModelConfig::learns_aim`]) estimates beside the command: the squared
-    /// error of aim / [`AIM_SCALE`](super::data::AIM_SCALE) over the batch's clips that have one, added to the
-    /// cross-entropy. It tells the network where the pilot steers on frames where the
+    /// error of aim / [`AIM_SCALE`](super::data::AIM_SCALE) over the batch's clips that have
+    /// one, added to the cross-entropy. It tells the network where the pilot steers on frames where the
     /// command does not yet say. 0 (the default) trains on the commands alone.
     #[config(default = 0.0)]
     pub aim_weight: f32,
@@ -1120,8 +1120,8 @@ impl<'a> Sampler<'a> {
 }
 
 /// The mean squared error of the aim's `estimate` against the pilot's (`aims`: the scaled
-/// aims and 1 where a clip has one, else 0, as [`super::data::ClipBatch::aims`]) over the clips that
-/// have one; `[1]`.
+/// aims and 1 where a clip has one, else 0, as [`super::data::ClipBatch::aims`]) over the
+/// clips that have one; `[1]`.
 fn aim_loss(estimate: Tensor<1>, (aims, has): (Tensor<1>, Tensor<1>)) -> Tensor<1> {
     let count = has.clone().sum().clamp_min(1.0);
     ((estimate - aims).powf_scalar(2.0) * has).sum() / count
