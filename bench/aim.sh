@@ -11,6 +11,8 @@
 # the chosen rounds fly, plain view, beside the pipeline's (WORK/rounds/fences-sS,
 # bench/fence_rounds.sh) on the third draw of the validation suites (WORK/draw3), which no
 # round choice and no bundle decision reads: WORK/aim/draw3-wW-sSEEDS (e.g. draw3-w1-s12).
+# Then bench/aim.py prints what the aim carries in the session, and per seed how far the
+# behaviour cloning's loss lies above the pipeline's (WORK/runs/constant-sS).
 #
 #   bench/aim.sh WORK [SEEDS] [W]     (defaults "1 2" and 1)
 #
@@ -39,3 +41,7 @@ wait
 chosen_rounds "$work/aim/rounds/w$weight" "$seeds"
 against_pipeline "$work" "$work/aim/draw3-w$weight-s${seeds// /}" "aim $weight" "commands alone" "$seeds" \
     "${chosen[@]}"
+python3 bench/aim.py lead "$data"
+for seed in $seeds; do
+    python3 bench/aim.py loss "$work/aim/runs/w$weight-s$seed" "$work/runs/constant-s$seed"
+done

@@ -2,8 +2,9 @@
 held into the collision, where along the corridor, what they hit (from the layout each
 suite trial's JSON holds), how many students fail each layout, how every pilot (the expert
 too) approaches the fences it goes through and how near it passes the edges of their ways,
-and whether it heads to the side of each fence's way 3 m and 1 m before it. Standard library
-only.
+whether it heads to the side of each fence's way 3 m and 1 m before it, and, on the layouts
+where a student hit a side wall, how far from the goal's direction each pilot turned there.
+Standard library only.
 
     python3 bench/failures.py FLIGHT [SUITE] [GROUP...]
 
@@ -187,16 +188,20 @@ def main() -> None:
     approach = defaultdict(list)
     side = defaultdict(lambda: defaultdict(list))
     margin = defaultdict(list)
+    turned = defaultdict(dict)  # policy -> layout seed -> the most |heading| there, degrees
     for file in sorted((flight / "trials").glob(f"*__{suite}__*.json")):
         trial = json.loads(file.read_text())
         approach[trial["policy"]] += approaches(trial)
         margin[trial["policy"]] += way_clearances(trial)
+        most = max(abs(math.degrees(p["heading"])) for p in trial["trajectory"])
+        seed = trial["layout_seed"]
+        turned[trial["policy"]][seed] = max(most, turned[trial["policy"]].get(seed, 0))
         for before, toward in sides(trial).items():
             side[trial["policy"]][before] += toward
         if trial["policy"] == "expert" or trial["outcome"] == "success":
             continue
         outcomes[trial["outcome"]] += 1
-        failures.append((trial["policy"], failure(trial)))
+        failures.append((trial["policy"], failure(trial), seed))
         failed_by[trial["layout_seed"]].add(trial["policy"])
     for policy, degrees in sorted(approach.items()):
         if degrees:
@@ -216,11 +221,20 @@ def main() -> None:
     if not failures:
         print(f"{flight}: no failures on {suite}")
         return
-    every = [f for _, f in failures]
+    walled = defaultdict(set)
+    for policy, f, seed in failures:
+        if f["hit"].startswith("side wall"):
+            walled[policy].add(seed)
+    for policy, seeds in sorted(walled.items()):
+        print(f"{policy}: hit a side wall on {len(seeds)} layouts; there, the most |heading| of "
+              + ", ".join(f"{p} {max(t[s] for s in seeds if s in t):.0f}° (past 90° on "
+                          f"{sum(t[s] > 90 for s in seeds if s in t)})"
+                          for p, t in sorted(turned.items()) if any(s in t for s in seeds)))
+    every = [f for _, f, _ in failures]
     print(f"{suite}: " + counts(every) + "; " + ", ".join(f"{k} {n}" for k, n in outcomes.items()))
     print("what they hit: " + hits(every))
     for group in groups:
-        mine = [f for p, f in failures if group in p]
+        mine = [f for p, f, _ in failures if group in p]
         print(f"  {group}: " + counts(mine) + "; what they hit: " + hits(mine))
     xs = [f["x"] for f in every]
     print(f"x at the end: {min(xs):.1f} to {max(xs):.1f} m, median {statistics.median(xs):.1f} m")
