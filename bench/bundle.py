@@ -2,6 +2,7 @@
 
     python3 bench/bundle.py pick RUNS CANDIDATES SEED... [--ensemble NET,...]
     python3 bench/bundle.py decide FLIGHT CANDIDATES BUNDLE
+    python3 bench/bundle.py times WORK
 
 `pick`: for each network, the training seed whose DAgger run chose the round with the best
 mean success over the validation suites (then the farthest mean point) is copied, without
@@ -17,6 +18,11 @@ their second draw, layouts 5 000 500 000 + i, which `pick`'s rounds were not cho
 candidate replaces BUNDLE/NET only if its mean success over the suites is higher (then, on a
 tie, its mean farthest point); otherwise the bundle stays. The decision is written to
 CANDIDATES/decision.json. Reads only the validation flight.
+
+`times`: the wall time of each step of a finished bench/bundle.sh WORK, from the times its
+files were last written (each step's last file, in the order they were written; from the
+teacher session's first file). Meaningful for a run that went through once: a step resumed
+or run again later moves its time.
 """
 
 import csv
@@ -98,6 +104,31 @@ def decide(flight: Path, candidates: Path, bundle: Path) -> None:
     (candidates / "decision.json").write_text(json.dumps(decision, indent=2) + "\n")
 
 
+def times(work: Path) -> None:
+    session = work / "data" / "teacher-120m"
+    files = [f for f in session.rglob("*") if f.is_file()]
+    if not files:
+        sys.exit(f"{session}: no teacher session")
+    ends = [("the teacher's session", session / "manifest.json")]
+    for run in sorted((work / "kestrel").glob("*-s*")):
+        kind = "behaviour cloning" if "-bc-" in run.name else "DAgger rounds"
+        ends.append((f"{run.name}: {kind}", run / ("eval.json" if "-bc-" in run.name
+                                                    else "chosen.json")))
+    ends += [("the candidates' and the bundle's validation flight",
+              work / "bundle-validation" / "summary.md"),
+             ("the test maps", work / "bundle-test" / "summary.md"),
+             ("the fresh layouts", work / "bundle-fresh" / "summary.md")]
+    missing = [str(f) for _, f in ends if not f.exists()]
+    if missing:
+        sys.exit("not finished: no " + ", ".join(missing))
+    start = previous = min(f.stat().st_mtime for f in files)
+    for name, end in sorted(ends, key=lambda e: e[1].stat().st_mtime):
+        at = end.stat().st_mtime
+        print(f"{(at - previous) / 60:6.1f} min  {name}")
+        previous = at
+    print(f"{(previous - start) / 60:6.1f} min  in all, {work}")
+
+
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "pick":
         args, ensembles = sys.argv[4:], set()
@@ -110,5 +141,7 @@ if __name__ == "__main__":
         pick(Path(sys.argv[2]), Path(sys.argv[3]), args, ensembles)
     elif len(sys.argv) == 5 and sys.argv[1] == "decide":
         decide(Path(sys.argv[2]), Path(sys.argv[3]), Path(sys.argv[4]))
+    elif len(sys.argv) == 3 and sys.argv[1] == "times":
+        times(Path(sys.argv[2]))
     else:
         sys.exit(__doc__)

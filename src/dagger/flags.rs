@@ -34,7 +34,7 @@ pub struct DaggerArgs {
         "model", "minutes", "teacher", "beta", "gate", "takeover", "perturb_rate", "preset",
         "iterations", "seed", "trials", "bc_data", "bc_model", "sequence", "no_heading", "hidden", "yaw_rate", "maps",
         "validation", "downsample", "fc_input", "temporal", "label_lead", "frame_stride", "lr_schedule",
-        "keyframe_weight", "aim_weight",
+        "keyframe_weight", "aim_weight", "channels",
     ])]
     pub resume: bool,
     /// The labelling pilot, NAME[:ARG].

@@ -49,6 +49,11 @@ pub struct NetworkArgs {
     /// and cost. Trains on clips (not with --sequence).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub frame_stride: usize,
+    /// 3D-CNN and CNN: channels of the first two convolutions, the last two twice as many
+    /// (8, default: the thesis's 8 and 16; at most 64). Training and decisions cost about
+    /// the square of it.
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    pub channels: usize,
 }
 
 impl NetworkArgs {
@@ -71,13 +76,15 @@ impl NetworkArgs {
             .with_reads_heading(!self.no_heading)
             .with_hidden(self.hidden)
             .with_reads_yaw_rate(self.yaw_rate)
-            .with_frame_stride(self.frame_stride);
+            .with_frame_stride(self.frame_stride)
+            .with_channels(self.channels);
         config.check().map_err(|e| {
             anyhow::anyhow!(
-                "--hidden {} --downsample {} --frame-stride {}: {e}",
+                "--hidden {} --downsample {} --frame-stride {} --channels {}: {e}",
                 self.hidden,
                 config.downsample,
-                self.frame_stride
+                self.frame_stride,
+                self.channels
             )
         })?;
         Ok(config)

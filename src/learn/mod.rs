@@ -18,7 +18,9 @@ pub use backend::{Backend, set_backend};
 pub use data::{Clip, ClipBatcher, ClipDataset, EpisodeSplit, Recordings, Role, SplitMode, Window};
 pub use explain::{Explanation, explain};
 pub use flight::{LearnedPolicy, RunError};
-pub use model::{CAUSAL_REACH, ClipShape, Compass, FcInput, ModelConfig, ModelKind, Net, Temporal};
+pub use model::{
+    CAUSAL_REACH, ClipShape, Compass, FcInput, MAX_CHANNELS, ModelConfig, ModelKind, Net, Temporal,
+};
 pub use train::{LrSchedule, Preset, SplitFile, TrainConfig, Trained, Trainer};
 
 /// Makes glibc's allocator keep freed memory for reuse instead of handing it back to the OS,

@@ -85,6 +85,9 @@ pub const CAUSAL_REACH: usize = 15;
 pub const MAX_FRAME_STRIDE: usize = 3;
 const _: () = assert!((CAUSAL_REACH - 1) * MAX_FRAME_STRIDE < FRAMES_KEPT);
 
+/// The most channels [`ModelConfig::channels`] allows.
+pub const MAX_CHANNELS: usize = 64;
+
 /// Which frames of an episode a clip holds: `frames` of them, `stride` apart, ending at
 /// the labelled (newest) frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -161,6 +164,10 @@ pub struct ModelConfig {
     /// (`train --aim-weight`); needs a hidden layer.
     #[config(default = false)]
     pub learns_aim: bool,
+    /// 3D-CNN and CNN: channels of the first two convolutions; the last two have twice as
+    /// many (8, the default: the thesis's 8 and 16). The DNN has no convolutions: 8 for it.
+    #[config(default = 8)]
+    pub channels: usize,
 }
 
 impl ModelConfig {
@@ -231,8 +238,9 @@ impl ModelConfig {
     /// size it does not divide (or beyond 4096 pixels, or an input under 8 × 8), a clip of
     /// more than 64 frames, a causal 3D-CNN not reading exactly [`CAUSAL_REACH`] frames, or
     /// a hidden layer on the DNN or wider than 1024 units, the yaw rate without the
-    /// heading, a frame stride other than 1 to [`MAX_FRAME_STRIDE`] (1 unless a 3D-CNN), or
-    /// the aim learnt without a hidden layer.
+    /// heading, a frame stride other than 1 to [`MAX_FRAME_STRIDE`] (1 unless a 3D-CNN), the
+    /// aim learnt without a hidden layer, or channels other than 1 to [`MAX_CHANNELS`] (8
+    /// for the DNN).
     pub fn check(&self) -> Result<(), String> {
         if ![1, 2, 4, 8].contains(&self.downsample) {
             return Err(format!("downsample: 1, 2, 4 or 8, not {}", self.downsample));
@@ -281,6 +289,18 @@ impl ModelConfig {
             return Err(
                 "learns_aim: the aim is read from the hidden layer; it needs hidden above 0".into(),
             );
+        }
+        if !(1..=MAX_CHANNELS).contains(&self.channels) {
+            return Err(format!(
+                "channels: 1 to {MAX_CHANNELS}, not {}",
+                self.channels
+            ));
+        }
+        if self.channels != 8 && self.kind == ModelKind::Dnn {
+            return Err(format!(
+                "channels: the dnn has no convolutions; 8 for it, not {}",
+                self.channels
+            ));
         }
         if self.frame_stride > 1 && self.kind != ModelKind::Cnn3d {
             return Err(format!(
@@ -335,7 +355,12 @@ impl ModelConfig {
     }
 
     fn causal_cnn3d(&self, device: &Device) -> CausalCnn3d {
-        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let (w, h, width, c) = (
+            self.width(),
+            self.height(),
+            self.trunk_width(),
+            self.channels,
+        );
         let conv = |i, o, dilation| {
             Conv3dConfig::new([i, o], [3, 3, 3])
                 .with_padding(PaddingConfig3d::Explicit(0, 1, 1))
@@ -343,12 +368,12 @@ impl ModelConfig {
                 .init(device)
         };
         CausalCnn3d {
-            conv1: conv(1, 8, 1),
-            conv2: conv(8, 8, 1),
-            conv3: conv(8, 16, 2),
-            conv4: conv(16, 16, 2),
+            conv1: conv(1, c, 1),
+            conv2: conv(c, c, 1),
+            conv3: conv(c, 2 * c, 2),
+            conv4: conv(2 * c, 2 * c, 2),
             pool: MaxPool2dConfig::new([2, 2]).init(),
-            fc: LinearConfig::new(16 * 2 * (h / 4) * (w / 4), width).init(device),
+            fc: LinearConfig::new(2 * c * 2 * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
             aim: self.aim_layer(device),
@@ -357,7 +382,12 @@ impl ModelConfig {
     }
 
     fn cnn3d(&self, device: &Device) -> Cnn3d {
-        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let (w, h, width, c) = (
+            self.width(),
+            self.height(),
+            self.trunk_width(),
+            self.channels,
+        );
         let conv = |i, o| {
             Conv3dConfig::new([i, o], [3, 3, 3])
                 .with_padding(PaddingConfig3d::Same)
@@ -368,12 +398,12 @@ impl ModelConfig {
             FcInput::All => self.clip.div_ceil(2).div_ceil(2),
         };
         Cnn3d {
-            conv1: conv(1, 8),
-            conv2: conv(8, 8),
-            conv3: conv(8, 16),
-            conv4: conv(16, 16),
+            conv1: conv(1, c),
+            conv2: conv(c, c),
+            conv3: conv(c, 2 * c),
+            conv4: conv(2 * c, 2 * c),
             pool: MaxPool2dConfig::new([2, 2]).init(),
-            fc: LinearConfig::new(16 * steps * (h / 4) * (w / 4), width).init(device),
+            fc: LinearConfig::new(2 * c * steps * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
             aim: self.aim_layer(device),
@@ -382,19 +412,24 @@ impl ModelConfig {
     }
 
     fn cnn(&self, device: &Device) -> Cnn {
-        let (w, h, width) = (self.width(), self.height(), self.trunk_width());
+        let (w, h, width, c) = (
+            self.width(),
+            self.height(),
+            self.trunk_width(),
+            self.channels,
+        );
         let conv = |i, o| {
             Conv2dConfig::new([i, o], [3, 3])
                 .with_padding(PaddingConfig2d::Same)
                 .init(device)
         };
         Cnn {
-            conv1: conv(1, 8),
-            conv2: conv(8, 8),
-            conv3: conv(8, 16),
-            conv4: conv(16, 16),
+            conv1: conv(1, c),
+            conv2: conv(c, c),
+            conv3: conv(c, 2 * c),
+            conv4: conv(2 * c, 2 * c),
             pool: MaxPool2dConfig::new([2, 2]).init(),
-            fc: LinearConfig::new(16 * (h / 4) * (w / 4), width).init(device),
+            fc: LinearConfig::new(2 * c * (h / 4) * (w / 4), width).init(device),
             heading: self.heading_layer(width, device),
             out: self.out_layer(device),
             aim: self.aim_layer(device),
@@ -417,7 +452,8 @@ impl ModelConfig {
 /// | `reads_yaw_rate` | named `yaw_rate`; absent: `false` | `--yaw-rate` |
 /// | `frame_stride` | absent: 1 (consecutive frames) | `--frame-stride` |
 /// | `learns_aim` | absent: `false` | `--aim-weight` |
-pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 8] = [
+/// | `channels` | absent: 8 (the thesis's 8 and 16) | `--channels` |
+pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 9] = [
     ("downsample", None, "1"),
     ("fc_input", None, "\"latest\""),
     ("temporal", None, "\"same\""),
@@ -426,6 +462,7 @@ pub const MODEL_CONFIG_HISTORY: [(&str, Option<&str>, &str); 8] = [
     ("reads_yaw_rate", Some("yaw_rate"), "false"),
     ("frame_stride", None, "1"),
     ("learns_aim", None, "false"),
+    ("channels", None, "8"),
 ];
 
 /// Brings a model config written by an older kestrel up to today's fields, by
@@ -751,7 +788,8 @@ pub fn heading_features(compass: Compass, yaw_rate: bool) -> impl Iterator<Item 
         .chain(rate)
 }
 
-/// Conv3d 3×3×3 ×8 twice, max-pool 2×2×2, Conv3d 3×3×3 ×16 twice, max-pool 2×2×2, one fully
+/// Conv3d 3×3×3 ×C twice, max-pool 2×2×2, Conv3d 3×3×3 ×2C twice (C: [`ModelConfig::channels`],
+/// 8 by default), max-pool 2×2×2, one fully
 /// connected layer to 3 logits (or to [`ModelConfig::hidden`] units, then ReLU and a layer to
 /// 3 logits); ReLU after every convolution; 'same' padding.
 #[derive(Module, Debug)]
@@ -796,8 +834,9 @@ impl Cnn3d {
     }
 }
 
-/// The causal 3D-CNN: Conv3d 3×3×3 ×8 twice, max-pool 2×2 in space and over 2 neighbouring
-/// frames in time (stride 1), Conv3d 3×3×3 ×16 twice dilated by 2 frames, max-pool 2×2 in
+/// The causal 3D-CNN: Conv3d 3×3×3 ×C twice, max-pool 2×2 in space and over 2 neighbouring
+/// frames in time (stride 1), Conv3d 3×3×3 ×2C twice dilated by 2 frames (C:
+/// [`ModelConfig::channels`], 8 by default), max-pool 2×2 in
 /// space, one fully connected layer over the last two time steps (to 3 logits, or to
 /// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits); ReLU after every
 /// convolution; 'same' padding in space, none in time (see [`Temporal`]).
@@ -924,8 +963,8 @@ pub fn max_pool_2x2x2(pool: &MaxPool2d, x: Tensor<5>) -> Tensor<5> {
     x.max_dim(3).reshape([b, c, pairs, h2, w2])
 }
 
-/// The 3D-CNN's 2-D twin on the most recent frame: Conv2d 3×3 ×8 twice, max-pool 2×2,
-/// Conv2d 3×3 ×16 twice, max-pool 2×2, one fully connected layer to 3 logits (or to
+/// The 3D-CNN's 2-D twin on the most recent frame: Conv2d 3×3 ×C twice, max-pool 2×2,
+/// Conv2d 3×3 ×2C twice (C: [`ModelConfig::channels`]), max-pool 2×2, one fully connected layer to 3 logits (or to
 /// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits).
 #[derive(Module, Debug)]
 pub struct Cnn {

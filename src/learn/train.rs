@@ -668,8 +668,12 @@ impl Trainer {
             1 => String::new(),
             n => format!(" {n} apart"),
         };
+        let channels = match c.model.channels {
+            8 => String::new(),
+            n => format!(", convolutions of {n} and {} channels", 2 * n),
+        };
         format!(
-            "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}, {} iterations of {}, lr {}{schedule}\n\
+            "{} on {:?}: {}×{} input, {} frame(s) per clip{apart}{channels}, {} iterations of {}, lr {}{schedule}\n\
              split by {:?}: {} training clips from {} episodes, {} validation clips from {} episodes, {} test clips from {} episodes\n\
              training class balance: {classes}{drawn}{lead}{key}{aim}",
             c.model.kind.as_str(),

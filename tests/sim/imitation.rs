@@ -270,14 +270,17 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
     let session = synthetic_session(&root.join("data"), 6, 40, RendererKind::Cpu, false);
     // Networks that read the heading too, so that its input is checked as well: the
     // thesis's padded 3D-CNN, and the causal one with a hidden layer, which streams in flight,
-    // without and with the yaw rate, and with clips of every other and every third frame
-    // (spanning 29 and 43 frames, longer than the episodes' 40: padded as in flight).
-    for (name, temporal, hidden, yaw_rate, stride) in [
-        ("same", Temporal::Same, 0, false, 1),
-        ("causal-hidden", Temporal::Causal, 16, false, 1),
-        ("causal-yaw-rate", Temporal::Causal, 16, true, 1),
-        ("causal-stride-2", Temporal::Causal, 16, false, 2),
-        ("causal-stride-3", Temporal::Causal, 0, true, 3),
+    // without and with the yaw rate, with clips of every other and every third frame
+    // (spanning 29 and 43 frames, longer than the episodes' 40: padded as in flight), and
+    // with other channel counts than the default 8.
+    for (name, temporal, hidden, yaw_rate, stride, channels) in [
+        ("same", Temporal::Same, 0, false, 1, 8),
+        ("causal-hidden", Temporal::Causal, 16, false, 1, 8),
+        ("causal-yaw-rate", Temporal::Causal, 16, true, 1, 8),
+        ("causal-stride-2", Temporal::Causal, 16, false, 2, 8),
+        ("causal-stride-3", Temporal::Causal, 0, true, 3, 8),
+        ("causal-channels-5", Temporal::Causal, 16, false, 1, 5),
+        ("same-channels-12", Temporal::Same, 0, false, 1, 12),
     ] {
         let run = root.join(name);
         let mut c = config(ModelKind::Cnn3d, &session, 30);
@@ -287,7 +290,8 @@ fn flight_and_training_see_the_same_clip_and_give_the_same_logits() {
             .with_temporal(temporal)
             .with_hidden(hidden)
             .with_reads_yaw_rate(yaw_rate)
-            .with_frame_stride(stride);
+            .with_frame_stride(stride)
+            .with_channels(channels);
         Trainer::create(&run, c, Device::flex())
             .expect("trainer")
             .run(|_| {})
@@ -1041,6 +1045,15 @@ fn a_dagger_json_of_an_older_kestrel_resumes_with_the_network_it_trained() {
     std::fs::write(dir.join("dagger.json"), before_stride.to_string()).expect("dagger.json");
     let settings = kestrel::dagger::Settings::load(&dir).expect("a dagger.json before strides");
     assert_eq!(settings.network.frame_stride, 1);
+    // ... and one written before the channel count (2026-12-25), the thesis's 8.
+    let mut before_channels = serde_json::to_value(&settings).expect("settings serialize");
+    let network = before_channels["network"]
+        .as_object_mut()
+        .expect("a network");
+    assert!(network.remove("channels").is_some());
+    std::fs::write(dir.join("dagger.json"), before_channels.to_string()).expect("dagger.json");
+    let settings = kestrel::dagger::Settings::load(&dir).expect("a dagger.json before channels");
+    assert_eq!(settings.network.channels, 8);
     std::fs::remove_dir_all(&dir).ok();
 }
 

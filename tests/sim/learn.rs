@@ -711,6 +711,17 @@ fn bad_datasets_and_model_files_give_clear_errors() {
             "\"frame_stride\": 4",
             "frame_stride: 1 to 3, not 4",
         ),
+        // Channels on a network without convolutions, and too few.
+        (
+            "\"channels\": 8",
+            "\"channels\": 16",
+            "channels: the dnn has no convolutions",
+        ),
+        (
+            "\"channels\": 8",
+            "\"channels\": 0",
+            "channels: 1 to 64, not 0",
+        ),
     ] {
         let changed = text.replace(field, bad);
         assert_ne!(changed, text, "the config names {field}");
@@ -763,6 +774,12 @@ fn the_train_command_names_a_missing_dataset_or_a_bad_flag_and_writes_nothing() 
     let stderr = train(&["--model", "cnn", "--frame-stride", "2"]);
     assert!(
         stderr.contains("--frame-stride 2") && stderr.contains("the cnn reads the newest frame"),
+        "{stderr}"
+    );
+    // Channels are the convolutions'.
+    let stderr = train(&["--model", "dnn", "--channels", "16"]);
+    assert!(
+        stderr.contains("--channels 16") && stderr.contains("the dnn has no convolutions"),
         "{stderr}"
     );
     // A key clip's weight is positive, and sequence training weighs by class instead.

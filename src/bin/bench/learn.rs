@@ -20,6 +20,8 @@ struct Row {
     kernels: Kernels,
     /// Clips per window for sequence training; 0 trains on clips.
     sequence: usize,
+    /// Channels of the first convolutions (`train --channels`).
+    channels: usize,
 }
 
 impl Row {
@@ -30,18 +32,23 @@ impl Row {
             (ModelKind::Cnn3d, Temporal::Causal, n) => format!("causal, windows of {n}"),
             _ => "clips".to_owned(),
         };
+        let form = match self.channels {
+            8 => form,
+            c => format!("{form}, {c} ch"),
+        };
         let kernels = match self.kernels {
             Kernels::Kestrel => "kestrel",
             Kernels::Burn => "burn",
         };
-        format!("{:<5} {kernels:<7} {form:<22}", self.kind.as_str())
+        format!("{:<5} {kernels:<7} {form:<29}", self.kind.as_str())
     }
-}
 
-fn config(kind: ModelKind, temporal: Temporal, preset: Preset) -> ModelConfig {
-    ModelConfig::new(kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
-        .with_downsample(preset.downsample())
-        .with_temporal(temporal)
+    fn config(&self, preset: Preset) -> ModelConfig {
+        ModelConfig::new(self.kind, HISTORY_LEN, WIDTH, HEIGHT, RendererKind::Cpu)
+            .with_downsample(preset.downsample())
+            .with_temporal(self.temporal)
+            .with_channels(self.channels)
+    }
 }
 
 /// `frames` random gray frames of the config's input size, in 0–1, as `[n, frames, h, w]`.
@@ -140,16 +147,23 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .install(f)
 }
 
-/// `bench learn`: every row (of `only`'s kernels) at every preset.
+/// `bench learn`: every row (of `only`'s kernels) at every preset, the convolutional
+/// networks' rows once per count of `channels`.
 // Long by design: a benchmark reads best as the one sequence of set-ups and timings it
 // prints, row by row.
-pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Option<Kernels>) {
+pub fn learning(
+    device: Device,
+    cpu_only: bool,
+    inference_only: bool,
+    only: Option<Kernels>,
+    channels: &[usize],
+) {
     let threads = rayon::current_num_threads();
     println!(
         "\nburn on {device:?}, {threads} rayon threads; batch 50, Adam; random 15-frame clips"
     );
     println!(
-        "{:<5} {:<7} {:<22} {:<6} {:>7} {:>20} {:>16} {:>16}",
+        "{:<5} {:<7} {:<29} {:<6} {:>7} {:>20} {:>16} {:>16}",
         "model",
         "kernels",
         "form",
@@ -165,18 +179,21 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Opti
             temporal: Temporal::Same,
             kernels: Kernels::Burn,
             sequence: 0,
+            channels: 8,
         },
         Row {
             kind: ModelKind::Cnn3d,
             temporal: Temporal::Causal,
             kernels: Kernels::Burn,
             sequence: 0,
+            channels: 8,
         },
         Row {
             kind: ModelKind::Cnn3d,
             temporal: Temporal::Causal,
             kernels: Kernels::Kestrel,
             sequence: 0,
+            channels: 8,
         },
     ];
     for sequence in [25, 50, 100] {
@@ -192,10 +209,20 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Opti
                 temporal: Temporal::Same,
                 kernels,
                 sequence: 0,
+                channels: 8,
             });
         }
     }
     rows.retain(|row| only.is_none_or(|k| k == row.kernels));
+    // The DNN has no convolutions: its row comes with the default channels alone.
+    let rows: Vec<Row> = channels
+        .iter()
+        .flat_map(|&channels| {
+            rows.iter()
+                .filter(move |row| channels == 8 || row.kind != ModelKind::Dnn)
+                .map(move |row| Row { channels, ..*row })
+        })
+        .collect();
     let presets: &[Preset] = if cpu_only {
         &[Preset::Cpu]
     } else {
@@ -203,7 +230,7 @@ pub fn learning(device: Device, cpu_only: bool, inference_only: bool, only: Opti
     };
     for &preset in presets {
         for row in &rows {
-            let config = config(row.kind, row.temporal, preset);
+            let config = row.config(preset);
             // The paper-size 3D-CNN on burn's kernels takes tens of seconds a step here.
             let steps = match (row.kind, preset, row.kernels) {
                 (ModelKind::Cnn3d, Preset::Paper, Kernels::Burn) => 1,
@@ -263,8 +290,15 @@ pub fn profile(device: Device, cpu_only: bool) {
         "\nwhere a training step of the causal 3D-CNN goes: batch 50 clips, {} rayon threads, ms",
         rayon::current_num_threads()
     );
+    let causal = Row {
+        kind: ModelKind::Cnn3d,
+        temporal: Temporal::Causal,
+        kernels: Kernels::Kestrel,
+        sequence: 0,
+        channels: 8,
+    };
     for &preset in presets {
-        let config = config(ModelKind::Cnn3d, Temporal::Causal, preset);
+        let config = causal.config(preset);
         let (w, h) = (config.width(), config.height());
         // (layer, channels in → out, input frames, input size, temporal dilation)
         let layers = [
@@ -325,12 +359,7 @@ pub fn profile(device: Device, cpu_only: bool) {
         }
         let steps = if preset == Preset::Paper { 1 } else { 4 };
         let step_ms = |kernels| {
-            let row = Row {
-                kind: ModelKind::Cnn3d,
-                temporal: Temporal::Causal,
-                kernels,
-                sequence: 0,
-            };
+            let row = Row { kernels, ..causal };
             1e3 * 50.0 / training_rate(row, &config, steps, &device)
         };
         let (burn, ours) = (step_ms(Kernels::Burn), step_ms(Kernels::Kestrel));

@@ -73,6 +73,10 @@ enum Section {
         /// Only the rows of these kernels.
         #[arg(long, value_enum)]
         kernels: Option<kestrel::learn::kernels::Kernels>,
+        /// The convolutional networks' rows once per channel count, comma-separated
+        /// (`train --channels`; e.g. 8,16).
+        #[arg(long, value_name = "N,...", value_delimiter = ',', default_value = "8")]
+        channels: Vec<usize>,
     },
     /// Forward and backward time of each convolution of a causal 3D-CNN training step,
     /// burn's kernels beside kestrel's.
@@ -98,7 +102,7 @@ fn main() -> anyhow::Result<()> {
     match args.section {
         None => {
             simulation()?;
-            learn::learning(burn::prelude::Device::flex(), false, false, None);
+            learn::learning(burn::prelude::Device::flex(), false, false, None, &[8]);
         }
         Some(Section::Sim) => simulation()?,
         Some(Section::Render) => renderer_rates(&test_maps()?)?,
@@ -113,9 +117,17 @@ fn main() -> anyhow::Result<()> {
             cpu_only,
             inference_only,
             kernels,
+            channels,
         }) => {
+            if let Some(c) = channels
+                .iter()
+                .find(|&&c| !(1..=kestrel::learn::MAX_CHANNELS).contains(&c))
+            {
+                anyhow::bail!("--channels: 1 to {}, not {c}", kestrel::learn::MAX_CHANNELS);
+            }
             for backend in backends {
-                learn::learning(device(&backend)?, cpu_only, inference_only, kernels);
+                let device = device(&backend)?;
+                learn::learning(device, cpu_only, inference_only, kernels, &channels);
             }
         }
         Some(Section::Profile { cpu_only }) => {
