@@ -788,10 +788,10 @@ pub fn heading_features(compass: Compass, yaw_rate: bool) -> impl Iterator<Item 
         .chain(rate)
 }
 
-/// Conv3d 3×3×3 ×C twice, max-pool 2×2×2, Conv3d 3×3×3 ×2C twice (C: [`ModelConfig::channels`],
-/// 8 by default), max-pool 2×2×2, one fully
-/// connected layer to 3 logits (or to [`ModelConfig::hidden`] units, then ReLU and a layer to
-/// 3 logits); ReLU after every convolution; 'same' padding.
+/// Conv3d 3×3×3 ×C twice, max-pool 2×2×2, Conv3d 3×3×3 ×2C twice (C:
+/// [`ModelConfig::channels`], 8 by default), max-pool 2×2×2, one fully connected layer to 3
+/// logits (or to [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits); ReLU after
+/// every convolution; 'same' padding.
 #[derive(Module, Debug)]
 pub struct Cnn3d {
     conv1: Conv3d,
@@ -836,10 +836,10 @@ impl Cnn3d {
 
 /// The causal 3D-CNN: Conv3d 3×3×3 ×C twice, max-pool 2×2 in space and over 2 neighbouring
 /// frames in time (stride 1), Conv3d 3×3×3 ×2C twice dilated by 2 frames (C:
-/// [`ModelConfig::channels`], 8 by default), max-pool 2×2 in
-/// space, one fully connected layer over the last two time steps (to 3 logits, or to
-/// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits); ReLU after every
-/// convolution; 'same' padding in space, none in time (see [`Temporal`]).
+/// [`ModelConfig::channels`], 8 by default), max-pool 2×2 in space, one fully connected layer
+/// over the last two time steps (to 3 logits, or to [`ModelConfig::hidden`] units, then ReLU
+/// and a layer to 3 logits); ReLU after every convolution; 'same' padding in space, none in
+/// time (see [`Temporal`]).
 #[derive(Module, Debug)]
 pub struct CausalCnn3d {
     conv1: Conv3d,
@@ -964,8 +964,8 @@ pub fn max_pool_2x2x2(pool: &MaxPool2d, x: Tensor<5>) -> Tensor<5> {
 }
 
 /// The 3D-CNN's 2-D twin on the most recent frame: Conv2d 3×3 ×C twice, max-pool 2×2,
-/// Conv2d 3×3 ×2C twice (C: [`ModelConfig::channels`]), max-pool 2×2, one fully connected layer to 3 logits (or to
-/// [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits).
+/// Conv2d 3×3 ×2C twice (C: [`ModelConfig::channels`]), max-pool 2×2, one fully connected
+/// layer to 3 logits (or to [`ModelConfig::hidden`] units, then ReLU and a layer to 3 logits).
 #[derive(Module, Debug)]
 pub struct Cnn {
     conv1: Conv2d,

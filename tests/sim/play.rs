@@ -65,6 +65,20 @@ fn wait_for(what: &str, limit: Duration, log: &Path, mut ready: impl FnMut() -> 
     }
 }
 
+/// The frames a recording session has written so far, over all its episodes (frames.u8
+/// grows a whole frame at a time).
+fn recorded_frames(data: &Path) -> u64 {
+    let episodes = std::fs::read_dir(data.join("episodes"))
+        .into_iter()
+        .flatten();
+    let bytes: u64 = episodes
+        .flatten()
+        .filter_map(|e| std::fs::metadata(e.path().join("frames.u8")).ok())
+        .map(|m| m.len())
+        .sum();
+    bytes / kestrel::dataset::FRAME_BYTES as u64
+}
+
 /// Holds a key long enough for a frame to see it, as a person's press is.
 fn press(display: &str, key: &str, hold: Duration) {
     assert!(xdotool(display, &["keydown", key]), "keydown {key}");
@@ -150,6 +164,27 @@ impl Window {
         press(&self.display, key, hold);
     }
 
+    /// Holds `key` while the session at `data` records `frames` more frames, and at least
+    /// their time at 15 Hz (on a loaded machine play simulates slower than the wall clock).
+    fn hold(&self, key: &str, data: &Path, frames: u64) {
+        assert!(xdotool(&self.display, &["keydown", key]), "keydown {key}");
+        self.recorded_for(data, frames);
+        assert!(xdotool(&self.display, &["keyup", key]), "keyup {key}");
+    }
+
+    /// Waits while the session at `data` records `frames` more frames, and at least their
+    /// time at 15 Hz.
+    fn recorded_for(&self, data: &Path, frames: u64) {
+        let (start, from) = (Instant::now(), recorded_frames(data));
+        let least = Duration::from_secs_f64(frames as f64 / 15.0);
+        wait_for(
+            "frames recorded",
+            Duration::from_secs(120),
+            &self.log,
+            || start.elapsed() >= least && recorded_frames(data) >= from + frames,
+        );
+    }
+
     /// Starts recording to `data`: holds the record key until the session's manifest exists,
     /// then lets go (on a loaded machine a short tap can fall between two of play's frames
     /// and go unseen).
@@ -209,8 +244,8 @@ fn play_under_xvfb_records_what_the_pilot_flies() {
     ];
     let mut window = Window::open("play", &args);
     window.start_recording(&data);
-    window.press("Left", Duration::from_millis(1500));
-    std::thread::sleep(Duration::from_millis(1500));
+    window.hold("Left", &data, 23);
+    window.recorded_for(&data, 23);
     let shot = window.dir.join("screenshot.png");
     let status = Command::new("import")
         .args(["-window", "root"])
@@ -267,9 +302,9 @@ fn play_with_a_student_hands_the_controls_to_a_held_key_and_back() {
     ];
     let mut window = Window::open("play-student", &args);
     window.start_recording(&data);
-    std::thread::sleep(Duration::from_millis(1200));
-    window.press("Left", Duration::from_millis(1500));
-    std::thread::sleep(Duration::from_millis(1500));
+    window.recorded_for(&data, 18);
+    window.hold("Left", &data, 23);
+    window.recorded_for(&data, 23);
     window.quit();
     let [wall, sim, shown, ..] = window.pace();
     assert!(
