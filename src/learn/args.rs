@@ -50,8 +50,8 @@ pub struct NetworkArgs {
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub frame_stride: usize,
     /// 3D-CNN and CNN: channels of the first two convolutions, the last two twice as many
-    /// (8, default: the thesis's 8 and 16; at most 64). Training and decisions cost about
-    /// the square of it.
+    /// (8, default: the thesis's 8 and 16; at most 64). Wider costs more: at 16, training
+    /// about 3× per sample and decisions about 3× (`bench learn --channels 8,16`).
     #[arg(long, value_name = "N", default_value_t = 8)]
     pub channels: usize,
 }

@@ -185,8 +185,8 @@ pub struct TrainConfig {
     /// Loss weight of the pilot's aim ([`crate::dataset::Label::aim`]), which a network that
     /// learns it ([`ModelConfig::learns_aim`]) estimates beside the command: the squared
     /// error of aim / [`AIM_SCALE`](super::data::AIM_SCALE) over the batch's clips that have
-    /// one, added to the cross-entropy. It tells the network where the pilot steers on frames where the
-    /// command does not yet say. 0 (the default) trains on the commands alone.
+    /// one, added to the cross-entropy. It tells the network where the pilot steers on frames
+    /// where the command does not yet say. 0 (the default) trains on the commands alone.
     #[config(default = 0.0)]
     pub aim_weight: f32,
 }
